@@ -1,0 +1,1 @@
+"""Statistics, curves and reports over the platform's trial data."""
