@@ -1,0 +1,175 @@
+"""Batched agent dynamics: the kinematic bicycle (cars) and a 2-D point mass.
+
+Every function takes arrays with arbitrary leading batch axes ``...`` and is
+elementwise over them, so a batch of N worlds gives bit-for-bit the numbers of
+N single runs (no reductions or BLAS calls across the batch).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from server.sim.agents import AgentSpec
+from server.sim.fastmath import norm2, sincos
+
+
+def clip_controls(control: np.ndarray, spec: AgentSpec) -> np.ndarray:
+    """Clip controls ``(..., 2)`` to the agent's bounds.
+
+    Cars: steering to ``[-max_steer, max_steer]``, acceleration to
+    ``[min_accel, max_accel]``. Point masses: the acceleration vector is
+    scaled down to norm ``max_accel``.
+    """
+    control = np.asarray(control, dtype=float)
+    if spec.kind == "car":
+        steer = np.clip(control[..., 0], -spec.max_steer, spec.max_steer)
+        accel = np.clip(control[..., 1], spec.min_accel, spec.max_accel)
+        return np.stack([steer, accel], axis=-1)
+    return _clip_norm(control, spec.max_accel)
+
+
+def _clip_norm(vec: np.ndarray, limit: float) -> np.ndarray:
+    norm = norm2(vec)
+    scale = np.where(norm > limit, limit / np.maximum(norm, 1e-300), 1.0)
+    return vec * scale[..., None]
+
+
+def bicycle_step(state: np.ndarray, control: np.ndarray, dt: float, spec: AgentSpec) -> np.ndarray:
+    """One step of the kinematic bicycle model (CARLO's, centre of mass mid-body).
+
+    Parameters
+    ----------
+    state : (..., 4) array of ``(x, y, heading, speed)``.
+    control : (..., 2) array of ``(steering angle, acceleration)``; clipped.
+    dt : step length in seconds.
+
+    Returns
+    -------
+    (..., 4) next state.
+
+    The slip angle is ``beta = atan(tan(steer) * lr / (lf + lr))`` with
+    ``lf = lr = length / 2``. Speed changes linearly and is clipped to the
+    agent's bounds; over the step the centre moves along the exact circular
+    arc for the step's mean speed, so constant-speed motion (a straight line
+    or a constant-steer circle) is integrated without error, and so is the
+    distance covered under constant acceleration.
+    """
+    state = np.asarray(state, dtype=float)
+    control = np.asarray(control, dtype=float)
+    x, y, heading, speed = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
+    steer = np.clip(control[..., 0], -spec.max_steer, spec.max_steer)
+    accel = np.clip(control[..., 1], spec.min_accel, spec.max_accel)
+    lr = spec.length / 2.0
+    tan_beta = 0.5 * np.tan(steer)
+    beta = np.arctan(tan_beta)
+    sin_beta = tan_beta / np.sqrt(1.0 + tan_beta * tan_beta)
+    new_speed = np.clip(speed + accel * dt, spec.min_speed, spec.max_speed)
+    dist = (speed + new_speed) * (0.5 * dt)
+    dpsi = dist * sin_beta * (1.0 / lr)
+    half = 0.5 * dpsi
+    # The arc's chord: length dist * sin(half) / half, direction heading + beta + half.
+    chord = dist * _sin_over_x(half, small=_max_half_turn(spec, dt) < SMALL_TURN)
+    sin_m, cos_m = sincos(heading + beta + half)
+    out = np.empty((*np.broadcast_shapes(state.shape[:-1], control.shape[:-1]), 4))
+    out[..., 0] = x + chord * cos_m
+    out[..., 1] = y + chord * sin_m
+    out[..., 2] = heading + dpsi
+    out[..., 3] = new_speed
+    return out
+
+
+SMALL_TURN = 0.1
+"""Below this half-angle (rad) the Taylor polynomial of sin(x)/x is exact in float64."""
+
+
+def _max_half_turn(spec: AgentSpec, dt: float) -> float:
+    """Largest half heading change of one step that the car's bounds allow."""
+    tan_beta = 0.5 * np.tan(spec.max_steer)
+    sin_beta = tan_beta / np.sqrt(1.0 + tan_beta * tan_beta)
+    top = max(abs(spec.min_speed), abs(spec.max_speed))
+    return float(0.5 * top * dt * sin_beta / (spec.length / 2.0))
+
+
+def _sin_over_x(x: np.ndarray, small: bool = False) -> np.ndarray:
+    """``sin(x) / x`` elementwise (1 at 0).
+
+    The Taylor polynomial through x**8 is exact to double precision for
+    |x| < SMALL_TURN; ``small=True`` promises every argument is that small
+    (the car's bounds guarantee it), otherwise larger ones take the sine.
+    """
+    x2 = x * x
+    out = 1.0 - x2 * (1 / 6 - x2 * (1 / 120 - x2 * (1 / 5040 - x2 * (1 / 362880))))
+    if not small:
+        big = np.abs(x) >= SMALL_TURN
+        if np.any(big):
+            out = np.where(big, np.sin(x) / np.where(big, x, 1.0), out)
+    return out
+
+
+def point_mass_step(
+    state: np.ndarray, control: np.ndarray, dt: float, spec: AgentSpec
+) -> np.ndarray:
+    """One step of a 2-D point mass.
+
+    Parameters
+    ----------
+    state : (..., 4) array of ``(x, y, vx, vy)``.
+    control : (..., 2) acceleration ``(ax, ay)``; its norm is clipped to ``max_accel``.
+
+    Returns
+    -------
+    (..., 4) next state. The velocity norm is clipped to ``max_speed``; the
+    position advances by the mean of the old and new velocity, exact under
+    constant, unclipped acceleration.
+    """
+    state = np.asarray(state, dtype=float)
+    pos, vel = state[..., :2], state[..., 2:]
+    new_vel = _clip_norm(vel + clip_controls(control, spec) * dt, spec.max_speed)
+    return np.concatenate([pos + 0.5 * (vel + new_vel) * dt, new_vel], axis=-1)
+
+
+def step(state: np.ndarray, control: np.ndarray, dt: float, spec: AgentSpec) -> np.ndarray:
+    """Advance one agent's ``(..., 4)`` state by one step under ``(..., 2)`` controls."""
+    if spec.kind == "car":
+        return bicycle_step(state, control, dt, spec)
+    return point_mass_step(state, control, dt, spec)
+
+
+def rollout(state: np.ndarray, controls: np.ndarray, dt: float, spec: AgentSpec) -> np.ndarray:
+    """Open-loop rollout of one agent.
+
+    Parameters
+    ----------
+    state : (..., 4) start states.
+    controls : (..., T, 2) control sequences (broadcast against ``state``).
+
+    Returns
+    -------
+    (..., T + 1, 4) states, index 0 being the start state.
+    """
+    controls = np.asarray(controls, dtype=float)
+    horizon = controls.shape[-2]
+    batch = np.broadcast_shapes(np.shape(state)[:-1], controls.shape[:-2])
+    out = np.empty((*batch, horizon + 1, 4))
+    out[..., 0, :] = state
+    # The loop runs over time only; each step is vectorised over the batch.
+    for t in range(horizon):
+        out[..., t + 1, :] = step(out[..., t, :], controls[..., t, :], dt, spec)
+    return out
+
+
+def velocity(state: np.ndarray, spec: AgentSpec) -> np.ndarray:
+    """World-frame velocity ``(..., 2)`` of ``(..., 4)`` states."""
+    state = np.asarray(state, dtype=float)
+    if spec.kind == "car":
+        sin_h, cos_h = sincos(state[..., 2])
+        return state[..., 3:4] * np.stack([cos_h, sin_h], axis=-1)
+    return state[..., 2:4]
+
+
+def heading(state: np.ndarray, spec: AgentSpec) -> np.ndarray:
+    """Body heading ``(...)``: a car's yaw, a point mass's direction of motion."""
+    state = np.asarray(state, dtype=float)
+    if spec.kind == "car":
+        return state[..., 2]
+    return np.arctan2(state[..., 3], state[..., 2])

@@ -1,0 +1,106 @@
+"""Batched rollouts: every robot candidate against every human candidate at once.
+
+The two agents' dynamics are decoupled (they interact only through contact
+and rewards), so each candidate's trajectory is stepped once, ``K + M``
+agent rollouts, and the ``K x M`` pairs are scored by broadcasting.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from server.sim import dynamics
+from server.sim.agents import HUMAN, ROBOT
+from server.sim.scenarios.base import Scenario
+from server.sim.world import evaluate, step_worlds
+
+
+@dataclass(frozen=True)
+class PairRollout:
+    """Outcome of ``K`` robot x ``M`` human action sequences over ``T`` steps.
+
+    Attributes
+    ----------
+    robot_states : (K, T + 1, 4) robot trajectories, index 0 the start state.
+    human_states : (M, T + 1, 4) human trajectories.
+    collision : (K, M, T) bool, contact after each step.
+    human_on_road : (M, T) bool.
+    robot_reward, human_reward : (K, M, T) per-step rewards after each step.
+    """
+
+    robot_states: np.ndarray
+    human_states: np.ndarray
+    collision: np.ndarray
+    human_on_road: np.ndarray
+    robot_reward: np.ndarray
+    human_reward: np.ndarray
+
+    @property
+    def robot_return(self) -> np.ndarray:
+        """(K, M) total robot reward ``R_R``."""
+        return self.robot_reward.sum(axis=-1)
+
+    @property
+    def human_return(self) -> np.ndarray:
+        """(K, M) total human reward ``R_H``."""
+        return self.human_reward.sum(axis=-1)
+
+
+def rollout_pairs(
+    scenario: Scenario, start: np.ndarray, robot_controls: np.ndarray, human_controls: np.ndarray
+) -> PairRollout:
+    """Roll out all robot x human action-sequence pairs from one start state.
+
+    Parameters
+    ----------
+    start : (2, 4) joint start state.
+    robot_controls : (K, T, 2) robot action sequences.
+    human_controls : (M, T, 2) human action sequences.
+    """
+    start = np.asarray(start, dtype=float)
+    robot = dynamics.rollout(start[ROBOT], robot_controls, scenario.dt, scenario.robot)
+    human = dynamics.rollout(start[HUMAN], human_controls, scenario.dt, scenario.human)
+    ev = evaluate(scenario, robot[:, None, 1:, :], human[None, :, 1:, :])
+    return PairRollout(
+        robot_states=robot,
+        human_states=human,
+        collision=ev.collision,
+        human_on_road=ev.human_on_road[0],
+        robot_reward=ev.robot_reward,
+        human_reward=ev.human_reward,
+    )
+
+
+Policy = Callable[[np.ndarray, int], np.ndarray]
+"""A closed-loop policy: ``(world states (B, 2, 4), step t) -> controls (B, 2)``."""
+
+
+def simulate(
+    scenario: Scenario, start: np.ndarray, robot: Policy, human: Policy, steps: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Closed-loop simulation of ``B`` worlds.
+
+    Parameters
+    ----------
+    start : (B, 2, 4) joint start states.
+    robot, human : policies mapping the current world states to each agent's controls.
+    steps : number of steps, the scenario's interaction length by default.
+
+    Returns
+    -------
+    states : (B, steps + 1, 2, 4) trajectories.
+    controls : (B, steps, 2, 2) the controls applied (before clipping).
+    """
+    steps = scenario.steps if steps is None else steps
+    start = np.asarray(start, dtype=float)
+    states = np.empty((start.shape[0], steps + 1, 2, 4))
+    controls = np.empty((start.shape[0], steps, 2, 2))
+    states[:, 0] = start
+    for t in range(steps):
+        controls[:, t, ROBOT] = robot(states[:, t], t)
+        controls[:, t, HUMAN] = human(states[:, t], t)
+        states[:, t + 1] = step_worlds(scenario, states[:, t], controls[:, t])
+    return states, controls

@@ -1,0 +1,223 @@
+"""A scenario is data: geometry, bodies, start ranges, routes and how it is scored.
+
+Everything a planner, the study engine or the browser needs to know about a
+road setting lives in one :class:`Scenario`; the browser receives it as JSON
+(:meth:`Scenario.to_dict`), and :meth:`Scenario.from_dict` reads it back.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, fields
+from typing import Any, Literal
+
+import numpy as np
+
+from server.sim.agents import AGENTS, HUMAN, ROBOT, AgentSpec
+from server.sim.geometry import Shape
+
+Point = tuple[float, float]
+Polyline = tuple[Point, ...]
+
+
+@dataclass(frozen=True)
+class LaneMark:
+    """A painted line for drawing only (no effect on the simulation)."""
+
+    points: Polyline
+    dashed: bool = True
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"points": [list(p) for p in self.points], "dashed": self.dashed}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LaneMark:
+        return cls(points=_polyline(data["points"]), dashed=bool(data["dashed"]))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One interaction setting between a robot and a human.
+
+    Coordinates are metres in a world frame with ``y`` pointing up the
+    screen; ``ppm`` converts to pixels at the edges only.
+
+    ``start_low`` / ``start_high`` bound the uniformly sampled start state of
+    each agent, ``[agent][component]`` with agents ordered (robot, human).
+    ``conflict`` is the zone whose first entry decides who went first; when
+    it is ``None`` (the highway) the agent ahead along ``progress_axis`` at
+    the end went first. ``robot_ahead`` asserts that every sampled start has
+    the robot ahead of the human along ``progress_axis``.
+    """
+
+    name: str
+    title: str
+    reward: Literal["driving", "drone"]
+    world: tuple[float, float]
+    ppm: float
+    dt: float
+    steps: int
+    clip_steps: int
+    agents: tuple[AgentSpec, AgentSpec]
+    start_low: tuple[tuple[float, ...], tuple[float, ...]]
+    start_high: tuple[tuple[float, ...], tuple[float, ...]]
+    drivable: tuple[Shape, ...]
+    progress_axis: Point = (0.0, 1.0)
+    robot_forward: Point = (0.0, 1.0)
+    conflict: Shape | None = None
+    robot_ahead: bool = False
+    lane_marks: tuple[LaneMark, ...] = ()
+    routes: dict[str, dict[str, Polyline]] = field(default_factory=dict)
+    choices: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        lo, hi = np.asarray(self.start_low, float), np.asarray(self.start_high, float)
+        if lo.shape != (2, 4) or hi.shape != (2, 4):
+            raise ValueError(f"{self.name}: start ranges must be 2 agents x 4 components")
+        if np.any(hi < lo):
+            raise ValueError(f"{self.name}: start_high must be >= start_low everywhere")
+        if not (0 < self.clip_steps <= self.steps):
+            raise ValueError(f"{self.name}: need 0 < clip_steps <= steps")
+        if self.dt <= 0 or self.ppm <= 0:
+            raise ValueError(f"{self.name}: dt and ppm must be positive")
+        if self.robot_ahead:
+            axis = np.asarray(self.progress_axis)
+            # Minimum of a linear function over a box is at a corner: check the worst case.
+            worst_robot = np.minimum(lo[ROBOT, :2] * axis, hi[ROBOT, :2] * axis).sum()
+            best_human = np.maximum(lo[HUMAN, :2] * axis, hi[HUMAN, :2] * axis).sum()
+            if worst_robot <= best_human:
+                raise ValueError(f"{self.name}: start ranges do not keep the robot ahead")
+        for agent in self.routes:
+            if agent not in AGENTS:
+                raise ValueError(f"{self.name}: routes are keyed by {AGENTS}, not {agent!r}")
+
+    @property
+    def robot(self) -> AgentSpec:
+        return self.agents[ROBOT]
+
+    @property
+    def human(self) -> AgentSpec:
+        return self.agents[HUMAN]
+
+    def sample_initial(self, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+        """Seeded start states: ``(2, 4)`` if ``n`` is None, else ``(n, 2, 4)``.
+
+        One draw of ``n`` consumes the generator exactly as ``n`` draws of one,
+        so batched and single sampling agree state for state.
+        """
+        size = (2, 4) if n is None else (n, 2, 4)
+        return rng.uniform(np.asarray(self.start_low), np.asarray(self.start_high), size=size)
+
+    def route(self, agent: str, name: str | None = None) -> np.ndarray:
+        """A route polyline ``(P, 2)``; the agent's first route when ``name`` is None."""
+        routes = self.routes[agent]
+        return np.asarray(routes[name if name is not None else next(iter(routes))], dtype=float)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description (the geometry the browser draws, and everything else)."""
+        return {
+            "name": self.name,
+            "title": self.title,
+            "reward": self.reward,
+            "world": list(self.world),
+            "ppm": self.ppm,
+            "dt": self.dt,
+            "steps": self.steps,
+            "clip_steps": self.clip_steps,
+            "agents": {
+                name: spec.to_dict() for name, spec in zip(AGENTS, self.agents, strict=True)
+            },
+            "start_low": [list(r) for r in self.start_low],
+            "start_high": [list(r) for r in self.start_high],
+            "drivable": [s.to_dict() for s in self.drivable],
+            "progress_axis": list(self.progress_axis),
+            "robot_forward": list(self.robot_forward),
+            "conflict": None if self.conflict is None else self.conflict.to_dict(),
+            "robot_ahead": self.robot_ahead,
+            "lane_marks": [m.to_dict() for m in self.lane_marks],
+            "routes": {
+                agent: {name: [list(p) for p in line] for name, line in routes.items()}
+                for agent, routes in self.routes.items()
+            },
+            "choices": dict(self.choices),
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Scenario:
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"unknown scenario fields: {sorted(unknown)}")
+        return cls(
+            name=data["name"],
+            title=data["title"],
+            reward=data["reward"],
+            world=_point(data["world"]),
+            ppm=float(data["ppm"]),
+            dt=float(data["dt"]),
+            steps=int(data["steps"]),
+            clip_steps=int(data["clip_steps"]),
+            agents=tuple(AgentSpec.from_dict(data["agents"][a]) for a in AGENTS),  # type: ignore[arg-type]
+            start_low=tuple(tuple(float(v) for v in r) for r in data["start_low"]),  # type: ignore[arg-type]
+            start_high=tuple(tuple(float(v) for v in r) for r in data["start_high"]),  # type: ignore[arg-type]
+            drivable=tuple(Shape.from_dict(s) for s in data["drivable"]),
+            progress_axis=_point(data["progress_axis"]),
+            robot_forward=_point(data["robot_forward"]),
+            conflict=None if data["conflict"] is None else Shape.from_dict(data["conflict"]),
+            robot_ahead=bool(data["robot_ahead"]),
+            lane_marks=tuple(LaneMark.from_dict(m) for m in data["lane_marks"]),
+            routes={
+                agent: {name: _polyline(line) for name, line in routes.items()}
+                for agent, routes in data["routes"].items()
+            },
+            choices=dict(data["choices"]),
+        )
+
+    @classmethod
+    def from_json(cls, text: str) -> Scenario:
+        return cls.from_dict(json.loads(text))
+
+
+def _point(values: Any) -> Point:
+    x, y = values
+    return (float(x), float(y))
+
+
+def _polyline(points: Any) -> Polyline:
+    return tuple(_point(p) for p in points)
+
+
+def arc(center: Point, radius: float, start_deg: float, end_deg: float, n: int = 24) -> Polyline:
+    """Points along a circular arc, counter-clockwise when ``end_deg > start_deg``."""
+    angles = np.radians(np.linspace(start_deg, end_deg, n))
+    return tuple(
+        (float(center[0] + radius * np.cos(a)), float(center[1] + radius * np.sin(a)))
+        for a in angles
+    )
+
+
+_REGISTRY: dict[str, Scenario] = {}
+
+
+def register(name: str, scenario: Scenario) -> Scenario:
+    """Make ``scenario`` available under ``name`` to the CLI, studies and pages."""
+    if name != scenario.name:
+        raise ValueError(f"scenario registered as {name!r} is named {scenario.name!r}")
+    if name in _REGISTRY and _REGISTRY[name] != scenario:
+        raise ValueError(f"a different scenario is already registered as {name!r}")
+    _REGISTRY[name] = scenario
+    return scenario
+
+
+def get(name: str) -> Scenario:
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise KeyError(f"unknown scenario {name!r}; registered: {', '.join(names())}") from None
+
+
+def names() -> list[str]:
+    return list(_REGISTRY)
