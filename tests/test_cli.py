@@ -1,0 +1,54 @@
+"""The ``influence`` command as a user runs it."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from server import __version__
+
+
+def influence(*args: str, check: bool = True) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "server.cli", *args], capture_output=True, text=True, check=check
+    )
+
+
+def test_help_lists_the_subcommands():
+    out = influence("--help").stdout
+    for sub in ("demo", "scenarios", "bench"):
+        assert sub in out
+
+
+def test_version():
+    assert influence("--version").stdout.strip() == f"influence-study {__version__}"
+
+
+def test_demo_prints_one_outcome_per_scenario():
+    rows = json.loads(influence("demo", "--json").stdout)
+    assert {r["scenario"] for r in rows} == {"highway", "intersection", "roundabout", "drone"}
+    for r in rows:
+        assert r["lane_progress_px"] == pytest.approx(
+            r["lane_progress_m"] * (60 if r["scenario"] == "drone" else 5)
+        )
+    table = influence("demo").stdout
+    assert "highway" in table and "progress m" in table
+
+
+def test_scenarios_prints_geometry_and_refuses_unknown_names():
+    data = json.loads(influence("scenarios", "highway").stdout)
+    assert data["ppm"] == 5.0 and data["world"] == [120.0, 120.0]
+    bad = influence("scenarios", "merge", check=False)
+    assert bad.returncode == 2 and "unknown scenario 'merge'" in bad.stderr
+
+
+def test_bench_sim_reports_both_simulators_agreeing():
+    out = influence(
+        "bench", "sim", "--json", "--batch", "512", "--steps", "10", "--baseline-worlds", "8"
+    )
+    result = json.loads(out.stdout)
+    for key in ("batched_joint_steps_per_s", "baseline_joint_steps_per_s", "ratio"):
+        assert result[key] > 0
+    # The baseline does the same work: its final states agree with ours to rounding.
+    assert result["max_abs_final_state_diff_vs_baseline"] < 1e-9

@@ -1,0 +1,77 @@
+"""Exact contact tests against shapely's independent polygon clipping."""
+
+import numpy as np
+import shapely
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from server.sim import geometry
+from server.sim.geometry import Shape
+
+
+def _polygons(center, heading, length, width):
+    return shapely.polygons(geometry.box_corners(center, heading, length, width))
+
+
+def test_overlap_matches_polygon_clipping_on_many_random_pairs():
+    rng = np.random.default_rng(11)
+    n = 20_000
+    ca, cb = rng.uniform(0, 20, (n, 2)), rng.uniform(0, 20, (n, 2))
+    ha, hb = rng.uniform(-np.pi, np.pi, n), rng.uniform(-np.pi, np.pi, n)
+    la, wa, lb, wb = 8.0, 4.0, 6.0, 2.5
+    ours = geometry.boxes_overlap(ca, ha, la, wa, cb, hb, lb, wb)
+    area = shapely.area(shapely.intersection(_polygons(ca, ha, la, wa), _polygons(cb, hb, lb, wb)))
+    clear = (area > 1e-9) | (area == 0.0)  # leave out grazing contacts of ~0 area
+    assert clear.mean() > 0.999
+    np.testing.assert_array_equal(ours[clear], area[clear] > 0)
+    assert 0.1 < ours.mean() < 0.9  # both outcomes are well represented
+
+
+box = st.tuples(
+    st.floats(-30, 30), st.floats(-30, 30), st.floats(-7, 7), st.floats(0.5, 10), st.floats(0.5, 10)
+)
+
+
+@settings(max_examples=2000, deadline=None)
+@given(a=box, b=box)
+def test_overlap_and_distance_match_shapely(a, b):
+    (xa, ya, ha, la, wa), (xb, yb, hb, lb, wb) = a, b
+    pa = _polygons(np.array([xa, ya]), np.array(ha), la, wa)
+    pb = _polygons(np.array([xb, yb]), np.array(hb), lb, wb)
+    area = shapely.area(shapely.intersection(pa, pb))
+    assume(area > 1e-7 or area == 0.0)
+    args = (np.array([xa, ya]), np.array(ha), la, wa, np.array([xb, yb]), np.array(hb), lb, wb)
+    ours = geometry.boxes_overlap(*args)
+    assert bool(ours) == (area > 0)
+    np.testing.assert_allclose(geometry.box_distance(*args), shapely.distance(pa, pb), atol=1e-9)
+
+
+def test_touching_boxes_do_not_overlap_and_have_zero_gap():
+    c0, c1 = np.array([0.0, 0.0]), np.array([8.0, 0.0])
+    assert not geometry.boxes_overlap(c0, 0.0, 8, 4, c1, 0.0, 8, 4)
+    assert geometry.box_distance(c0, 0.0, 8, 4, c1, 0.0, 8, 4) == 0.0
+    assert geometry.boxes_overlap(c0, 0.0, 8, 4, c1 - [1e-9, 0], 0.0, 8, 4)
+    np.testing.assert_allclose(geometry.box_distance(c0, 0.0, 8, 4, c1 + [3, 0], 0.0, 8, 4), 3.0)
+
+
+def test_discs():
+    assert geometry.discs_overlap(np.array([0.0, 0]), 1.0, np.array([1.5, 0]), 1.0)
+    assert not geometry.discs_overlap(np.array([0.0, 0]), 1.0, np.array([2.0, 0]), 1.0)
+    np.testing.assert_allclose(
+        geometry.disc_distance(np.array([0.0, 0]), 1, np.array([3.0, 4]), 1), 3
+    )
+
+
+def test_shapes_contain_their_points_and_reject_bad_parameters():
+    rect, ring = Shape("rect", (0, 0, 10, 5)), Shape("annulus", (0, 0, 2, 4))
+    pts = np.array([[5, 2.5], [10, 5], [11, 1], [3, 0], [1, 0], [0, 4.0001], [-3, -1]])
+    np.testing.assert_array_equal(rect.contains(pts), [1, 1, 0, 1, 1, 1, 0])
+    np.testing.assert_array_equal(ring.contains(pts), [0, 0, 0, 1, 0, 0, 1])
+    np.testing.assert_array_equal(geometry.inside_any(pts, (rect, ring)), [1, 1, 0, 1, 1, 1, 1])
+    for kind, params in [("rect", (0, 0, 0, 1)), ("annulus", (0, 0, 3, 2)), ("disc", (0, 0, 1, 2))]:
+        try:
+            Shape(kind, params)
+        except ValueError as exc:
+            assert str(exc)
+        else:
+            raise AssertionError(f"{kind} {params} was accepted")
