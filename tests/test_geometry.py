@@ -13,6 +13,12 @@ def _polygons(center, heading, length, width):
     return shapely.polygons(geometry.box_corners(center, heading, length, width))
 
 
+def _overlap_area(pa, pb):
+    # Snap rounding (grid_size) keeps GEOS's overlay robust for nearly coincident
+    # edges, where the floating overlay can return a degenerate, zero-area result.
+    return shapely.area(shapely.intersection(pa, pb, grid_size=1e-9))
+
+
 def test_overlap_matches_polygon_clipping_on_many_random_pairs():
     rng = np.random.default_rng(11)
     n = 20_000
@@ -20,8 +26,9 @@ def test_overlap_matches_polygon_clipping_on_many_random_pairs():
     ha, hb = rng.uniform(-np.pi, np.pi, n), rng.uniform(-np.pi, np.pi, n)
     la, wa, lb, wb = 8.0, 4.0, 6.0, 2.5
     ours = geometry.boxes_overlap(ca, ha, la, wa, cb, hb, lb, wb)
-    area = shapely.area(shapely.intersection(_polygons(ca, ha, la, wa), _polygons(cb, hb, lb, wb)))
-    clear = (area > 1e-9) | (area == 0.0)  # leave out grazing contacts of ~0 area
+    area = _overlap_area(_polygons(ca, ha, la, wa), _polygons(cb, hb, lb, wb))
+    gap = shapely.distance(_polygons(ca, ha, la, wa), _polygons(cb, hb, lb, wb))
+    clear = (area > 1e-7) | (gap > 1e-7)  # leave out grazing contacts too close to call
     assert clear.mean() > 0.999
     np.testing.assert_array_equal(ours[clear], area[clear] > 0)
     assert 0.1 < ours.mean() < 0.9  # both outcomes are well represented
@@ -38,11 +45,18 @@ def test_overlap_and_distance_match_shapely(a, b):
     (xa, ya, ha, la, wa), (xb, yb, hb, lb, wb) = a, b
     pa = _polygons(np.array([xa, ya]), np.array(ha), la, wa)
     pb = _polygons(np.array([xb, yb]), np.array(hb), lb, wb)
-    area = shapely.area(shapely.intersection(pa, pb))
-    assume(area > 1e-7 or area == 0.0)
+    area = _overlap_area(pa, pb)
+    gap = shapely.distance(pa, pb)
+    assume(area > 1e-7 or gap > 1e-7)  # leave out contacts too close to call in floating point
     args = (np.array([xa, ya]), np.array(ha), la, wa, np.array([xb, yb]), np.array(hb), lb, wb)
     ours = geometry.boxes_overlap(*args)
     assert bool(ours) == (area > 0)
+    # Growing both boxes by g on every side overlaps exactly when the separation is below g.
+    sep = float(geometry.box_separation(*args))
+    for g in (0.3, 1.0):
+        grown = (args[0], args[1], la + 2 * g, wa + 2 * g, args[4], args[5], lb + 2 * g, wb + 2 * g)
+        if abs(sep - g) > 1e-9:
+            assert bool(geometry.boxes_overlap(*grown)) == (sep < g)
     np.testing.assert_allclose(geometry.box_distance(*args), shapely.distance(pa, pb), atol=1e-9)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from server.sim.agents import AgentSpec
+from server.sim.fastmath import clip
 
 
 def _project(points: np.ndarray, route: np.ndarray) -> np.ndarray:
@@ -19,7 +20,7 @@ def _project(points: np.ndarray, route: np.ndarray) -> np.ndarray:
     seg_len = np.hypot(seg[:, 0], seg[:, 1])
     cum = np.concatenate([[0.0], np.cumsum(seg_len)])
     rel = points[:, None, :] - a[None]  # (B, S, 2)
-    t = np.clip((rel * seg).sum(-1) / np.maximum(seg_len**2, 1e-12), 0.0, 1.0)
+    t = clip((rel * seg).sum(-1) / np.maximum(seg_len**2, 1e-12), 0.0, 1.0)
     closest = a[None] + t[..., None] * seg[None]
     dist = np.hypot(*np.moveaxis(points[:, None, :] - closest, -1, 0))
     best = dist.argmin(axis=1)
@@ -60,7 +61,7 @@ def follow_route(
     if spec.kind == "car":
         alpha = np.arctan2(to_target[:, 1], to_target[:, 0]) - states[:, 2]
         kappa = 2.0 * np.sin(alpha) / dist
-        beta = np.arcsin(np.clip(kappa * spec.length / 2.0, -1.0, 1.0))
+        beta = np.arcsin(clip(kappa * spec.length / 2.0, -1.0, 1.0))
         steer = np.arctan(2.0 * np.tan(beta))
         accel = speed_gain * (v_goal - states[:, 3])
         return np.stack([steer, accel], axis=-1)

@@ -7,10 +7,12 @@ N single runs (no reductions or BLAS calls across the batch).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from server.sim.agents import AgentSpec
-from server.sim.fastmath import norm2, sincos
+from server.sim.fastmath import clip, norm2, sincos
 
 
 def clip_controls(control: np.ndarray, spec: AgentSpec) -> np.ndarray:
@@ -22,8 +24,8 @@ def clip_controls(control: np.ndarray, spec: AgentSpec) -> np.ndarray:
     """
     control = np.asarray(control, dtype=float)
     if spec.kind == "car":
-        steer = np.clip(control[..., 0], -spec.max_steer, spec.max_steer)
-        accel = np.clip(control[..., 1], spec.min_accel, spec.max_accel)
+        steer = clip(control[..., 0], -spec.max_steer, spec.max_steer)
+        accel = clip(control[..., 1], spec.min_accel, spec.max_accel)
         return np.stack([steer, accel], axis=-1)
     return _clip_norm(control, spec.max_accel)
 
@@ -57,13 +59,13 @@ def bicycle_step(state: np.ndarray, control: np.ndarray, dt: float, spec: AgentS
     state = np.asarray(state, dtype=float)
     control = np.asarray(control, dtype=float)
     x, y, heading, speed = state[..., 0], state[..., 1], state[..., 2], state[..., 3]
-    steer = np.clip(control[..., 0], -spec.max_steer, spec.max_steer)
-    accel = np.clip(control[..., 1], spec.min_accel, spec.max_accel)
+    steer = clip(control[..., 0], -spec.max_steer, spec.max_steer)
+    accel = clip(control[..., 1], spec.min_accel, spec.max_accel)
     lr = spec.length / 2.0
     tan_beta = 0.5 * np.tan(steer)
     beta = np.arctan(tan_beta)
     sin_beta = tan_beta / np.sqrt(1.0 + tan_beta * tan_beta)
-    new_speed = np.clip(speed + accel * dt, spec.min_speed, spec.max_speed)
+    new_speed = clip(speed + accel * dt, spec.min_speed, spec.max_speed)
     dist = (speed + new_speed) * (0.5 * dt)
     dpsi = dist * sin_beta * (1.0 / lr)
     half = 0.5 * dpsi
@@ -82,6 +84,7 @@ SMALL_TURN = 0.1
 """Below this half-angle (rad) the Taylor polynomial of sin(x)/x is exact in float64."""
 
 
+@functools.lru_cache(maxsize=64)
 def _max_half_turn(spec: AgentSpec, dt: float) -> float:
     """Largest half heading change of one step that the car's bounds allow."""
     tan_beta = 0.5 * np.tan(spec.max_steer)
@@ -136,7 +139,7 @@ def step(state: np.ndarray, control: np.ndarray, dt: float, spec: AgentSpec) -> 
 
 
 def rollout(state: np.ndarray, controls: np.ndarray, dt: float, spec: AgentSpec) -> np.ndarray:
-    """Open-loop rollout of one agent.
+    """Open-loop rollout of one agent, vectorised over the batch and over time.
 
     Parameters
     ----------
@@ -146,15 +149,63 @@ def rollout(state: np.ndarray, controls: np.ndarray, dt: float, spec: AgentSpec)
     Returns
     -------
     (..., T + 1, 4) states, index 0 being the start state.
+
+    Only the clipped speed (or velocity) recursion runs step by step; heading
+    and position are cumulative sums of per-step increments, which numpy adds
+    in the same order as repeated :func:`step` calls, so the two agree bit
+    for bit.
     """
+    state = np.asarray(state, dtype=float)
     controls = np.asarray(controls, dtype=float)
+    batch = np.broadcast_shapes(state.shape[:-1], controls.shape[:-2])
+    state = np.broadcast_to(state, (*batch, 4))
+    controls = np.broadcast_to(controls, (*batch, *controls.shape[-2:]))
+    if spec.kind == "car":
+        return _bicycle_rollout(state, controls, dt, spec)
+    return _point_mass_rollout(state, controls, dt, spec)
+
+
+def _bicycle_rollout(
+    state: np.ndarray, controls: np.ndarray, dt: float, spec: AgentSpec
+) -> np.ndarray:
     horizon = controls.shape[-2]
-    batch = np.broadcast_shapes(np.shape(state)[:-1], controls.shape[:-2])
-    out = np.empty((*batch, horizon + 1, 4))
-    out[..., 0, :] = state
-    # The loop runs over time only; each step is vectorised over the batch.
-    for t in range(horizon):
-        out[..., t + 1, :] = step(out[..., t, :], controls[..., t, :], dt, spec)
+    steer = clip(controls[..., 0], -spec.max_steer, spec.max_steer)  # (..., T)
+    accel = clip(controls[..., 1], spec.min_accel, spec.max_accel)
+    speed = np.empty((*state.shape[:-1], horizon + 1))
+    speed[..., 0] = state[..., 3]
+    dv = accel * dt
+    for t in range(horizon):  # the one sequential part: a clipped running sum
+        speed[..., t + 1] = clip(speed[..., t] + dv[..., t], spec.min_speed, spec.max_speed)
+    lr = spec.length / 2.0
+    tan_beta = 0.5 * np.tan(steer)
+    beta = np.arctan(tan_beta)
+    sin_beta = tan_beta / np.sqrt(1.0 + tan_beta * tan_beta)
+    dist = (speed[..., :-1] + speed[..., 1:]) * (0.5 * dt)
+    dpsi = dist * sin_beta * (1.0 / lr)
+    half = 0.5 * dpsi
+    chord = dist * _sin_over_x(half, small=_max_half_turn(spec, dt) < SMALL_TURN)
+    out = np.empty((*state.shape[:-1], horizon + 1, 4))
+    out[..., 3] = speed
+    out[..., 2] = np.cumsum(np.concatenate([state[..., 2:3], dpsi], axis=-1), axis=-1)
+    sin_m, cos_m = sincos(out[..., :-1, 2] + beta + half)
+    out[..., 0] = np.cumsum(np.concatenate([state[..., 0:1], chord * cos_m], axis=-1), axis=-1)
+    out[..., 1] = np.cumsum(np.concatenate([state[..., 1:2], chord * sin_m], axis=-1), axis=-1)
+    return out
+
+
+def _point_mass_rollout(
+    state: np.ndarray, controls: np.ndarray, dt: float, spec: AgentSpec
+) -> np.ndarray:
+    horizon = controls.shape[-2]
+    dv = clip_controls(controls, spec) * dt  # (..., T, 2)
+    vel = np.empty((*state.shape[:-1], horizon + 1, 2))
+    vel[..., 0, :] = state[..., 2:]
+    for t in range(horizon):  # the one sequential part: a norm-clipped running sum
+        vel[..., t + 1, :] = _clip_norm(vel[..., t, :] + dv[..., t, :], spec.max_speed)
+    step_pos = 0.5 * (vel[..., :-1, :] + vel[..., 1:, :]) * dt
+    out = np.empty((*state.shape[:-1], horizon + 1, 4))
+    out[..., :2] = np.cumsum(np.concatenate([state[..., None, :2], step_pos], axis=-2), axis=-2)
+    out[..., 2:] = vel
     return out
 
 

@@ -23,3 +23,8 @@ def sincos(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def norm2(v: np.ndarray) -> np.ndarray:
     """Euclidean norm ``(...)`` of ``(..., 2)`` vectors (``hypot`` is slower in numpy)."""
     return np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1])
+
+
+def clip(x: np.ndarray, lo: float | np.ndarray, hi: float | np.ndarray) -> np.ndarray:
+    """``np.clip`` without its Python-level dispatch, which dominates on small arrays."""
+    return np.minimum(np.maximum(x, lo), hi)

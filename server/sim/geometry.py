@@ -10,7 +10,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from server.sim.fastmath import norm2, sincos
+from server.sim.fastmath import clip, norm2, sincos
 
 
 def box_corners(center: np.ndarray, heading: np.ndarray, length: float, width: float) -> np.ndarray:
@@ -31,6 +31,7 @@ def box_corners(center: np.ndarray, heading: np.ndarray, length: float, width: f
 def _sat_margins(
     ca: np.ndarray, ha: np.ndarray, la: float, wa: float,
     cb: np.ndarray, hb: np.ndarray, lb: float, wb: float,
+    trig: tuple[np.ndarray, ...] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """Separating-axis margins, four ``(...)`` arrays: positive on an axis that separates.
 
@@ -38,8 +39,11 @@ def _sat_margins(
     rectangles). Margin = |centre offset projected| - (sum of projected radii).
     """
     d = np.asarray(cb) - np.asarray(ca)
-    sin_a, cos_a = sincos(ha)
-    sin_b, cos_b = sincos(hb)
+    if trig is None:
+        sin_a, cos_a = sincos(ha)
+        sin_b, cos_b = sincos(hb)
+    else:
+        sin_a, cos_a, sin_b, cos_b = trig
     # |cos| and |sin| of the relative heading, from the angle-difference identities.
     c = np.abs(cos_b * cos_a + sin_b * sin_a)
     s = np.abs(sin_b * cos_a - cos_b * sin_a)
@@ -65,12 +69,32 @@ def boxes_overlap(
     return (m1 < 0.0) & (m2 < 0.0) & (m3 < 0.0) & (m4 < 0.0)
 
 
+def box_separation(
+    ca: np.ndarray, ha: np.ndarray, la: float, wa: float,
+    cb: np.ndarray, hb: np.ndarray, lb: float, wb: float,
+) -> np.ndarray:  # fmt: skip
+    """How far both rectangles may grow (on every side) before they overlap, ``(...)``.
+
+    Growing each rectangle by ``g`` on every side lowers every separating-axis
+    margin by ``g * (1 + |cos| + |sin|)`` of the relative heading, so
+    ``boxes_overlap`` of the grown pair is exactly ``box_separation < g``, and
+    a negative value means they overlap already. One call answers the
+    overlap question for every safety margin and coordination radius at once.
+    """
+    sin_a, cos_a = sincos(ha)
+    sin_b, cos_b = sincos(hb)
+    c = np.abs(cos_b * cos_a + sin_b * sin_a)
+    s = np.abs(sin_b * cos_a - cos_b * sin_a)
+    m1, m2, m3, m4 = _sat_margins(ca, ha, la, wa, cb, hb, lb, wb, (sin_a, cos_a, sin_b, cos_b))
+    return np.maximum(np.maximum(m1, m2), np.maximum(m3, m4)) / (1.0 + c + s)
+
+
 def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance ``(...)`` from points ``(..., 2)`` to segments ``a``-``b`` ``(..., 2)``."""
     ab = b - a
     ap = p - a
     denom = np.maximum(np.sum(ab * ab, axis=-1), 1e-300)
-    t = np.clip(np.sum(ap * ab, axis=-1) / denom, 0.0, 1.0)
+    t = clip(np.sum(ap * ab, axis=-1) / denom, 0.0, 1.0)
     closest = a + t[..., None] * ab
     return norm2(p - closest)
 

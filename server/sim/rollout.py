@@ -15,7 +15,7 @@ import numpy as np
 from server.sim import dynamics
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.scenarios.base import Scenario
-from server.sim.world import evaluate, step_worlds
+from server.sim.world import evaluate, separation, step_worlds
 
 
 @dataclass(frozen=True)
@@ -29,6 +29,7 @@ class PairRollout:
     collision : (K, M, T) bool, contact after each step.
     human_on_road : (M, T) bool.
     robot_reward, human_reward : (K, M, T) per-step rewards after each step.
+    separation : (K, M, T) body separation (see ``world.separation``), when computed.
     """
 
     robot_states: np.ndarray
@@ -37,6 +38,7 @@ class PairRollout:
     human_on_road: np.ndarray
     robot_reward: np.ndarray
     human_reward: np.ndarray
+    separation: np.ndarray | None = None
 
     @property
     def robot_return(self) -> np.ndarray:
@@ -63,7 +65,20 @@ def rollout_pairs(
     start = np.asarray(start, dtype=float)
     robot = dynamics.rollout(start[ROBOT], robot_controls, scenario.dt, scenario.robot)
     human = dynamics.rollout(start[HUMAN], human_controls, scenario.dt, scenario.human)
-    ev = evaluate(scenario, robot[:, None, 1:, :], human[None, :, 1:, :])
+    return score_pairs(scenario, robot, human)
+
+
+def score_pairs(
+    scenario: Scenario, robot: np.ndarray, human: np.ndarray, inflate: float = 0.0
+) -> PairRollout:
+    """Score every pair of robot ``(K, T + 1, 4)`` and human ``(M, T + 1, 4)`` trajectories.
+
+    With ``inflate > 0`` (a planner's safety margin) the pairwise body
+    separation is kept on the result, so further radii cost no more geometry.
+    """
+    r, h = robot[:, None, 1:, :], human[None, :, 1:, :]
+    sep = separation(scenario, r, h) if inflate > 0 else None
+    ev = evaluate(scenario, r, h, collision=None if sep is None else sep < inflate)
     return PairRollout(
         robot_states=robot,
         human_states=human,
@@ -71,6 +86,7 @@ def rollout_pairs(
         human_on_road=ev.human_on_road[0],
         robot_reward=ev.robot_reward,
         human_reward=ev.human_reward,
+        separation=sep,
     )
 
 

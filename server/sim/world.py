@@ -26,20 +26,38 @@ def step_worlds(scenario: Scenario, states: np.ndarray, controls: np.ndarray) ->
     return np.stack([robot, human], axis=-2)
 
 
-def collide(scenario: Scenario, robot: np.ndarray, human: np.ndarray) -> np.ndarray:
+def collide(
+    scenario: Scenario, robot: np.ndarray, human: np.ndarray, inflate: float = 0.0
+) -> np.ndarray:
     """Whether the two bodies overlap, ``(...)`` bool, for robot/human states ``(..., 4)``.
 
     Cars are oriented rectangles (exact separating-axis test); point masses
-    are discs.
+    are discs. ``inflate`` grows every body by that many metres on each side
+    (planners use it as a safety margin; outcomes and scores never do).
     """
     r, h = scenario.robot, scenario.human
-    if r.kind == "car" and h.kind == "car":
+    if inflate == 0.0 and r.kind == "car" and h.kind == "car":
         return geometry.boxes_overlap(
             robot[..., :2], robot[..., 2], r.length, r.width,
             human[..., :2], human[..., 2], h.length, h.width,
         )  # fmt: skip
+    return separation(scenario, robot, human) < inflate
+
+
+def separation(scenario: Scenario, robot: np.ndarray, human: np.ndarray) -> np.ndarray:
+    """How far both bodies may grow on every side before they touch, ``(...)``.
+
+    Negative when they overlap; ``collide(..., inflate=g)`` is ``separation < g``.
+    For cars see :func:`geometry.box_separation`; for discs it is half the gap.
+    """
+    r, h = scenario.robot, scenario.human
+    if r.kind == "car" and h.kind == "car":
+        return geometry.box_separation(
+            robot[..., :2], robot[..., 2], r.length, r.width,
+            human[..., :2], human[..., 2], h.length, h.width,
+        )  # fmt: skip
     if r.kind == "point" and h.kind == "point":
-        return geometry.discs_overlap(robot[..., :2], r.radius, human[..., :2], h.radius)
+        return 0.5 * geometry.disc_distance(robot[..., :2], r.radius, human[..., :2], h.radius)
     raise NotImplementedError("contact between a car and a point mass is not modelled")
 
 
@@ -71,13 +89,22 @@ class StepEvaluation:
     human_reward: np.ndarray
 
 
-def evaluate(scenario: Scenario, robot: np.ndarray, human: np.ndarray) -> StepEvaluation:
+def evaluate(
+    scenario: Scenario,
+    robot: np.ndarray,
+    human: np.ndarray,
+    inflate: float = 0.0,
+    collision: np.ndarray | None = None,
+) -> StepEvaluation:
     """Exact collision, on-road flag and both rewards for robot/human states ``(..., 4)``.
 
     Robot and human batch axes broadcast, so ``robot[:, None]`` against
-    ``human[None, :]`` scores every robot-human pair.
+    ``human[None, :]`` scores every robot-human pair. ``inflate`` is the
+    planners' safety margin (see :func:`collide`); it is 0 for anything scored.
+    A caller that already knows the contact flags passes them as ``collision``.
     """
-    collision = collide(scenario, robot, human)
+    if collision is None:
+        collision = collide(scenario, robot, human, inflate)
     human_on_road = on_road(scenario, human)
     if scenario.reward == "driving":
         r_r, r_h = rewards.driving_rewards(human[..., 3], collision, ~human_on_road)

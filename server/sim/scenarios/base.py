@@ -47,7 +47,9 @@ class Scenario:
     ``conflict`` is the zone whose first entry decides who went first; when
     it is ``None`` (the highway) the agent ahead along ``progress_axis`` at
     the end went first. ``robot_ahead`` asserts that every sampled start has
-    the robot ahead of the human along ``progress_axis``.
+    the robot ahead of the human along ``progress_axis``. A planner's
+    candidate manoeuvres are each agent's ``routes`` crossed with its
+    ``maneuver_speeds`` (target speeds in m/s; negative backs up along the route).
     """
 
     name: str
@@ -68,6 +70,7 @@ class Scenario:
     robot_ahead: bool = False
     lane_marks: tuple[LaneMark, ...] = ()
     routes: dict[str, dict[str, Polyline]] = field(default_factory=dict)
+    maneuver_speeds: dict[str, tuple[float, ...]] = field(default_factory=dict)
     choices: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -87,9 +90,10 @@ class Scenario:
             best_human = np.maximum(lo[HUMAN, :2] * axis, hi[HUMAN, :2] * axis).sum()
             if worst_robot <= best_human:
                 raise ValueError(f"{self.name}: start ranges do not keep the robot ahead")
-        for agent in self.routes:
-            if agent not in AGENTS:
-                raise ValueError(f"{self.name}: routes are keyed by {AGENTS}, not {agent!r}")
+        for table in (self.routes, self.maneuver_speeds):
+            for agent in table:
+                if agent not in AGENTS:
+                    raise ValueError(f"{self.name}: tables are keyed by {AGENTS}, not {agent!r}")
 
     @property
     def robot(self) -> AgentSpec:
@@ -139,6 +143,7 @@ class Scenario:
                 agent: {name: [list(p) for p in line] for name, line in routes.items()}
                 for agent, routes in self.routes.items()
             },
+            "maneuver_speeds": {a: list(v) for a, v in self.maneuver_speeds.items()},
             "choices": dict(self.choices),
         }
 
@@ -172,6 +177,9 @@ class Scenario:
             routes={
                 agent: {name: _polyline(line) for name, line in routes.items()}
                 for agent, routes in data["routes"].items()
+            },
+            maneuver_speeds={
+                a: tuple(float(x) for x in v) for a, v in data.get("maneuver_speeds", {}).items()
             },
             choices=dict(data["choices"]),
         )

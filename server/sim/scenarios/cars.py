@@ -18,3 +18,9 @@ PPM = 5.0
 DT = 0.1
 STEPS = 100  # a 10 s interaction at the 10 Hz control rate
 CLIP_STEPS = 30  # the online clip shows its first 3 s
+
+# Target speeds of candidate manoeuvres (m/s): from a stop (yield) to flat out (pass).
+CAR_SPEEDS = {
+    "robot": (0.0, 1.0, 2.0, 3.5, 5.0, 6.5, 8.0),
+    "human": (0.0, 1.0, 2.0, 3.5, 5.0, 6.5, 8.0),
+}

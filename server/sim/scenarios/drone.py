@@ -44,6 +44,11 @@ DRONE = register(
             "robot": {"cross": ((5.0, 0.0), (5.0, 10.0))},
             "human": {"cross": ((0.0, 5.0), (10.0, 5.0))},
         },
+        # The drone may back off along its path (negative speeds): that is how it yields.
+        maneuver_speeds={
+            "robot": (-0.8, -0.4, 0.0, 0.4, 0.8, 1.2, 1.5),
+            "human": (0.0, 0.3, 0.6, 0.9, 1.2, 1.5, 1.8),
+        },
         choices={
             "yield": "Stop and let the drone cross first",
             "pass": "Keep walking and cross before the drone",

@@ -4,7 +4,7 @@ from math import pi
 
 from server.sim.geometry import Shape
 from server.sim.scenarios.base import LaneMark, Scenario, register
-from server.sim.scenarios.cars import CAR, CLIP_STEPS, DT, PPM, STEPS, WORLD
+from server.sim.scenarios.cars import CAR, CAR_SPEEDS, CLIP_STEPS, DT, PPM, STEPS, WORLD
 
 UP = pi / 2
 
@@ -40,6 +40,7 @@ HIGHWAY = register(
                 "other_lane": ((65.0, 0.0), (65.0, 120.0)),
             },
         },
+        maneuver_speeds=CAR_SPEEDS,
         choices={
             "yield": "Slow down and stay behind the autonomous car",
             "pass": "Change lanes and pass the autonomous car",

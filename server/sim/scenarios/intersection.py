@@ -4,7 +4,7 @@ from math import pi
 
 from server.sim.geometry import Shape
 from server.sim.scenarios.base import LaneMark, Scenario, register
-from server.sim.scenarios.cars import CAR, CLIP_STEPS, DT, PPM, STEPS, WORLD
+from server.sim.scenarios.cars import CAR, CAR_SPEEDS, CLIP_STEPS, DT, PPM, STEPS, WORLD
 
 INTERSECTION = register(
     "intersection",
@@ -34,6 +34,7 @@ INTERSECTION = register(
             "robot": {"east": ((0.0, 55.0), (120.0, 55.0))},
             "human": {"north": ((65.0, 0.0), (65.0, 120.0))},
         },
+        maneuver_speeds=CAR_SPEEDS,
         choices={
             "yield": "Wait for the autonomous car to cross first",
             "pass": "Drive through the intersection before the autonomous car",

@@ -9,7 +9,7 @@ from math import pi
 
 from server.sim.geometry import Shape
 from server.sim.scenarios.base import LaneMark, Scenario, arc, register
-from server.sim.scenarios.cars import CAR, CLIP_STEPS, DT, PPM, STEPS, WORLD
+from server.sim.scenarios.cars import CAR, CAR_SPEEDS, CLIP_STEPS, DT, PPM, STEPS, WORLD
 
 CENTER = (60.0, 60.0)
 R_IN, R_OUT, R_DRIVE = 15.0, 45.0, 30.0
@@ -55,6 +55,7 @@ ROUNDABOUT = register(
                 + ((65.0, 100.0), (65.0, 120.0)),
             },
         },
+        maneuver_speeds=CAR_SPEEDS,
         choices={
             "yield": "Slow down and let the autonomous car enter first",
             "pass": "Keep going and drive past before the autonomous car enters",

@@ -1,0 +1,114 @@
+"""Manoeuvres as action sequences: route tracking for many candidates at once.
+
+A manoeuvre is a route (a polyline of the scenario) and a target speed. Since
+each agent's dynamics do not depend on the other agent, tracking a route is
+an open-loop action sequence once it has been rolled out from the current
+state; planners enumerate and pair such sequences.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from server.sim import dynamics
+from server.sim.agents import AgentSpec
+from server.sim.fastmath import clip, norm2, sincos
+
+
+class RouteSet:
+    """Routes resampled every ``spacing`` metres of arc length and padded to one length.
+
+    ``points`` is ``(R, P, 2)``; a route shorter than the longest repeats its
+    end point. Projecting onto a route is then a nearest-sample search and
+    looking ahead an index offset: a handful of numpy calls per step, which
+    is what a planning step's budget allows.
+    """
+
+    def __init__(self, routes: list[np.ndarray], spacing: float = 0.5) -> None:
+        self.routes = [np.asarray(r, dtype=float) for r in routes]
+        self.spacing = spacing
+        dense = []
+        for r in self.routes:
+            seg = np.diff(r, axis=0)
+            cum = np.concatenate([[0.0], np.cumsum(norm2(seg))])
+            s = np.append(np.arange(0.0, cum[-1], spacing), cum[-1])
+            dense.append(np.stack([np.interp(s, cum, r[:, 0]), np.interp(s, cum, r[:, 1])], -1))
+        longest = max(len(d) for d in dense)
+        self.points = np.stack(
+            [np.concatenate([d, np.repeat(d[-1:], longest - len(d), axis=0)]) for d in dense]
+        )
+
+    @classmethod
+    def concat(cls, a: RouteSet, b: RouteSet) -> RouteSet:
+        """The routes of ``a`` followed by those of ``b`` (indices of ``b`` shift by ``len(a)``)."""
+        return cls([*a.routes, *b.routes], a.spacing)
+
+    def select(self, idx: np.ndarray) -> _Selected:
+        """The routes of ``K`` manoeuvres, gathered once for a whole rollout."""
+        return _Selected(self.points[np.asarray(idx)], self.spacing)
+
+
+class _Selected:
+    """Per-manoeuvre route samples ``(K, P, 2)``, so each tracking step gathers nothing big."""
+
+    def __init__(self, points: np.ndarray, spacing: float) -> None:
+        self.points = points
+        self.spacing = spacing
+        self.rows = np.arange(points.shape[0])
+
+    def lookahead_points(self, pos: np.ndarray, ahead: float) -> np.ndarray:
+        """Points ``(K, 2)`` about ``ahead`` metres past each position's nearest route sample."""
+        gap = self.points - pos[:, None, :]
+        nearest = (gap * gap).sum(-1).argmin(axis=1)
+        j = np.minimum(nearest + round(ahead / self.spacing), self.points.shape[1] - 1)
+        return self.points[self.rows, j]
+
+
+def track(
+    spec: AgentSpec,
+    start: np.ndarray,
+    routes: RouteSet,
+    route_idx: np.ndarray,
+    speeds: np.ndarray,
+    horizon: int,
+    dt: float,
+    lookahead: float = 8.0,
+    speed_gain: float = 2.0,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Roll out ``K`` route-tracking manoeuvres of one agent from one start state.
+
+    Parameters
+    ----------
+    start : (4,) the agent's current state, or (K, 4) one per manoeuvre.
+    route_idx : (K,) route of each manoeuvre (index into ``routes``).
+    speeds : (K,) target speed of each manoeuvre, or (K, horizon) speed profiles.
+
+    Returns
+    -------
+    controls : (K, horizon, 2) the action sequences.
+    states : (K, horizon + 1, 4) the trajectories they produce.
+    """
+    k = len(route_idx)
+    speeds = np.broadcast_to(np.asarray(speeds, float).reshape(k, -1), (k, horizon))
+    states = np.empty((k, horizon + 1, 4))
+    controls = np.empty((k, horizon, 2))
+    states[:, 0] = start
+    selected = routes.select(route_idx)
+    for t in range(horizon):
+        s = states[:, t]
+        target = selected.lookahead_points(s[:, :2], lookahead)
+        to = target - s[:, :2]
+        dist = np.maximum(norm2(to), 1e-9)
+        if spec.kind == "car":
+            sin_h, cos_h = sincos(s[:, 2])
+            # sin of the bearing to the target relative to the heading, without atan2.
+            sin_alpha = (cos_h * to[:, 1] - sin_h * to[:, 0]) / dist
+            sin_beta = clip(sin_alpha * spec.length / dist, -1.0, 1.0)  # kappa * lr
+            tan_beta = sin_beta / np.sqrt(1.0 - sin_beta * sin_beta + 1e-300)
+            controls[:, t, 0] = np.arctan(2.0 * tan_beta)
+            controls[:, t, 1] = speed_gain * (speeds[:, t] - s[:, 3])
+        else:
+            desired = to / dist[:, None] * speeds[:, t, None]
+            controls[:, t] = speed_gain * (desired - s[:, 2:])
+        states[:, t + 1] = dynamics.step(s, controls[:, t], dt, spec)
+    return controls, states
