@@ -54,13 +54,19 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from bench.sim import run
 
         result = run(batch=args.batch, steps=args.steps, baseline_worlds=args.baseline_worlds)
+    elif args.target == "planner":
+        from bench.planner import run as run_planner
+
+        result = run_planner(states=args.states, progress=not args.json or sys.stderr.isatty())
     else:  # argparse's choices keep anything else out
         raise AssertionError(args.target)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
-        for key, value in result.items():
-            print(f"{key:<32}{value}")
+        for row in result if isinstance(result, list) else [result]:
+            for key, value in row.items():
+                print(f"{key:<32}{value}")
+            print()
     return 0
 
 
@@ -88,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser(
         "bench", help="run a benchmark against its baseline, measured in the same run"
     )
-    bench.add_argument("target", choices=["sim"], help="what to benchmark")
+    bench.add_argument("target", choices=["sim", "planner"], help="what to benchmark")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument(
         "--batch", type=int, default=8192, help="worlds stepped at once (default 8192)"
@@ -96,6 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--steps", type=int, default=100, help="steps per world (default 100)")
     bench.add_argument(
         "--baseline-worlds", type=int, default=200, help="worlds run by the object-per-car baseline"
+    )
+    bench.add_argument(
+        "--states", type=int, default=12, help="planner: sampled states per scenario (default 12)"
     )
     bench.set_defaults(func=_cmd_bench)
     return parser

@@ -1,0 +1,137 @@
+"""Planner parameters: documented defaults, settable per study condition."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Literal
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Every tunable of the four robot planners.
+
+    Solving eq. (1)
+        horizon : plan length in planning steps (default 15).
+        plan_dt : planning step in seconds, a whole multiple of the scenario's
+            step (default 0.2 s: a 3 s look-ahead; the robot still replans at
+            every control step and executes the first action).
+        follower : ``"best"`` (the human model best-responds, eq. 1) or
+            ``"softmax"`` (noisy-rational, weights ``exp(follower_beta * R_H)``).
+        collision_margin : metres each body is grown by when the planner
+            checks contact, covering what happens between planning steps.
+        robot_off_road_penalty : planner-internal cost per planning step the
+            robot's centre is off the road (not part of any score).
+        human_reaction_time : seconds the human model keeps its current speed
+            before it can respond (default 0.4 s). Without it the model's human
+            can always brake at the last instant, so a robot that assumes it
+            will would only give way once contact can no longer be avoided.
+        ce_iterations, ce_samples, ce_elites, ce_knots, ce_std : cross-entropy
+            refinement around the best enumerated plan; perturbations are
+            piecewise-linear through ``ce_knots`` knots with per-control
+            standard deviations ``ce_std`` (steering rad, acceleration m/s^2;
+            for the drone both are m/s^2), halved each iteration.
+
+    Noise (eq. 2)
+        noise_std : per-control standard deviations, Sigma = diag(noise_std**2).
+        noise_delta : threshold delta on the predicted per-step robot reward;
+            the default -10 means "no predicted collision".
+        noise_probability : required probability that every predicted step
+            stays at or above delta.
+        noise_samples : draws used to estimate that probability at each scale.
+        noise_shrink, noise_max_shrinks : Sigma is scaled by ``noise_shrink**2``
+            up to this many times; after that the plan is used without noise.
+
+    State Entropy (eq. 3)
+        state_lambda : weight of log(distance to the nearest past trajectory).
+        buffer_size : past interactions kept (oldest dropped first).
+        state_eps : added inside the log so an identical trajectory is finite.
+
+    Belief Entropy (eqs. 4-5)
+        belief_lambda : weight of the entropy of the human's next belief.
+        belief_beta : rationality in b <- b * exp(beta * R_R^theta(xi)).
+        coop_radius, aggressive_radius : the coordination hypotheses: a
+            cooperative robot is penalised (-10 a step) whenever the bodies
+            come within coop_radius, an aggressive one only within
+            aggressive_radius.
+        belief_prior : initial (cooperative, aggressive) belief.
+    """
+
+    horizon: int = 15
+    plan_dt: float = 0.2
+    follower: Literal["best", "softmax"] = "best"
+    follower_beta: float = 1.0
+    collision_margin: float = 0.5
+    robot_off_road_penalty: float = 10.0
+    human_reaction_time: float = 0.4
+    ce_iterations: int = 2
+    ce_samples: int = 24
+    ce_elites: int = 6
+    ce_knots: int = 3
+    ce_std: tuple[float, float] = (0.15, 1.0)
+
+    noise_std: tuple[float, float] = (0.05, 1.0)
+    noise_delta: float = -10.0
+    noise_probability: float = 0.9
+    noise_samples: int = 64
+    noise_shrink: float = 0.5
+    noise_max_shrinks: int = 4
+
+    state_lambda: float = 2.0
+    buffer_size: int = 10
+    state_eps: float = 1e-3
+
+    belief_lambda: float = 20.0
+    belief_beta: float = 1.0
+    coop_radius: float = 5.0
+    aggressive_radius: float = 1.0
+    belief_prior: tuple[float, float] = (0.5, 0.5)
+
+    def __post_init__(self) -> None:
+        problems = []
+        for name in ("horizon", "ce_samples", "ce_knots", "noise_samples", "buffer_size"):
+            if getattr(self, name) < 1:
+                problems.append(f"{name} must be at least 1")
+        for name in ("ce_iterations", "noise_max_shrinks", "ce_elites"):
+            if getattr(self, name) < 0:
+                problems.append(f"{name} must be >= 0")
+        if self.ce_elites > self.ce_samples:
+            problems.append("ce_elites must not exceed ce_samples")
+        for name in ("plan_dt", "follower_beta", "belief_beta", "state_eps"):
+            if getattr(self, name) <= 0:
+                problems.append(f"{name} must be positive")
+        for name in (
+            "collision_margin", "state_lambda", "belief_lambda", "robot_off_road_penalty",
+            "human_reaction_time",
+        ):  # fmt: skip
+            if getattr(self, name) < 0:
+                problems.append(f"{name} must be >= 0")
+        if self.follower not in ("best", "softmax"):
+            problems.append("follower must be 'best' or 'softmax'")
+        if not 0.0 <= self.noise_probability <= 1.0:
+            problems.append("noise_probability must be in [0, 1]")
+        if not 0.0 < self.noise_shrink < 1.0:
+            problems.append("noise_shrink must be in (0, 1)")
+        if min(self.noise_std) < 0 or min(self.ce_std) < 0:
+            problems.append("standard deviations must be >= 0")
+        if not 0 <= self.aggressive_radius <= self.coop_radius:
+            problems.append("need 0 <= aggressive_radius <= coop_radius")
+        if min(self.belief_prior) <= 0:
+            problems.append("belief_prior entries must be positive")
+        if problems:
+            raise ValueError("; ".join(problems))
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> PlannerConfig:
+        """Build from a study condition's parameters; unknown names are refused."""
+        known = {f.name: f for f in fields(cls)}
+        unknown = sorted(set(data) - set(known))
+        if unknown:
+            raise ValueError(f"unknown planner parameters: {', '.join(unknown)}")
+        values = {
+            k: tuple(float(x) for x in v) if isinstance(v, list | tuple) else v
+            for k, v in data.items()
+        }
+        return cls(**values)

@@ -1,0 +1,55 @@
+"""State Entropy (eq. 3): reward + lambda * log(distance to the nearest past trajectory).
+
+The buffer holds the joint positions ``(T + 1, 2, 2)`` of the last
+``buffer_size`` interactions. A candidate's trajectory over the planning
+horizon is compared with each buffered trajectory over the same stretch of
+its interaction (the same time since the start), with the Euclidean norm over
+all steps and both agents; the particle estimate of the entropy is the log
+of the smallest such distance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from server.planners.stackelberg import Memory, Pairs, StackelbergPlanner
+
+
+class StateEntropyPlanner(StackelbergPlanner):
+    name = "state-entropy"
+
+    def initial_memory(self) -> Memory:
+        return {**super().initial_memory(), "buffer": []}
+
+    def end_interaction(self, memory: Memory, states: np.ndarray) -> Memory:
+        mem = super().end_interaction(memory, states)
+        positions = np.asarray(states, dtype=float)[:, :, :2]
+        buffer = [*memory.get("buffer", []), positions.tolist()]
+        mem["buffer"] = buffer[-self.config.buffer_size :]
+        return mem
+
+    def buffer_windows(self, memory: Memory) -> np.ndarray | None:
+        """(B, H + 1, 2, 2) buffered positions over the stretch the current plan covers."""
+        buffer = memory.get("buffer") or []
+        if not buffer:
+            return None
+        past = np.asarray(buffer, dtype=float)  # (B, T + 1, 2, 2)
+        t = int(memory.get("step", 0))
+        idx = np.minimum(t + self.stride * np.arange(self.config.horizon + 1), past.shape[1] - 1)
+        return past[:, idx]
+
+    def novelty(self, pairs: Pairs, memory: Memory) -> np.ndarray | None:
+        """(K, M) distance of each pair's joint trajectory to the nearest buffered one."""
+        windows = self.buffer_windows(memory)
+        if windows is None:
+            return None
+        r = pairs.rollout.robot_states[:, None, :, :2] - windows[None, :, :, 0]  # (K, B, H+1, 2)
+        h = pairs.rollout.human_states[:, None, :, :2] - windows[None, :, :, 1]  # (M, B, H+1, 2)
+        d2 = (r * r).sum(axis=(-1, -2))[:, None, :] + (h * h).sum(axis=(-1, -2))[None, :, :]
+        return np.sqrt(d2.min(axis=-1))
+
+    def robot_bonus(self, pairs: Pairs, memory: Memory) -> np.ndarray | float:
+        dist = self.novelty(pairs, memory)
+        if dist is None or self.config.state_lambda == 0:
+            return 0.0
+        return self.config.state_lambda * np.log(dist + self.config.state_eps)
