@@ -80,7 +80,7 @@ class PlannerConfig:
     buffer_size: int = 10
     state_eps: float = 1e-3
 
-    belief_lambda: float = 20.0
+    belief_lambda: float = 100.0
     belief_beta: float = 1.0
     coop_radius: float = 5.0
     aggressive_radius: float = 1.0

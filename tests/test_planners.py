@@ -1,0 +1,313 @@
+"""The planners against independent searches, hand computations and closed-loop behaviour."""
+
+import dataclasses
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from server import planners
+from server.planners import PlannerConfig, restore_rng
+from server.planners.belief_entropy import entropy
+from server.planners.candidates import ManeuverTable, generate
+from server.sim import dynamics, geometry, scenarios, world
+from server.sim.agents import HUMAN, ROBOT
+from server.sim.outcome import measure
+from server.sim.rollout import rollout_pairs
+
+HIGHWAY = scenarios.get("highway")
+
+
+def _small(sc, speeds=(0.0, 3.5, 8.0)):
+    return dataclasses.replace(sc, maneuver_speeds={"robot": speeds, "human": speeds})
+
+
+@pytest.mark.parametrize("name", ["highway", "intersection", "roundabout", "drone"])
+def test_enumeration_equals_an_exhaustive_bilevel_search(name):
+    base = scenarios.get(name)
+    sc = _small(base, base.maneuver_speeds["robot"][::3])
+    cfg = PlannerConfig(ce_iterations=0, horizon=10)
+    pl = planners.make("stackelberg", sc, cfg)
+    state = sc.sample_initial(np.random.default_rng(3))
+    plan = pl.plan(state, pl.initial_memory(), np.random.default_rng(0))
+
+    # The same manoeuvres, searched pair by pair with the simulator's own pieces.
+    robot, human = generate(pl.model, pl.tables, state, cfg.horizon, pl.human_delay)
+    grow = cfg.collision_margin
+    best = None
+    for k in range(len(robot.controls)):
+        xr = dynamics.rollout(state[ROBOT], robot.controls[k], pl.model.dt, sc.robot)
+        follower = None
+        for m in range(len(human.controls)):
+            xh = dynamics.rollout(state[HUMAN], human.controls[m], pl.model.dt, sc.human)
+            r_r = r_h = 0.0
+            for t in range(1, cfg.horizon + 1):
+                ev = world.evaluate(pl.model, xr[t], xh[t], inflate=grow)
+                r_r += float(ev.robot_reward)
+                r_h += float(ev.human_reward)
+            r_r -= cfg.robot_off_road_penalty * float((~world.on_road(pl.model, xr[1:])).sum())
+            if follower is None or r_h > follower[0]:
+                follower = (r_h, r_r, m)
+        if best is None or follower[1] > best[0]:
+            best = (follower[1], k, follower[2])
+    _, k_star, m_star = best
+    np.testing.assert_allclose(plan.actions, robot.controls[k_star])
+    assert plan.prediction.label == human.labels[m_star]
+
+
+def _best_responding_human(pl, state, plan):
+    """An idealised human: best-responds over its manoeuvres to the robot's announced plan."""
+    _, human = generate(pl.model, pl.tables, state, pl.config.horizon, 0)
+    pr = rollout_pairs(pl.model, state, plan.actions[None], human.controls)
+    return human.controls[int(pr.human_return[0].argmax())][0]
+
+
+def _drive(pl, start, human_policy, seed=0, steps=None):
+    sc = pl.scenario
+    mem, rng, s = pl.initial_memory(), np.random.default_rng(seed), start
+    traj = [s]
+    for _ in range(steps or sc.steps):
+        plan = pl.plan(s, mem, rng)
+        mem = plan.memory
+        u = np.stack([plan.actions[0], human_policy(pl, s, plan)])
+        s = world.step_worlds(sc, s, u)
+        traj.append(s)
+    return np.array(traj), mem
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_stackelberg_robot_merges_in_front_of_a_best_responding_human_who_slows(seed):
+    pl = planners.make("stackelberg", HIGHWAY)
+    start = HIGHWAY.sample_initial(np.random.default_rng(100 + seed))
+    traj, _ = _drive(pl, start, _best_responding_human, seed)
+    robot, human = traj[:, ROBOT], traj[:, HUMAN]
+    half_width = HIGHWAY.robot.width / 2
+    # The robot's body enters the human's lane (x < 60) while it is ahead of the human ...
+    assert np.any((robot[:, 0] - half_width < 60.0) & (robot[:, 1] > human[:, 1] + 4))
+    # ... and the human, who started at ~4 m/s, slows down for it.
+    assert human[1:, 3].min() < human[0, 3] - 1.5
+    assert not measure(HIGHWAY, traj[None]).collision[0]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_stackelberg_robot_gives_way_to_a_human_who_never_yields(seed):
+    pl = planners.make("stackelberg", HIGHWAY)
+    start = HIGHWAY.sample_initial(np.random.default_rng(100 + seed))
+    traj, _ = _drive(pl, start, lambda pl, s, plan: np.zeros(2), seed)
+    out = measure(HIGHWAY, traj[None])
+    assert not out.collision[0]  # the robot's own -10 collision term makes it give way
+    assert out.first[0] == HUMAN  # the human, keeping its speed, ends ahead
+    np.testing.assert_allclose(traj[:, HUMAN, 3], traj[0, HUMAN, 3])
+
+
+def _close_state():
+    """The human closing fast on the robot in its lane: large noise can make them touch."""
+    return np.array([[55.0, 23.0, np.pi / 2, 2.0], [55.0, 10.0, np.pi / 2, 6.0]])
+
+
+def _constraint_rate(pl, plan, state, draws, rng):
+    ok = 0
+    for _ in range(draws):
+        u = pl.perturb(plan.actions, plan.prediction, state, plan.memory, rng)
+        # Checked independently: roll the executed actions out against the predicted human.
+        xr = dynamics.rollout(state[ROBOT], u, pl.model.dt, pl.model.robot)
+        ev = world.evaluate(
+            pl.model, xr[1:], plan.prediction.human_states[1:], inflate=pl.config.collision_margin
+        )
+        ok += bool((ev.robot_reward >= pl.config.noise_delta).all())
+    return ok / draws
+
+
+def test_noise_keeps_the_safety_constraint_at_the_configured_rate():
+    p = 0.97  # above what the raw noise achieves here, so the constraint binds
+    cfg = PlannerConfig(noise_std=(0.25, 4.0), noise_probability=p, noise_samples=100)
+    pl = planners.make("noise", HIGHWAY, cfg)
+    state = _close_state()
+    plan = pl.plan(state, pl.initial_memory(), np.random.default_rng(0))
+    rate = _constraint_rate(pl, plan, state, 1000, np.random.default_rng(1))
+    assert rate >= p - 3 * np.sqrt(p * (1 - p) / 1000)
+    # Without the constraint the same noise violates it more often: the check binds.
+    loose = planners.make("noise", HIGHWAY, dataclasses.replace(cfg, noise_probability=0.0))
+    assert _constraint_rate(loose, plan, state, 1000, np.random.default_rng(1)) < rate
+    # And noise there is: executed actions differ from the plan.
+    u = pl.perturb(plan.actions, plan.prediction, state, plan.memory, np.random.default_rng(2))
+    assert not np.allclose(u, plan.actions)
+
+
+def test_noise_with_zero_covariance_is_stackelberg():
+    state = HIGHWAY.sample_initial(np.random.default_rng(5))
+    a = planners.make("noise", HIGHWAY, PlannerConfig(noise_std=(0.0, 0.0)))
+    b = planners.make("stackelberg", HIGHWAY)
+    pa = a.plan(state, a.initial_memory(), np.random.default_rng(9))
+    pb = b.plan(state, b.initial_memory(), np.random.default_rng(9))
+    np.testing.assert_array_equal(pa.actions, pb.actions)
+
+
+def _buffer_memory(pl, n=3):
+    """Memory whose buffer holds n past highway interactions with the route-following robot."""
+    mem = pl.initial_memory()
+    for i in range(n):
+        start = HIGHWAY.sample_initial(np.random.default_rng(50 + i))
+        traj, _ = _drive(
+            planners.make("stackelberg", HIGHWAY), start, _best_responding_human, i, steps=40
+        )
+        mem = pl.end_interaction(mem, traj)
+    return mem
+
+
+def test_state_entropy_with_an_empty_buffer_is_stackelberg():
+    state = HIGHWAY.sample_initial(np.random.default_rng(5))
+    a = planners.make("state-entropy", HIGHWAY)
+    b = planners.make("stackelberg", HIGHWAY)
+    pa = a.plan(state, a.initial_memory(), np.random.default_rng(9))
+    pb = b.plan(state, b.initial_memory(), np.random.default_rng(9))
+    np.testing.assert_array_equal(pa.actions, pb.actions)
+    assert pa.prediction.label == pb.prediction.label
+
+
+def test_state_entropy_moves_monotonically_away_from_the_buffer_as_lambda_grows():
+    base = planners.make("state-entropy", HIGHWAY, PlannerConfig(ce_iterations=0))
+    mem = _buffer_memory(base)
+    assert len(mem["buffer"]) == 3
+    state = HIGHWAY.sample_initial(np.random.default_rng(77))
+    distances = []
+    for lam in (0.0, 1.0, 4.0, 16.0, 64.0):
+        pl = planners.make(
+            "state-entropy", HIGHWAY, PlannerConfig(ce_iterations=0, state_lambda=lam)
+        )
+        plan = pl.plan(state, mem, np.random.default_rng(0))
+        # Distance of the chosen joint trajectory to the nearest buffered one, over the same window.
+        past = np.asarray(mem["buffer"])
+        idx = np.minimum(pl.stride * np.arange(pl.config.horizon + 1), past.shape[1] - 1)
+        mine = np.stack(
+            [plan.prediction.robot_states[:, :2], plan.prediction.human_states[:, :2]], 1
+        )
+        distances.append(min(np.linalg.norm(mine - p[idx]) for p in past))
+    assert all(b >= a - 1e-9 for a, b in itertools.pairwise(distances))
+    assert distances[-1] > distances[0]
+
+
+def test_state_entropy_buffer_is_bounded():
+    pl = planners.make("state-entropy", HIGHWAY, PlannerConfig(buffer_size=2))
+    mem = pl.initial_memory()
+    for i in range(4):
+        mem = pl.end_interaction(mem, np.full((11, 2, 4), float(i)))
+    assert [b[0][0][0] for b in mem["buffer"]] == [2.0, 3.0]
+
+
+def test_belief_update_matches_eq4_by_hand():
+    cfg = PlannerConfig(belief_beta=0.05, coop_radius=5.0, aggressive_radius=1.0)
+    pl = planners.make("belief-entropy", HIGHWAY, cfg)
+    rng = np.random.default_rng(4)
+    # The human drives past the robot: a few steps within 5 m, none within 1 m.
+    t = np.arange(31)
+    robot = np.column_stack(
+        [np.full(31, 65.0), 30 + 1.0 * 0.1 * t, np.full(31, np.pi / 2), np.ones(31)]
+    )
+    speed = 4 + rng.uniform(0, 1, 31)
+    human = np.column_stack(
+        [np.full(31, 56.5), 20 + np.cumsum(speed) * 0.1, np.full(31, np.pi / 2), speed]
+    )
+    states = np.stack([robot, human], axis=1)
+    returns = []
+    for radius in (5.0, 1.0):
+        total = 0.0
+        for s in states:
+            g = radius / 2  # "within r": the bodies grown by r/2 on every side overlap
+            near = geometry.boxes_overlap(
+                s[0, :2], s[0, 2], 8 + 2 * g, 4 + 2 * g, s[1, :2], s[1, 2], 8 + 2 * g, 4 + 2 * g
+            )
+            total += -s[1, 3] - 10.0 * float(near)
+        returns.append(total)
+    assert returns[0] < returns[1]  # close passes count against the cooperative hypothesis
+    prior = np.array([0.5, 0.5])
+    expected = prior * np.exp(0.05 * np.array(returns))
+    expected /= expected.sum()
+    mem = pl.end_interaction(pl.initial_memory(), states)
+    np.testing.assert_allclose(pl.belief(mem), expected, rtol=1e-12)
+    # A second interaction multiplies in again (eq. 4 is a running product).
+    mem2 = pl.end_interaction(mem, states)
+    again = expected * np.exp(0.05 * np.array(returns))
+    np.testing.assert_allclose(pl.belief(mem2), again / again.sum(), rtol=1e-12)
+
+
+def _belief_run(lam, interactions=10, steps=30):
+    sc = dataclasses.replace(HIGHWAY, steps=steps, clip_steps=10)
+    cfg = PlannerConfig(belief_lambda=lam)
+    pl = planners.make("belief-entropy", sc, cfg)
+    mem, rng = pl.initial_memory(), np.random.default_rng(0)
+    human_log_b = np.asarray(mem["log_belief"])
+    entropies = []
+
+    def believer(pl, s, plan):
+        # Best-responds to the expected robot reaction under its own belief (eq. 4 updated).
+        _, human = generate(pl.model, pl.tables, s, cfg.horizon, 0)
+        pr = rollout_pairs(pl.model, s, plan.actions[None], human.controls)
+        p_aggressive = np.exp(human_log_b)[1]
+        value = pr.human_return[0] + 100 * (1 - p_aggressive) * pr.collision[0].sum(-1)
+        return human.controls[int(value.argmax())][0]
+
+    for i in range(interactions):
+        start = sc.sample_initial(np.random.default_rng(1000 + i))
+        traj = [start]
+        s = start
+        for _ in range(steps):
+            plan = pl.plan(s, mem, rng)
+            mem = plan.memory
+            s = world.step_worlds(sc, s, np.stack([plan.actions[0], believer(pl, s, plan)]))
+            traj.append(s)
+        mem = pl.end_interaction(mem, np.array(traj))
+        human_log_b = np.asarray(mem["log_belief"])  # the human updates its belief by eq. 4
+        entropies.append(float(entropy(human_log_b)))
+    return np.array(entropies)
+
+
+def test_belief_entropy_keeps_the_humans_belief_more_uncertain():
+    plain, entropic = _belief_run(0.0), _belief_run(100.0)
+    assert entropic.mean() > plain.mean()
+    assert entropic[0] > 0.5 > plain[0]
+
+
+@pytest.mark.parametrize("name", planners.names())
+def test_same_seed_same_memory_same_plans_and_memory_survives_json(name):
+    pl = planners.make(name, HIGHWAY)
+    start = HIGHWAY.sample_initial(np.random.default_rng(8))
+
+    def sequence(mem, s, steps, rng):
+        out = []
+        for _ in range(steps):
+            plan = pl.plan(s, mem, rng)
+            mem = plan.memory
+            out.append(plan.actions)
+            s = world.step_worlds(HIGHWAY, s, np.stack([plan.actions[0], [0.0, 0.5]]))
+        return out, mem, s
+
+    a, mem_a, s_a = sequence(pl.initial_memory(), start, 6, np.random.default_rng(1))
+    b, _, _ = sequence(pl.initial_memory(), start, 6, np.random.default_rng(1))
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+    # Mid-sequence: the memory goes through JSON (as the store keeps it) and the generator is
+    # restored from it; the continuation is identical to continuing in process.
+    mem_a = (
+        pl.end_interaction(mem_a, np.zeros((7, 2, 4)) + start) if name == "state-entropy" else mem_a
+    )
+    stored = json.loads(json.dumps(mem_a))
+    cont_a, _, _ = sequence(mem_a, s_a, 4, restore_rng(mem_a))
+    cont_b, _, _ = sequence(stored, s_a, 4, restore_rng(stored))
+    for x, y in zip(cont_a, cont_b, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_config_is_validated_and_settable_from_a_condition():
+    cfg = PlannerConfig.from_dict({"horizon": 10, "noise_std": [0.1, 0.5], "belief_beta": 0.5})
+    assert cfg.horizon == 10 and cfg.noise_std == (0.1, 0.5)
+    with pytest.raises(ValueError, match="unknown planner parameters: horizn"):
+        PlannerConfig.from_dict({"horizn": 10})
+    with pytest.raises(ValueError, match="noise_probability must be in"):
+        PlannerConfig(noise_probability=1.5)
+    with pytest.raises(ValueError, match="whole multiple"):
+        planners.make("stackelberg", HIGHWAY, PlannerConfig(plan_dt=0.25))
+    with pytest.raises(KeyError, match="unknown planner 'greedy'"):
+        planners.make("greedy", HIGHWAY)
+    assert ManeuverTable.of(HIGHWAY, "human").labels[0] == "own_lane@0"
