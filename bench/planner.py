@@ -18,7 +18,7 @@ import numpy as np
 from tqdm import tqdm
 
 from server import planners
-from server.planners.candidates import ManeuverTable, generate
+from server.planners.candidates import ManeuverTables, generate
 from server.planners.reference import ReferencePlanner
 from server.planners.stackelberg import StackelbergPlanner, _control_bounds
 from server.sim import dynamics, scenarios
@@ -34,15 +34,7 @@ class CommonEvaluator:
         self.planner = planner
         sc = planner.scenario
         spec = sc.human
-        top = spec.max_speed
-        dense = dict(sc.maneuver_speeds)
-        dense["human"] = tuple(np.linspace(0.0, top, 17))
-        import dataclasses
-
-        self.tables = (
-            ManeuverTable.of(sc, "robot"),
-            ManeuverTable.of(dataclasses.replace(sc, maneuver_speeds=dense), "human"),
-        )
+        self.tables = ManeuverTables.of(sc, tuple(np.linspace(0.0, spec.max_speed, 17)))
         lo, hi = _control_bounds(spec)
         g0, g1 = np.linspace(lo[0], hi[0], 5), np.linspace(lo[1], hi[1], 5)
         self.constant = np.stack(np.meshgrid(g0, g1, indexing="ij"), -1).reshape(-1, 1, 2)

@@ -107,9 +107,10 @@ def _close_state():
 
 
 def _constraint_rate(pl, plan, state, draws, rng):
+    planned = np.asarray(plan.memory["prev"])  # the noise-free Stackelberg plan
     ok = 0
     for _ in range(draws):
-        u = pl.perturb(plan.actions, plan.prediction, state, plan.memory, rng)
+        u = pl.perturb(planned, plan.prediction, state, plan.memory, rng)
         # Checked independently: roll the executed actions out against the predicted human.
         xr = dynamics.rollout(state[ROBOT], u, pl.model.dt, pl.model.robot)
         ev = world.evaluate(
@@ -120,19 +121,22 @@ def _constraint_rate(pl, plan, state, draws, rng):
 
 
 def test_noise_keeps_the_safety_constraint_at_the_configured_rate():
-    p = 0.97  # above what the raw noise achieves here, so the constraint binds
-    cfg = PlannerConfig(noise_std=(0.25, 4.0), noise_probability=p, noise_samples=100)
-    pl = planners.make("noise", HIGHWAY, cfg)
+    cfg = PlannerConfig(noise_std=(0.25, 4.0), noise_probability=0.0, noise_samples=100)
+    loose = planners.make("noise", HIGHWAY, cfg)
     state = _close_state()
-    plan = pl.plan(state, pl.initial_memory(), np.random.default_rng(0))
+    plan = loose.plan(state, loose.initial_memory(), np.random.default_rng(0))
+    raw = _constraint_rate(loose, plan, state, 1000, np.random.default_rng(1))
+    assert raw < 0.98  # here unconstrained noise does break the constraint now and then
+    # Ask for more than the raw noise achieves, so the constraint binds.
+    p = raw + (1.0 - raw) / 2
+    pl = planners.make("noise", HIGHWAY, dataclasses.replace(cfg, noise_probability=p))
     rate = _constraint_rate(pl, plan, state, 1000, np.random.default_rng(1))
     assert rate >= p - 3 * np.sqrt(p * (1 - p) / 1000)
-    # Without the constraint the same noise violates it more often: the check binds.
-    loose = planners.make("noise", HIGHWAY, dataclasses.replace(cfg, noise_probability=0.0))
-    assert _constraint_rate(loose, plan, state, 1000, np.random.default_rng(1)) < rate
+    assert rate > raw
     # And noise there is: executed actions differ from the plan.
-    u = pl.perturb(plan.actions, plan.prediction, state, plan.memory, np.random.default_rng(2))
-    assert not np.allclose(u, plan.actions)
+    planned = np.asarray(plan.memory["prev"])
+    u = pl.perturb(planned, plan.prediction, state, plan.memory, np.random.default_rng(2))
+    assert not np.allclose(u, planned)
 
 
 def test_noise_with_zero_covariance_is_stackelberg():
@@ -311,3 +315,27 @@ def test_config_is_validated_and_settable_from_a_condition():
     with pytest.raises(KeyError, match="unknown planner 'greedy'"):
         planners.make("greedy", HIGHWAY)
     assert ManeuverTable.of(HIGHWAY, "human").labels[0] == "own_lane@0"
+
+
+def test_noisy_rational_follower_tends_to_the_best_response_as_beta_grows():
+    state = HIGHWAY.sample_initial(np.random.default_rng(12))
+    best = planners.make("stackelberg", HIGHWAY, PlannerConfig(ce_iterations=0))
+    sharp = planners.make(
+        "stackelberg",
+        HIGHWAY,
+        PlannerConfig(ce_iterations=0, follower="softmax", follower_beta=1e6),
+    )
+    pa = best.plan(state, best.initial_memory(), np.random.default_rng(0))
+    pb = sharp.plan(state, sharp.initial_memory(), np.random.default_rng(0))
+    np.testing.assert_array_equal(pa.actions, pb.actions)
+    # A barely rational follower averages over the human's options, so the value differs.
+    robot, human = generate(best.model, best.tables, state, best.config.horizon, best.human_delay)
+    pairs = best.score(robot.states, human)
+    v_best, _ = best.leader_values(pairs, best.initial_memory())
+    vague = planners.make(
+        "stackelberg", HIGHWAY, PlannerConfig(follower="softmax", follower_beta=1e-7)
+    )
+    v_vague, _ = vague.leader_values(pairs, vague.initial_memory())
+    j_r = pairs.rollout.robot_return - 10.0 * pairs.robot_off_road.sum(-1)[:, None]
+    np.testing.assert_allclose(v_vague, j_r.mean(axis=1), rtol=1e-2, atol=1e-2)
+    assert not np.allclose(v_vague, v_best)

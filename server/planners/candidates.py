@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,30 @@ class ManeuverTable:
 
 
 @dataclass(frozen=True)
+class ManeuverTables:
+    """Both agents' tables, plus their routes joined for one batched tracking call."""
+
+    robot: ManeuverTable
+    human: ManeuverTable
+    joint_routes: RouteSet
+    joint_idx: np.ndarray
+
+    @classmethod
+    def of(
+        cls, scenario: Scenario, human_speeds: tuple[float, ...] | None = None
+    ) -> ManeuverTables:
+        robot = ManeuverTable.of(scenario, "robot")
+        if human_speeds is not None:
+            scenario = dataclasses.replace(
+                scenario, maneuver_speeds={**scenario.maneuver_speeds, "human": human_speeds}
+            )
+        human = ManeuverTable.of(scenario, "human")
+        joint = RouteSet.concat(robot.routes, human.routes)
+        idx = np.concatenate([robot.route_idx, human.route_idx + len(robot.routes.points)])
+        return cls(robot, human, joint, idx)
+
+
+@dataclass(frozen=True)
 class Candidates:
     """``K`` action sequences of one agent and the trajectories they produce.
 
@@ -47,7 +72,7 @@ class Candidates:
 
 def generate(
     model: Scenario,
-    tables: tuple[ManeuverTable, ManeuverTable],
+    tables: ManeuverTables,
     state: np.ndarray,
     horizon: int,
     human_delay: int = 0,
@@ -60,14 +85,13 @@ def generate(
     and bounds, one batched call tracks both sets (per-call numpy overhead,
     not arithmetic, is what a planning step costs at these batch sizes).
     """
-    robot_t, human_t = tables
+    robot_t, human_t = tables.robot, tables.human
     robot_speeds = np.repeat(robot_t.speeds[:, None], horizon, axis=1)
     human_speeds = np.repeat(human_t.speeds[:, None], horizon, axis=1)
     human_speeds[:, :human_delay] = _speed(state[HUMAN], model.human)
     if model.robot == model.human:
-        routes = RouteSet.concat(robot_t.routes, human_t.routes)
+        routes, idx = tables.joint_routes, tables.joint_idx
         k = len(robot_t.route_idx)
-        idx = np.concatenate([robot_t.route_idx, human_t.route_idx + len(robot_t.routes.points)])
         start = np.concatenate(
             [np.repeat(state[None, ROBOT], k, 0), np.repeat(state[None, HUMAN], len(idx) - k, 0)]
         )

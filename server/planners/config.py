@@ -11,9 +11,9 @@ class PlannerConfig:
     """Every tunable of the four robot planners.
 
     Solving eq. (1)
-        horizon : plan length in planning steps (default 15).
+        horizon : plan length in planning steps (default 10).
         plan_dt : planning step in seconds, a whole multiple of the scenario's
-            step (default 0.2 s: a 3 s look-ahead; the robot still replans at
+            step (default 0.3 s: a 3 s look-ahead; the robot still replans at
             every control step and executes the first action).
         follower : ``"best"`` (the human model best-responds, eq. 1) or
             ``"softmax"`` (noisy-rational, weights ``exp(follower_beta * R_H)``).
@@ -22,9 +22,10 @@ class PlannerConfig:
         robot_off_road_penalty : planner-internal cost per planning step the
             robot's centre is off the road (not part of any score).
         human_reaction_time : seconds the human model keeps its current speed
-            before it can respond (default 0.4 s). Without it the model's human
-            can always brake at the last instant, so a robot that assumes it
-            will would only give way once contact can no longer be avoided.
+            before it can respond (default 0.3 s, one planning step). Without
+            it the model's human can always brake at the last instant, so a
+            robot that assumes it will gives way only once contact can no
+            longer be avoided.
         ce_iterations, ce_samples, ce_elites, ce_knots, ce_std : cross-entropy
             refinement around the best enumerated plan; perturbations are
             piecewise-linear through ``ce_knots`` knots with per-control
@@ -56,13 +57,13 @@ class PlannerConfig:
         belief_prior : initial (cooperative, aggressive) belief.
     """
 
-    horizon: int = 15
-    plan_dt: float = 0.2
+    horizon: int = 10
+    plan_dt: float = 0.3
     follower: Literal["best", "softmax"] = "best"
     follower_beta: float = 1.0
     collision_margin: float = 0.5
     robot_off_road_penalty: float = 10.0
-    human_reaction_time: float = 0.4
+    human_reaction_time: float = 0.3
     ce_iterations: int = 2
     ce_samples: int = 24
     ce_elites: int = 6

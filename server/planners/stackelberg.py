@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from server.planners.candidates import Candidates, ManeuverTable, generate
+from server.planners.candidates import Candidates, ManeuverTables, generate
 from server.planners.config import PlannerConfig
 from server.sim import dynamics
 from server.sim.agents import ROBOT
@@ -111,7 +111,7 @@ class StackelbergPlanner:
             )
         # The planner's model of the world: the same scenario at the planning step.
         self.model = dataclasses.replace(scenario, dt=self.config.plan_dt)
-        self.tables = (ManeuverTable.of(scenario, "robot"), ManeuverTable.of(scenario, "human"))
+        self.tables = ManeuverTables.of(scenario)
         self.human_delay = min(
             round(self.config.human_reaction_time / self.config.plan_dt), self.config.horizon
         )

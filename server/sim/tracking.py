@@ -49,18 +49,34 @@ class RouteSet:
 
 
 class _Selected:
-    """Per-manoeuvre route samples ``(K, P, 2)``, so each tracking step gathers nothing big."""
+    """Per-manoeuvre route samples ``(K, P, 2)`` and where each manoeuvre is along its route.
 
-    def __init__(self, points: np.ndarray, spacing: float) -> None:
+    The first look-up searches every sample; later ones search a window
+    around the last nearest sample, wide enough for ``window_m`` metres of
+    travel between look-ups, which keeps a step's cost independent of the
+    route's length.
+    """
+
+    def __init__(self, points: np.ndarray, spacing: float, window_m: float = 6.0) -> None:
         self.points = points
         self.spacing = spacing
         self.rows = np.arange(points.shape[0])
+        half = int(np.ceil(window_m / spacing))
+        self._offsets = np.arange(-half, half + 1)
+        self._nearest: np.ndarray | None = None
 
     def lookahead_points(self, pos: np.ndarray, ahead: float) -> np.ndarray:
         """Points ``(K, 2)`` about ``ahead`` metres past each position's nearest route sample."""
-        gap = self.points - pos[:, None, :]
-        nearest = (gap * gap).sum(-1).argmin(axis=1)
-        j = np.minimum(nearest + round(ahead / self.spacing), self.points.shape[1] - 1)
+        last = self.points.shape[1] - 1
+        if self._nearest is None:
+            gap = self.points - pos[:, None, :]
+            nearest = (gap * gap).sum(-1).argmin(axis=1)
+        else:
+            cols = np.clip(self._nearest[:, None] + self._offsets, 0, last)
+            gap = self.points[self.rows[:, None], cols] - pos[:, None, :]
+            nearest = cols[self.rows, (gap * gap).sum(-1).argmin(axis=1)]
+        self._nearest = nearest
+        j = np.minimum(nearest + round(ahead / self.spacing), last)
         return self.points[self.rows, j]
 
 
