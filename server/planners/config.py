@@ -21,8 +21,12 @@ class PlannerConfig:
             checks contact, covering what happens between planning steps.
         robot_off_road_penalty : planner-internal cost per planning step the
             robot's centre is off the road (not part of any score).
+        robot_progress_weight : a tie-breaker, per metre the robot travels
+            (default 0.001). When no candidate changes what the human does
+            (nobody near), eq. (1) is indifferent; this keeps the robot
+            driving on instead of taking the first candidate, a stop.
         human_reaction_time : seconds the human model keeps its current speed
-            before it can respond (default 0.3 s, one planning step). Without
+            before it can respond (default 0.6 s, two planning steps). Without
             it the model's human can always brake at the last instant, so a
             robot that assumes it will gives way only once contact can no
             longer be avoided.
@@ -63,7 +67,8 @@ class PlannerConfig:
     follower_beta: float = 1.0
     collision_margin: float = 0.5
     robot_off_road_penalty: float = 10.0
-    human_reaction_time: float = 0.3
+    human_reaction_time: float = 0.6
+    robot_progress_weight: float = 1e-3
     ce_iterations: int = 2
     ce_samples: int = 24
     ce_elites: int = 6
@@ -102,7 +107,7 @@ class PlannerConfig:
                 problems.append(f"{name} must be positive")
         for name in (
             "collision_margin", "state_lambda", "belief_lambda", "robot_off_road_penalty",
-            "human_reaction_time",
+            "human_reaction_time", "robot_progress_weight",
         ):  # fmt: skip
             if getattr(self, name) < 0:
                 problems.append(f"{name} must be >= 0")

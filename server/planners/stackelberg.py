@@ -154,6 +154,11 @@ class StackelbergPlanner:
         )
         return Pairs(rollout, ~on_road(self.model, robot_states[:, 1:]))
 
+    def robot_progress(self, robot_states: np.ndarray) -> np.ndarray:
+        """(K,) metres each robot trajectory ``(K, H + 1, 4)`` covers along its own heading."""
+        step = np.diff(robot_states[:, :, :2], axis=1)
+        return np.sqrt((step * step).sum(-1)).sum(-1)
+
     def leader_values(self, pairs: Pairs, memory: Memory) -> tuple[np.ndarray, np.ndarray]:
         """Robot value (K,) of each candidate under the human model, and its response (K,)."""
         cfg = self.config
@@ -161,6 +166,7 @@ class StackelbergPlanner:
         j_r = (
             pairs.rollout.robot_return
             - cfg.robot_off_road_penalty * pairs.robot_off_road.sum(-1)[:, None]
+            + cfg.robot_progress_weight * self.robot_progress(pairs.rollout.robot_states)[:, None]
             + self.robot_bonus(pairs, memory)
         )
         response = j_h.argmax(axis=1)
