@@ -17,11 +17,11 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: venv
-	$(BIN)/influence demo
+	$(BIN)/influence serve
 
 lint: venv
-	$(BIN)/ruff check server analysis bench tests
-	$(BIN)/ruff format --check server analysis bench tests
+	$(BIN)/ruff check server analysis bench tests migrations
+	$(BIN)/ruff format --check server analysis bench tests migrations
 
 test: venv lint
 	$(BIN)/python -m pytest

@@ -9,6 +9,8 @@ from collections.abc import Sequence
 
 from server import __version__
 
+DEFAULT_URL = "sqlite:///influence.db"
+
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from server.sim.demo import run_demo
@@ -31,6 +33,29 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             f"{r['first']:>7}{'yes' if r['collision'] else 'no':>10}"
             f"{r['min_distance_m']:>10.2f}{r['robot_reversed_s']:>11.1f}"
         )
+    return 0
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    import uvicorn
+
+    from server.api.app import create_app
+
+    app = create_app(args.db)
+    base = f"http://{args.host}:{args.port}"
+    print(f"influence-study {__version__} serving {args.db}")
+    print(f"demo study participant link: {base}/s/demo")
+    prolific = "PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}"
+    print(f"  Prolific: {base}/s/demo?{prolific}")
+    uvicorn.run(app, host=args.host, port=args.port, log_level="info")
+    return 0
+
+
+def _cmd_migrate(args: argparse.Namespace) -> int:
+    from server.store.db import migrate
+
+    migrate(args.db)
+    print(f"{args.db} is at the newest schema")
     return 0
 
 
@@ -77,6 +102,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"influence-study {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    serve = sub.add_parser("serve", help="migrate the database and serve the studies over HTTP")
+    serve.add_argument("--db", default=DEFAULT_URL, help=f"database URL (default {DEFAULT_URL})")
+    serve.add_argument(
+        "--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)"
+    )
+    serve.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    serve.set_defaults(func=_cmd_serve)
+
+    mig = sub.add_parser("migrate", help="bring a database to the newest schema")
+    mig.add_argument("--db", default=DEFAULT_URL, help=f"database URL (default {DEFAULT_URL})")
+    mig.set_defaults(func=_cmd_migrate)
 
     demo = sub.add_parser(
         "demo", help="simulate one interaction of each scenario and print its outcome"

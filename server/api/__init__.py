@@ -1,0 +1,1 @@
+"""The FastAPI application: participant, experimenter and realtime routes."""

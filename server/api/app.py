@@ -1,0 +1,78 @@
+"""The application factory."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import HTMLResponse, JSONResponse
+
+from server import __version__
+from server.api import participant
+from server.sim import scenarios
+from server.store.db import make_engine, migrate, session_factory, transaction
+from server.store.errors import StoreError
+from server.store.studies import ensure_study
+from server.study.config import StudyConfig
+from server.study.precompute import TrialCache
+
+DEMO = StudyConfig(name="demo", title="Driving with an autonomous car (demo)")
+
+
+def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -> FastAPI:
+    """One app per database: migrates it, makes sure the demo study exists, serves."""
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        if run_migrations:
+            migrate(db_url)
+        if demo:
+            with transaction(app.state.sessions) as session:
+                ensure_study(session, DEMO)
+        yield
+        app.state.trials.shutdown()
+        app.state.engine.dispose()
+
+    app = FastAPI(title="influence-study", version=__version__, lifespan=lifespan)
+    app.state.engine = make_engine(db_url)
+    app.state.sessions = session_factory(app.state.engine)
+    app.state.trials = TrialCache()
+    app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
+
+    @app.exception_handler(StoreError)
+    async def _store_error(_: Request, exc: StoreError) -> JSONResponse:
+        return JSONResponse({"detail": exc.message}, status_code=exc.status)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = [
+            {"field": ".".join(str(p) for p in e["loc"] if p != "body"), "message": e["msg"]}
+            for e in exc.errors()
+        ]
+        detail = "; ".join(f"{e['field']}: {e['message']}" for e in errors)
+        return JSONResponse({"detail": detail, "errors": errors}, status_code=422)
+
+    @app.get("/healthz", include_in_schema=False)
+    def healthz() -> dict[str, str]:
+        return {"status": "ok", "version": __version__}
+
+    @app.get("/", include_in_schema=False, response_class=HTMLResponse)
+    def home() -> str:
+        return (
+            "<!doctype html><html lang='en'><meta charset='utf-8'><title>influence-study</title>"
+            "<h1>influence-study</h1><p><a href='/s/demo'>Take part in the demo study</a></p>"
+            "<p><a href='/docs'>API documentation</a></p></html>"
+        )
+
+    @app.get("/p/{token}", include_in_schema=False, response_class=HTMLResponse)
+    def participant_page(token: str) -> str:
+        # The browser front end replaces this page; until then it points at the JSON API.
+        return (
+            "<!doctype html><html lang='en'><meta charset='utf-8'><title>influence-study</title>"
+            f"<p>Your session: <a href='/api/p/{token}'>/api/p/{token}</a></p></html>"
+        )
+
+    app.include_router(participant.router)
+    return app

@@ -1,0 +1,155 @@
+"""Participant routes: start from a study link, read the current step, and answer it."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, Request
+from fastapi.responses import RedirectResponse
+
+from server.api.schemas import AckBody, AnswerBody, ChoiceBody, ConsentBody, StartBody, State
+from server.sim import scenarios
+from server.store import participants as ops
+from server.store.models import Participant
+from server.study.config import StudyConfig
+from server.study.trial import digest, frames
+
+router = APIRouter()
+
+
+def _content(config: StudyConfig, p: Participant) -> dict[str, Any]:
+    """The words and links the current step shows."""
+    step = p.step
+    kind = step["kind"]
+    if kind == "consent":
+        return {"text": config.consent}
+    if kind == "instructions":
+        return {"text": config.instructions, "settings": config.settings}
+    if kind == "question":
+        q = config.questions[step["index"]]
+        return {"id": q.id, "text": q.text, "options": q.options}
+    if kind == "trial":
+        t = p.schedule[step["index"]]
+        sc = scenarios.get(t["setting"])
+        return {"setting": t["setting"], "choices": sc.choices}
+    if kind == "done":
+        link = {"completed": config.completed, "screened-out": config.screened_out}.get(
+            step["outcome"]
+        )
+        return {"debrief": config.debrief, **(link.model_dump() if link else {})}
+    return {}
+
+
+def _state(request: Request, p: Participant) -> State:
+    factory = request.app.state.sessions
+    with factory() as session:
+        config = ops.config_of(session, p)
+        name = ops.study_name(session, p)
+    return State(token=p.token, study=name, status=p.status, step=p.step, score=p.score,
+                 trials=len(p.schedule), content=_content(config, p))  # fmt: skip
+
+
+@router.get("/s/{study}", include_in_schema=False)
+def study_link(study: str, request: Request) -> RedirectResponse:
+    """The recruitment link: start or resume, then go to the participant's own page."""
+    p, _ = ops.start(request.app.state.sessions, study, dict(request.query_params))
+    return RedirectResponse(f"/p/{p.token}", status_code=303)
+
+
+@router.post("/api/studies/{study}/start", response_model=State)
+def start(study: str, body: StartBody, request: Request) -> State:
+    p, _ = ops.start(request.app.state.sessions, study, body.params)
+    return _state(request, p)
+
+
+@router.get("/api/p/{token}", response_model=State)
+def current(token: str, request: Request) -> State:
+    with request.app.state.sessions() as session:
+        p = ops.load(session, token)
+    return _state(request, p)
+
+
+@router.post("/api/p/{token}/consent", response_model=State)
+def consent(token: str, body: ConsentBody, request: Request) -> State:
+    return _state(
+        request, ops.consent(request.app.state.sessions, token, body.agree, body.request_id)
+    )
+
+
+@router.post("/api/p/{token}/instructions", response_model=State)
+def instructions(token: str, body: AckBody, request: Request) -> State:
+    p = ops.acknowledge_instructions(request.app.state.sessions, token, body.request_id)
+    return _state(request, p)
+
+
+@router.post("/api/p/{token}/answer")
+def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
+    p, correct = ops.answer(
+        request.app.state.sessions, token, body.question, body.answer, body.request_id
+    )
+    return {"correct": correct, "state": _state(request, p).model_dump()}
+
+
+@router.get("/api/p/{token}/trial")
+def trial_clip(token: str, request: Request) -> dict[str, Any]:
+    """The clip of the current trial: frames of the start of the interaction, and its road."""
+    p, spec = ops.current_trial_spec(request.app.state.sessions, token)
+    cache = request.app.state.trials
+    cache.warm(spec)  # both outcomes start simulating while the participant watches
+    clip = cache.clip(spec).result()
+    sc = scenarios.get(spec.setting)
+    index = p.step["index"]
+    return {
+        "trial": index,
+        "of": len(p.schedule),
+        "setting": spec.setting,
+        "interaction": p.schedule[index]["interaction"],
+        "scenario": request.app.state.geometry[spec.setting],
+        "dt": sc.dt,
+        "frames": frames(sc, clip.states),
+        "choices": sc.choices,
+        "score": p.score,
+    }
+
+
+@router.post("/api/p/{token}/choice")
+def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
+    """Commit the participant's choice and return the outcome of the interaction."""
+    factory, cache = request.app.state.sessions, request.app.state.trials
+    with factory() as session:
+        p = ops.load(session, token)
+        replay = ops.find_trial(session, body.request_id)
+        if replay is None:
+            ops.expect_step(p, "trial", index=body.trial, phase="clip")
+            index, picked, spec = body.trial, body.choice, ops.trial_spec(session, p, body.trial)
+        else:  # a repeated request: answer what the first one committed
+            index, picked, spec = (
+                replay.index,
+                replay.choice,
+                ops.trial_spec_before(session, p, replay),
+            )
+    # Simulated outside any transaction (usually already done while the clip played).
+    result = cache.outcome(spec, picked).result()
+    sc = scenarios.get(spec.setting)
+    all_frames = frames(sc, result.states)
+    clip_frames = all_frames[: sc.clip_steps + 1]
+    p, trial = ops.record_choice(
+        factory, token, index, result.choice, body.reaction_ms, body.request_id, spec, result,
+        digest(clip_frames), digest(all_frames),
+    )  # fmt: skip
+    if trial.index + 1 < len(p.schedule):
+        with factory() as session:
+            cache.warm(ops.trial_spec(session, ops.load(session, token), trial.index + 1))
+    return {
+        "trial": trial.index,
+        "choice": trial.choice,
+        "frames": all_frames[sc.clip_steps :],
+        "points": trial.points,
+        "running_score": trial.running_score,
+        "outcome": trial.outcome,
+    }
+
+
+@router.post("/api/p/{token}/next", response_model=State)
+def next_step(token: str, body: AckBody, request: Request) -> State:
+    return _state(request, ops.advance(request.app.state.sessions, token, body.request_id))

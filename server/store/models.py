@@ -1,0 +1,151 @@
+"""The platform's tables (SQLAlchemy 2.0 typed models). Alembic migrations mirror these."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+from typing import Any, ClassVar
+
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    CheckConstraint,
+    DateTime,
+    Float,
+    ForeignKey,
+    Index,
+    Integer,
+    String,
+    Text,
+    UniqueConstraint,
+)
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+
+STUDY_STATES = ("open", "paused", "closed")
+PARTICIPANT_STATUSES = (
+    "started", "consented", "screened-out", "in-progress", "completed", "withdrawn", "timed-out",
+)  # fmt: skip
+
+
+def utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+def _in(column: str, values: tuple[str, ...]) -> str:
+    return f"{column} IN ({', '.join(repr(v) for v in values)})"
+
+
+class Base(DeclarativeBase):
+    type_annotation_map: ClassVar[dict[Any, Any]] = {dict[str, Any]: JSON, list[Any]: JSON}
+
+
+class Study(Base):
+    __tablename__ = "studies"
+    __table_args__ = (CheckConstraint(_in("state", STUDY_STATES), name="study_state"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(100), unique=True)
+    version: Mapped[int] = mapped_column(Integer, default=1)
+    config: Mapped[dict[str, Any]]
+    state: Mapped[str] = mapped_column(String(16), default="open")
+    seed: Mapped[int] = mapped_column(BigInteger)
+    # Bumped by every arrival: the row lock it takes serialises condition assignment.
+    arrivals: Mapped[int] = mapped_column(Integer, default=0)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+    conditions: Mapped[list[Condition]] = relationship(
+        back_populates="study", order_by="Condition.id"
+    )
+
+
+class Condition(Base):
+    __tablename__ = "conditions"
+    __table_args__ = (UniqueConstraint("study_id", "name"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(100))
+    planner: Mapped[str] = mapped_column(String(50))
+    params: Mapped[dict[str, Any]]
+
+    study: Mapped[Study] = relationship(back_populates="conditions")
+
+
+class Participant(Base):
+    __tablename__ = "participants"
+    __table_args__ = (
+        UniqueConstraint("study_id", "external_id"),
+        UniqueConstraint("study_id", "arrival"),
+        CheckConstraint(_in("status", PARTICIPANT_STATUSES), name="participant_status"),
+        Index("ix_participants_study_status", "study_id", "status"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
+    token: Mapped[str] = mapped_column(String(64), unique=True)
+    external_id: Mapped[str | None] = mapped_column(String(200))
+    external: Mapped[dict[str, Any]]
+    arrival: Mapped[int] = mapped_column(Integer)
+    condition_id: Mapped[int] = mapped_column(ForeignKey("conditions.id"))
+    status: Mapped[str] = mapped_column(String(16), default="started")
+    step: Mapped[dict[str, Any]]
+    schedule: Mapped[list[Any]]
+    memory: Mapped[dict[str, Any]]
+    score: Mapped[float] = mapped_column(Float, default=0.0)
+    preview: Mapped[bool] = mapped_column(default=False)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    last_seen: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+    condition: Mapped[Condition] = relationship()
+
+
+class Trial(Base):
+    __tablename__ = "trials"
+    __table_args__ = (UniqueConstraint("participant_id", "index"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id", ondelete="CASCADE"))
+    index: Mapped[int] = mapped_column(Integer)
+    setting: Mapped[str] = mapped_column(String(50))
+    interaction: Mapped[int] = mapped_column(Integer)
+    condition: Mapped[str] = mapped_column(String(100))
+    seed: Mapped[int] = mapped_column(BigInteger)
+    initial_state: Mapped[list[Any]]
+    memory_before: Mapped[dict[str, Any]]
+    memory_after: Mapped[dict[str, Any]]
+    clip_hash: Mapped[str] = mapped_column(String(64))
+    outcome_hash: Mapped[str] = mapped_column(String(64))
+    choice: Mapped[str] = mapped_column(String(16))
+    reaction_ms: Mapped[float] = mapped_column(Float)
+    outcome: Mapped[dict[str, Any]]
+    points: Mapped[float] = mapped_column(Float)
+    running_score: Mapped[float] = mapped_column(Float)
+    answered_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    request_id: Mapped[str] = mapped_column(String(64), unique=True)
+
+
+class QuestionResponse(Base):
+    __tablename__ = "question_responses"
+    __table_args__ = (UniqueConstraint("participant_id", "question", "attempt"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id", ondelete="CASCADE"))
+    question: Mapped[str] = mapped_column(String(100))
+    attempt: Mapped[int] = mapped_column(Integer)
+    answer: Mapped[str] = mapped_column(Text)
+    correct: Mapped[bool]
+    request_id: Mapped[str] = mapped_column(String(64), unique=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Event(Base):
+    """Append-only log of everything that happened in a study."""
+
+    __tablename__ = "events"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
+    participant_id: Mapped[int | None] = mapped_column(ForeignKey("participants.id"))
+    kind: Mapped[str] = mapped_column(String(50))
+    data: Mapped[dict[str, Any]]
+    request_id: Mapped[str | None] = mapped_column(String(64), unique=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)

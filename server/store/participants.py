@@ -1,0 +1,428 @@
+"""A participant's way through a study, one transaction per step.
+
+The server owns the state: the current step, the schedule and the planner
+memory live in the participant's row, so a reload, a second tab or another
+worker resumes at the same point. Every write carries the client's request
+id under a unique constraint and is committed before it is acknowledged; a
+repeated request id returns what the first one did.
+"""
+
+from __future__ import annotations
+
+import secrets
+from datetime import UTC, datetime, timedelta
+from typing import Any
+
+from sqlalchemy import func, select, update
+from sqlalchemy.exc import IntegrityError
+from sqlalchemy.orm import Session, sessionmaker
+
+from server.store.db import transaction
+from server.store.errors import Conflict, Invalid, NotFound
+from server.store.models import (
+    Condition,
+    Event,
+    Participant,
+    QuestionResponse,
+    Study,
+    Trial,
+    utcnow,
+)
+from server.store.studies import get_study, require_open, study_config
+from server.study.config import StudyConfig
+from server.study.schedule import build_schedule
+from server.study.trial import CHOICES, TrialSpec
+
+EXTERNAL_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID", "workerId", "assignmentId", "hitId")
+ACTIVE = ("started", "consented", "in-progress")
+COUNTED = (*ACTIVE, "completed")
+
+
+def _aware(ts: datetime) -> datetime:
+    return ts if ts.tzinfo else ts.replace(tzinfo=UTC)
+
+
+def external_id(params: dict[str, str]) -> str | None:
+    if params.get("PROLIFIC_PID"):
+        return f"prolific:{params['PROLIFIC_PID']}"
+    if params.get("workerId"):
+        return f"mturk:{params['workerId']}"
+    return None
+
+
+def release_timed_out(session: Session, study: Study, now: datetime) -> int:
+    """Mark participants inactive past the study's timeout; their slots go back to the pool."""
+    limit = now - timedelta(minutes=study_config(study).timeout_minutes)
+    stale = session.scalars(
+        select(Participant).where(
+            Participant.study_id == study.id,
+            Participant.status.in_(ACTIVE),
+            Participant.last_seen < limit,
+        )
+    ).all()
+    for p in stale:
+        seen = p.last_seen.isoformat()
+        session.add(
+            Event(
+                study_id=study.id,
+                participant_id=p.id,
+                kind="timed-out",
+                data={"from": p.status, "last_seen": seen},
+            )
+        )
+        p.status = "timed-out"
+    return len(stale)
+
+
+def _assign_condition(session: Session, study: Study) -> Condition:
+    """The condition with the fewest counted participants (ties: the first listed)."""
+    counts = dict(
+        session.execute(
+            select(Participant.condition_id, func.count())
+            .where(
+                Participant.study_id == study.id,
+                Participant.status.in_(COUNTED),
+                ~Participant.preview,
+            )
+            .group_by(Participant.condition_id)
+        ).all()
+    )
+    return min(study.conditions, key=lambda c: (counts.get(c.id, 0), c.id))
+
+
+def start(
+    factory: sessionmaker[Session], study_name: str, params: dict[str, str], preview: bool = False
+) -> tuple[Participant, bool]:
+    """Start a participant, or resume the one with the same external id; True if new."""
+    captured = {k: str(v) for k, v in params.items() if k in EXTERNAL_KEYS and v}
+    ext = None if preview else external_id(captured)
+    with transaction(factory) as session:
+        study = get_study(session, study_name)
+        if ext is not None:
+            known = session.scalar(
+                select(Participant).where(
+                    Participant.study_id == study.id, Participant.external_id == ext
+                )
+            )
+            if known is not None:
+                known.last_seen = utcnow()
+                return known, False
+        require_open(study)
+        # Taking the study row's lock serialises arrivals: counts and assignment are consistent.
+        arrival = (
+            session.execute(
+                update(Study)
+                .where(Study.id == study.id)
+                .values(arrivals=Study.arrivals + 1)
+                .returning(Study.arrivals)
+            ).scalar_one()
+            - 1
+        )
+        now = utcnow()
+        release_timed_out(session, study, now)
+        condition = _assign_condition(session, study)
+        config = study_config(study)
+        participant = Participant(
+            study_id=study.id,
+            token=secrets.token_urlsafe(24),
+            external_id=ext,
+            external=captured,
+            arrival=arrival,
+            condition_id=condition.id,
+            status="started",
+            step={"kind": "consent"},
+            schedule=build_schedule(config, arrival, condition.name),
+            memory={},
+            score=0.0,
+            preview=preview,
+            created_at=now,
+            last_seen=now,
+        )
+        session.add(participant)
+        session.flush()
+        session.add(
+            Event(
+                study_id=study.id,
+                participant_id=participant.id,
+                kind="started",
+                data={"condition": condition.name, "arrival": arrival, "preview": preview},
+            )
+        )
+    return participant, True
+
+
+def load(session: Session, token: str, for_update: bool = False) -> Participant:
+    stmt = select(Participant).where(Participant.token == token)
+    if for_update:
+        stmt = stmt.with_for_update()
+    p = session.scalar(stmt)
+    if p is None:
+        raise NotFound("unknown participant link; check the address you were given")
+    return p
+
+
+def config_of(session: Session, p: Participant) -> StudyConfig:
+    return study_config(session.get(Study, p.study_id))
+
+
+def _touch(p: Participant) -> None:
+    p.last_seen = utcnow()
+    if p.status == "timed-out":
+        p.status = "in-progress"  # they came back; the event log keeps the time-out
+
+
+def _seen(session: Session, request_id: str) -> bool:
+    return session.scalar(select(Event.id).where(Event.request_id == request_id)) is not None
+
+
+def expect_step(p: Participant, kind: str, **fields: Any) -> None:
+    step = p.step
+    if step.get("kind") != kind or any(step.get(k) != v for k, v in fields.items()):
+        raise Conflict(f"this is not the current step (the current step is {step.get('kind')!r})")
+
+
+def _log(
+    session: Session, p: Participant, kind: str, data: dict[str, Any], request_id: str
+) -> None:
+    session.add(
+        Event(study_id=p.study_id, participant_id=p.id, kind=kind, data=data, request_id=request_id)
+    )
+
+
+def _first_question_or_trial(config: StudyConfig) -> dict[str, Any]:
+    if config.questions:
+        return {"kind": "question", "index": 0}
+    return {"kind": "trial", "index": 0, "phase": "clip"}
+
+
+def consent(
+    factory: sessionmaker[Session], token: str, agree: bool, request_id: str
+) -> Participant:
+    with transaction(factory) as session:
+        p = load(session, token, for_update=True)
+        if _seen(session, request_id):
+            return p
+        expect_step(p, "consent")
+        _touch(p)
+        _log(session, p, "consent", {"agree": agree}, request_id)
+        if agree:
+            p.status, p.step = "consented", {"kind": "instructions"}
+        else:
+            p.status, p.step = "withdrawn", {"kind": "done", "outcome": "withdrawn"}
+        return p
+
+
+def acknowledge_instructions(
+    factory: sessionmaker[Session], token: str, request_id: str
+) -> Participant:
+    with transaction(factory) as session:
+        p = load(session, token, for_update=True)
+        if _seen(session, request_id):
+            return p
+        expect_step(p, "instructions")
+        _touch(p)
+        _log(session, p, "instructions-read", {}, request_id)
+        p.step = _first_question_or_trial(config_of(session, p))
+        if p.step["kind"] == "trial":
+            p.status = "in-progress"
+        return p
+
+
+def answer(
+    factory: sessionmaker[Session], token: str, question: str, given: str, request_id: str
+) -> tuple[Participant, bool | None]:
+    """Record an answer; returns the participant and whether it was correct (None on a replay)."""
+    with transaction(factory) as session:
+        p = load(session, token, for_update=True)
+        done = session.scalar(
+            select(QuestionResponse).where(QuestionResponse.request_id == request_id)
+        )
+        if done is not None:
+            return p, done.correct
+        expect_step(p, "question")
+        config = config_of(session, p)
+        q = config.questions[p.step["index"]]
+        if question != q.id:
+            raise Conflict(f"the current question is {q.id!r}, not {question!r}")
+        if given not in q.options:
+            raise Invalid(f"answer must be one of the question's options: {q.options}")
+        attempt = 1 + (
+            session.scalar(
+                select(func.count())
+                .select_from(QuestionResponse)
+                .where(QuestionResponse.participant_id == p.id, QuestionResponse.question == q.id)
+            )
+            or 0
+        )
+        correct = given == q.answer
+        session.add(
+            QuestionResponse(
+                participant_id=p.id,
+                question=q.id,
+                attempt=attempt,
+                answer=given,
+                correct=correct,
+                request_id=request_id,
+            )
+        )
+        _touch(p)
+        if correct:
+            nxt = p.step["index"] + 1
+            if nxt < len(config.questions):
+                p.step = {"kind": "question", "index": nxt}
+            else:
+                p.step, p.status = {"kind": "trial", "index": 0, "phase": "clip"}, "in-progress"
+        elif attempt >= q.attempts:
+            p.step, p.status = {"kind": "done", "outcome": "screened-out"}, "screened-out"
+            session.add(
+                Event(
+                    study_id=p.study_id,
+                    participant_id=p.id,
+                    kind="screened-out",
+                    data={"question": q.id, "attempts": attempt},
+                )
+            )
+        else:
+            p.step = {
+                "kind": "question",
+                "index": p.step["index"],
+                "feedback": q.feedback,
+                "attempts_left": q.attempts - attempt,
+            }
+        return p, correct
+
+
+def memory_key(trial: dict[str, Any]) -> str:
+    return f"{trial['condition']}/{trial['setting']}"
+
+
+def trial_spec(session: Session, p: Participant, index: int) -> TrialSpec:
+    trial = p.schedule[index]
+    cond = session.scalar(
+        select(Condition).where(
+            Condition.study_id == p.study_id, Condition.name == trial["condition"]
+        )
+    )
+    return TrialSpec(
+        trial["setting"],
+        cond.planner,
+        dict(cond.params),
+        int(trial["seed"]),
+        p.memory.get(memory_key(trial)),
+    )
+
+
+def current_trial_spec(factory: sessionmaker[Session], token: str) -> tuple[Participant, TrialSpec]:
+    with factory() as session:
+        p = load(session, token)
+        expect_step(p, "trial", phase="clip")
+        return p, trial_spec(session, p, p.step["index"])
+
+
+def record_choice(
+    factory: sessionmaker[Session],
+    token: str,
+    index: int,
+    choice: str,
+    reaction_ms: float,
+    request_id: str,
+    spec: TrialSpec,
+    result: Any,
+    clip_hash: str,
+    outcome_hash: str,
+) -> tuple[Participant, Trial]:
+    """Commit a trial whose outcome was simulated outside the transaction."""
+    if choice not in CHOICES:
+        raise Invalid(f"choice must be one of {list(CHOICES)}")
+    try:
+        with transaction(factory) as session:
+            p = load(session, token, for_update=True)
+            replay = session.scalar(select(Trial).where(Trial.request_id == request_id))
+            if replay is not None:
+                return p, replay
+            expect_step(p, "trial", index=index, phase="clip")
+            if trial_spec(session, p, index) != spec:
+                raise Conflict("the trial changed while it was being simulated; ask again")
+            planned = p.schedule[index]
+            p.score = round(p.score + result.points, 1)
+            memory = dict(p.memory)
+            memory[memory_key(planned)] = result.memory_after
+            p.memory = memory
+            trial = Trial(
+                participant_id=p.id,
+                index=index,
+                setting=planned["setting"],
+                interaction=planned["interaction"],
+                condition=planned["condition"],
+                seed=spec.seed,
+                initial_state=result.states[0].tolist(),
+                memory_before=spec.memory or {},
+                memory_after=result.memory_after,
+                clip_hash=clip_hash,
+                outcome_hash=outcome_hash,
+                choice=choice,
+                reaction_ms=float(reaction_ms),
+                outcome=result.metrics,
+                points=result.points,
+                running_score=p.score,
+                request_id=request_id,
+            )
+            session.add(trial)
+            p.step = {"kind": "trial", "index": index, "phase": "outcome"}
+            _touch(p)
+            return p, trial
+    except IntegrityError:
+        with factory() as session:
+            replay = session.scalar(select(Trial).where(Trial.request_id == request_id))
+            if replay is None:
+                raise Conflict(f"trial {index} was already answered") from None
+            return load(session, token), replay
+
+
+def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Participant:
+    """From a trial's outcome to the next trial, or to the end."""
+    with transaction(factory) as session:
+        p = load(session, token, for_update=True)
+        if _seen(session, request_id):
+            return p
+        expect_step(p, "trial", phase="outcome")
+        _touch(p)
+        nxt = p.step["index"] + 1
+        _log(session, p, "next", {"from": p.step["index"]}, request_id)
+        if nxt < len(p.schedule):
+            p.step = {"kind": "trial", "index": nxt, "phase": "clip"}
+        else:
+            p.step, p.status = {"kind": "done", "outcome": "completed"}, "completed"
+            session.add(
+                Event(
+                    study_id=p.study_id,
+                    participant_id=p.id,
+                    kind="completed",
+                    data={"score": p.score},
+                )
+            )
+        return p
+
+
+def trial_spec_before(session: Session, p: Participant, trial: Trial) -> TrialSpec:
+    """The spec a stored trial was simulated from (its seed and the memory it started with)."""
+    cond = session.scalar(
+        select(Condition).where(Condition.study_id == p.study_id, Condition.name == trial.condition)
+    )
+    memory = trial.memory_before or None
+    return TrialSpec(trial.setting, cond.planner, dict(cond.params), int(trial.seed), memory)
+
+
+def find_trial(session: Session, request_id: str) -> Trial | None:
+    return session.scalar(select(Trial).where(Trial.request_id == request_id))
+
+
+def study_name(session: Session, p: Participant) -> str:
+    return session.get(Study, p.study_id).name
+
+
+def trial_by_index(session: Session, p: Participant, index: int) -> Trial:
+    t = session.scalar(select(Trial).where(Trial.participant_id == p.id, Trial.index == index))
+    if t is None:
+        raise NotFound(f"trial {index} has not been answered")
+    return t

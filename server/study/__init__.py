@@ -1,0 +1,1 @@
+"""Study design, counterbalancing, the online trial engine and scoring."""

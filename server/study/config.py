@@ -1,0 +1,167 @@
+"""A study's configuration document, validated with messages a person can act on."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from server import planners
+from server.planners.config import PlannerConfig
+from server.sim import scenarios
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class ConditionConfig(Strict):
+    """A robot controller and its parameters (see ``PlannerConfig`` for the names)."""
+
+    name: str = Field(min_length=1, max_length=100)
+    planner: str = "stackelberg"
+    params: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("planner")
+    @classmethod
+    def _known_planner(cls, value: str) -> str:
+        if value not in planners.names():
+            raise ValueError(
+                f"unknown planner {value!r}; choose one of {', '.join(planners.names())}"
+            )
+        return value
+
+    @field_validator("params")
+    @classmethod
+    def _valid_params(cls, value: dict[str, Any]) -> dict[str, Any]:
+        PlannerConfig.from_dict(value)  # raises ValueError naming what is wrong
+        return value
+
+
+class Question(Strict):
+    """A qualifying question: the participant must pick ``answer`` within ``attempts`` tries."""
+
+    id: str = Field(min_length=1, max_length=100)
+    text: str
+    options: list[str] = Field(min_length=2)
+    answer: str
+    attempts: int = Field(default=2, ge=1)
+    feedback: str = "That is not right. Read the question again and try once more."
+
+    @model_validator(mode="after")
+    def _answer_is_an_option(self) -> Question:
+        if self.answer not in self.options:
+            raise ValueError(
+                f"question {self.id!r}: answer {self.answer!r} is not one of its options"
+            )
+        return self
+
+
+class OutcomeLink(Strict):
+    """What a participant gets at the end: a code to paste, and/or a page to go to."""
+
+    code: str | None = None
+    redirect_url: str | None = None
+
+
+class StudyConfig(Strict):
+    """Everything a study is. The defaults are the paper's online study."""
+
+    name: str = Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_-]+$")
+    title: str = "Driving with an autonomous car"
+    settings: list[str] = Field(default_factory=lambda: ["highway", "intersection", "roundabout"])
+    trials_per_setting: int = Field(default=12, ge=1, le=200)
+    conditions: list[ConditionConfig] = Field(
+        default_factory=lambda: [ConditionConfig(name="stackelberg", planner="stackelberg")]
+    )
+    within: list[str] | None = None
+    seed: int = Field(default=0, ge=0)
+    timeout_minutes: float = Field(default=60.0, gt=0)
+    consent: str = (
+        "You are invited to take part in a research study about driving alongside an "
+        "autonomous car. It takes about 20 minutes. Taking part is voluntary and you may "
+        "stop at any time. We record your choices and response times, and nothing that "
+        "identifies you beyond your recruitment ID."
+    )
+    instructions: str = (
+        "You drive the blue car labelled 'You'. The orange car is an autonomous car. In each "
+        "trial you watch the start of an interaction, then choose what your car does next. "
+        "You earn points for making progress along the road, and lose points for leaving the "
+        "road or colliding. Your score is shown throughout."
+    )
+    questions: list[Question] = Field(
+        default_factory=lambda: [
+            Question(
+                id="points",
+                text="How do you earn points?",
+                options=[
+                    "By making progress along the road without leaving it or colliding",
+                    "By letting the autonomous car go first",
+                    "By finishing as slowly as possible",
+                ],
+                answer="By making progress along the road without leaving it or colliding",
+            ),
+            Question(
+                id="your-car",
+                text="Which car do you control?",
+                options=["The car labelled 'You'", "The autonomous car", "Both cars"],
+                answer="The car labelled 'You'",
+            ),
+        ]
+    )
+    debrief: str = (
+        "Thank you for taking part. The autonomous car planned its actions to make you "
+        "slow down; we study how people adapt to such cars over repeated encounters."
+    )
+    completed: OutcomeLink = Field(default_factory=lambda: OutcomeLink(code="COMPLETE"))
+    screened_out: OutcomeLink = Field(default_factory=lambda: OutcomeLink(code="SCREENED"))
+
+    @field_validator("settings")
+    @classmethod
+    def _known_settings(cls, value: list[str]) -> list[str]:
+        if not value:
+            raise ValueError("list at least one road setting")
+        unknown = [s for s in value if s not in scenarios.names()]
+        if unknown:
+            known = ", ".join(scenarios.names())
+            raise ValueError(f"unknown setting(s) {', '.join(unknown)}; choose from {known}")
+        if len(set(value)) != len(value):
+            raise ValueError("each setting may be listed once")
+        return value
+
+    @model_validator(mode="after")
+    def _conditions_consistent(self) -> StudyConfig:
+        names = [c.name for c in self.conditions]
+        if not names:
+            raise ValueError("conditions: list at least one robot condition")
+        if len(set(names)) != len(names):
+            raise ValueError("conditions: names must be unique")
+        if self.within is not None:
+            missing = [n for n in self.within if n not in names]
+            if missing:
+                raise ValueError(f"within: {', '.join(missing)} not among the conditions")
+            if len(self.within) < 2:
+                raise ValueError("within: a within-subject order needs at least two conditions")
+        return self
+
+    @property
+    def trials(self) -> int:
+        per_condition = len(self.settings) * self.trials_per_setting
+        return per_condition * (len(self.within) if self.within else 1)
+
+
+def validation_errors(exc: Exception) -> list[dict[str, str]]:
+    """Field-by-field messages for a pydantic ``ValidationError``."""
+    errors = getattr(exc, "errors", None)
+    if errors is None:
+        return [{"field": "", "message": str(exc)}]
+    return [
+        {
+            "field": ".".join(str(p) for p in e["loc"]),
+            "message": e["msg"].removeprefix("Value error, "),
+        }
+        for e in errors()
+    ]
+
+
+Choice = Literal["yield", "pass"]

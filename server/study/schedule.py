@@ -1,0 +1,74 @@
+"""Counterbalanced trial schedules.
+
+Method. A participant's trials come in blocks: each block presents every
+road setting once (and, in a within-subject design, every condition's blocks
+come together, conditions in a balanced order). The order of settings inside
+block ``b`` of the participant with arrival index ``a`` is row
+``(a + b) mod R`` of a balanced Latin square (Williams design) over the
+settings, which has ``R = n`` rows for an even number ``n`` of settings and
+``2n`` rows for an odd one. Over any ``R`` consecutive arrivals every setting
+then stands at every trial position equally often, and every setting follows
+every other one equally often. Condition orders use a Williams square over
+the conditions, row ``a mod R``. Each trial's seed is drawn from
+``SeedSequence([study seed, arrival, trial index])`` and stored.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from server.study.config import StudyConfig
+
+
+def williams_square(n: int) -> list[list[int]]:
+    """Rows of a balanced Latin square on ``0..n-1`` (``2n`` rows when ``n`` is odd)."""
+    if n == 1:
+        return [[0]]
+    first = [0]
+    lo, hi = 1, n - 1
+    for i in range(1, n):
+        if i % 2:
+            first.append(lo)
+            lo += 1
+        else:
+            first.append(hi)
+            hi -= 1
+    rows = [[(v + r) % n for v in first] for r in range(n)]
+    if n % 2:
+        rows += [row[::-1] for row in rows]
+    return rows
+
+
+def trial_seed(study_seed: int, arrival: int, index: int) -> int:
+    return int(np.random.SeedSequence([study_seed, arrival, index]).generate_state(1)[0])
+
+
+def build_schedule(config: StudyConfig, arrival: int, condition: str) -> list[dict[str, Any]]:
+    """The participant's trials in order: setting, condition, interaction number, seed."""
+    settings = config.settings
+    square = williams_square(len(settings))
+    if config.within:
+        corder = williams_square(len(config.within))
+        conditions = [config.within[i] for i in corder[arrival % len(corder)]]
+    else:
+        conditions = [condition]
+    trials: list[dict[str, Any]] = []
+    for cond in conditions:
+        seen = dict.fromkeys(settings, 0)
+        for block in range(config.trials_per_setting):
+            for s in square[(arrival + block) % len(square)]:
+                setting = settings[s]
+                seen[setting] += 1
+                index = len(trials)
+                trials.append(
+                    {
+                        "index": index,
+                        "setting": setting,
+                        "condition": cond,
+                        "interaction": seen[setting],
+                        "seed": trial_seed(config.seed, arrival, index),
+                    }
+                )
+    return trials

@@ -1,0 +1,121 @@
+"""The online trial (DESIGN.md, 'Online trial'): clip, choice, closed-loop outcome, points.
+
+Everything is a pure function of the trial's seed and the planner memory it
+starts from, so the server can recompute any clip or outcome, ahead of time
+or after a restart, and get the same numbers.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from server import planners
+from server.planners.config import PlannerConfig
+from server.sim import controllers, dynamics, scenarios, world
+from server.sim.agents import HUMAN, ROBOT
+from server.sim.outcome import measure
+from server.sim.scenarios.base import Scenario
+from server.study.maneuvers import human_control, human_route
+
+CHOICES = ("yield", "pass")
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    setting: str
+    planner: str
+    params: dict[str, Any]
+    seed: int
+    memory: dict[str, Any] | None  # the planner memory before this interaction
+
+    def planner_for(self, sc: Scenario) -> planners.StackelbergPlanner:
+        return planners.make(self.planner, sc, PlannerConfig.from_dict(self.params))
+
+
+@dataclass(frozen=True)
+class Clip:
+    start: np.ndarray  # (2, 4)
+    states: np.ndarray  # (clip_steps + 1, 2, 4)
+    memory: dict[str, Any]  # planner memory at the end of the clip (mid-interaction)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    choice: str
+    states: np.ndarray  # (steps + 1, 2, 4): the whole interaction
+    memory_after: dict[str, Any]
+    metrics: dict[str, Any]
+    points: float
+
+
+def frames(sc: Scenario, states: np.ndarray) -> list[list[list[float]]]:
+    """Per step, each agent's ``[x, y, heading]`` for the browser to draw."""
+    out = []
+    for s in states:
+        row = []
+        for agent, spec in ((ROBOT, sc.robot), (HUMAN, sc.human)):
+            row.append([round(float(s[agent, 0]), 4), round(float(s[agent, 1]), 4),
+                        round(float(dynamics.heading(s[agent], spec)), 4)])  # fmt: skip
+        out.append(row)
+    return out
+
+
+def digest(data: Any) -> str:
+    return hashlib.sha256(json.dumps(data, separators=(",", ":")).encode()).hexdigest()
+
+
+def _robot_step(planner, state, memory, rng) -> tuple[np.ndarray, dict[str, Any]]:
+    plan = planner.plan(state, memory, rng)
+    return plan.actions[0], plan.memory
+
+
+def run_clip(spec: TrialSpec) -> Clip:
+    """The start of the interaction: the robot plans, the human car cruises along its lane."""
+    sc = scenarios.get(spec.setting)
+    start = sc.sample_initial(np.random.default_rng(spec.seed))
+    planner = spec.planner_for(sc)
+    memory = dict(spec.memory) if spec.memory else planner.initial_memory()
+    memory.update(step=0, prev=None)
+    rng = planners.restore_rng(memory, spec.seed)
+    route = sc.route("human")
+    cruise = (
+        float(start[HUMAN, 3]) if sc.human.kind == "car" else float(np.hypot(*start[HUMAN, 2:]))
+    )
+    states = [start]
+    s = start
+    for _ in range(sc.clip_steps):
+        u_r, memory = _robot_step(planner, s, memory, rng)
+        u_h = controllers.follow_route(s[None, HUMAN], route, cruise, sc.human)[0]
+        s = world.step_worlds(sc, s, np.stack([u_r, u_h]))
+        states.append(s)
+    return Clip(start, np.array(states), memory)
+
+
+def run_outcome(spec: TrialSpec, clip: Clip, choice: str) -> Outcome:
+    """The rest of the interaction, closed loop, with the human carrying out ``choice``."""
+    if choice not in CHOICES:
+        raise ValueError(f"choice must be one of {CHOICES}")
+    sc = scenarios.get(spec.setting)
+    planner = spec.planner_for(sc)
+    memory = dict(clip.memory)
+    rng = planners.restore_rng(memory, spec.seed)
+    s = clip.states[-1]
+    route = human_route(sc, choice, s)
+    states = list(clip.states)
+    for k in range(sc.steps - sc.clip_steps):
+        u_r, memory = _robot_step(planner, s, memory, rng)
+        u_h = human_control(sc, choice, s, route, k * sc.dt)
+        s = world.step_worlds(sc, s, np.stack([u_r, u_h]))
+        states.append(s)
+    traj = np.array(states)
+    memory_after = planner.end_interaction(memory, traj)
+    record = measure(sc, traj[None]).records()[0]
+    # The score is the human's own reward (eq. U2), in reward-seconds: progress
+    # earns, leaving the road and contact cost.
+    points = round(record["human_return"] * sc.dt, 1)
+    return Outcome(choice, traj, memory_after, record, points)
