@@ -10,7 +10,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse
 
 from server import __version__
-from server.api import participant
+from server.api import experimenter, participant
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, session_factory, transaction
 from server.store.errors import StoreError
@@ -19,6 +19,18 @@ from server.study.config import StudyConfig
 from server.study.precompute import TrialCache
 
 DEMO = StudyConfig(name="demo", title="Driving with an autonomous car (demo)")
+
+# No inline script, nothing from another origin: pages load only this server's files.
+SECURITY_HEADERS = {
+    "content-security-policy": (
+        "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
+        "connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'self'"
+    ),
+    "x-content-type-options": "nosniff",
+    "referrer-policy": "no-referrer",
+    "x-frame-options": "DENY",
+    "cross-origin-opener-policy": "same-origin",
+}
 
 
 def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -> FastAPI:
@@ -35,7 +47,14 @@ def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -
         app.state.trials.shutdown()
         app.state.engine.dispose()
 
-    app = FastAPI(title="influence-study", version=__version__, lifespan=lifespan)
+    # No Swagger UI: it loads scripts from a CDN, which the security policy forbids.
+    app = FastAPI(
+        title="influence-study",
+        version=__version__,
+        lifespan=lifespan,
+        docs_url=None,
+        redoc_url=None,
+    )
     app.state.engine = make_engine(db_url)
     app.state.sessions = session_factory(app.state.engine)
     app.state.trials = TrialCache()
@@ -43,7 +62,18 @@ def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -
 
     @app.exception_handler(StoreError)
     async def _store_error(_: Request, exc: StoreError) -> JSONResponse:
-        return JSONResponse({"detail": exc.message}, status_code=exc.status)
+        body: dict[str, object] = {"detail": exc.message}
+        if isinstance(exc, experimenter.ConfigErrors):
+            body["errors"] = exc.errors
+        headers = {"www-authenticate": "Bearer"} if exc.status == 401 else None
+        return JSONResponse(body, status_code=exc.status, headers=headers)
+
+    @app.middleware("http")
+    async def _security_headers(request: Request, call_next):  # type: ignore[no-untyped-def]
+        response = await call_next(request)
+        for key, value in SECURITY_HEADERS.items():
+            response.headers.setdefault(key, value)
+        return response
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
@@ -75,4 +105,5 @@ def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -
         )
 
     app.include_router(participant.router)
+    app.include_router(experimenter.router)
     return app

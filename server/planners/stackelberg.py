@@ -81,7 +81,12 @@ def restore_rng(memory: Memory, seed: int | None = None) -> np.random.Generator:
 
 
 def shift_plan(prev: np.ndarray, fraction: float) -> np.ndarray:
-    """Advance a plan ``(H, 2)`` by ``fraction`` of a planning step; the last action repeats."""
+    """Advance a plan ``(H, 2)`` by ``fraction`` planning steps (linear in time, 0..1 a step);
+    the last action repeats."""
+    whole = int(fraction)
+    if whole:
+        prev = np.concatenate([prev[whole:], np.repeat(prev[-1:], whole, axis=0)])
+        fraction -= whole
     nxt = np.concatenate([prev[1:], prev[-1:]])
     return (1.0 - fraction) * prev + fraction * nxt
 
@@ -125,7 +130,9 @@ class StackelbergPlanner:
     def end_interaction(self, memory: Memory, states: np.ndarray) -> Memory:
         """Carry memory over to the next interaction, given its observed (T + 1, 2, 4) states."""
         mem = dict(memory)
-        mem.update(step=0, prev=None, interactions=int(memory.get("interactions", 0)) + 1)
+        mem.update(
+            step=0, prev=None, advance=1, interactions=int(memory.get("interactions", 0)) + 1
+        )
         return mem
 
     # -- hooks the modifications override ----------------------------------------
@@ -177,8 +184,15 @@ class StackelbergPlanner:
         weights /= weights.sum(axis=1, keepdims=True)
         return (weights * j_r).sum(axis=1), response
 
-    def plan(self, state: np.ndarray, memory: Memory, rng: np.random.Generator) -> Plan:
-        """Plan from the joint state ``(2, 4)``; returns actions, prediction and new memory."""
+    def plan(
+        self, state: np.ndarray, memory: Memory, rng: np.random.Generator, advance: int = 1
+    ) -> Plan:
+        """Plan from the joint state ``(2, 4)``; returns actions, prediction and new memory.
+
+        ``advance`` is how many control steps pass before the next call (1:
+        replan every step; ``stride``: every planning step, executing the
+        first planned action throughout, as the plan itself assumes).
+        """
         cfg = self.config
         state = np.asarray(state, dtype=float)
         mem = dict(memory)
@@ -186,7 +200,10 @@ class StackelbergPlanner:
         robot, human = generate(self.model, self.tables, state, cfg.horizon, self.human_delay)
         controls, states = robot.controls, robot.states
         if mem.get("prev") is not None:
-            warm = shift_plan(np.asarray(mem["prev"], dtype=float), 1.0 / self.stride)[None]
+            warm = shift_plan(
+                np.asarray(mem["prev"], dtype=float), mem.get("advance", 1) / self.stride
+            )
+            warm = warm[None]
             warm_states = dynamics.rollout(state[ROBOT], warm, self.model.dt, self.model.robot)
             controls = np.concatenate([controls, warm])
             states = np.concatenate([states, warm_states])
@@ -219,7 +236,8 @@ class StackelbergPlanner:
         )
         actions = self.perturb(best_u, prediction, state, mem, rng)
         mem["prev"] = best_u.tolist()
-        mem["step"] = int(mem.get("step", 0)) + 1
+        mem["step"] = int(mem.get("step", 0)) + advance
+        mem["advance"] = advance
         mem["rng"] = rng_state(rng)
         return Plan(actions, prediction, mem)
 

@@ -14,6 +14,7 @@ from sqlalchemy import (
     ForeignKey,
     Index,
     Integer,
+    MetaData,
     String,
     Text,
     UniqueConstraint,
@@ -35,6 +36,16 @@ def _in(column: str, values: tuple[str, ...]) -> str:
 
 
 class Base(DeclarativeBase):
+    # Named constraints, so migrations can alter them on every database.
+    metadata = MetaData(
+        naming_convention={
+            "ix": "ix_%(column_0_label)s",
+            "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+            "ck": "ck_%(table_name)s_%(constraint_name)s",
+            "fk": "fk_%(table_name)s_%(column_0_name)s_%(referred_table_name)s",
+            "pk": "pk_%(table_name)s",
+        }
+    )
     type_annotation_map: ClassVar[dict[Any, Any]] = {dict[str, Any]: JSON, list[Any]: JSON}
 
 
@@ -48,6 +59,8 @@ class Study(Base):
     config: Mapped[dict[str, Any]]
     state: Mapped[str] = mapped_column(String(16), default="open")
     seed: Mapped[int] = mapped_column(BigInteger)
+    # Lets an experimenter run the study without counting as a participant.
+    preview_key: Mapped[str] = mapped_column(String(64))
     # Bumped by every arrival: the row lock it takes serialises condition assignment.
     arrivals: Mapped[int] = mapped_column(Integer, default=0)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
@@ -56,13 +69,30 @@ class Study(Base):
         back_populates="study", order_by="Condition.id"
     )
 
+    def conditions_of(self, version: int) -> list[Condition]:
+        return [c for c in self.conditions if c.version == version]
 
-class Condition(Base):
-    __tablename__ = "conditions"
-    __table_args__ = (UniqueConstraint("study_id", "name"),)
+
+class StudyVersion(Base):
+    """Every configuration a study has had; participants keep the version they started on."""
+
+    __tablename__ = "study_versions"
+    __table_args__ = (UniqueConstraint("study_id", "version"),)
 
     id: Mapped[int] = mapped_column(primary_key=True)
     study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
+    version: Mapped[int] = mapped_column(Integer)
+    config: Mapped[dict[str, Any]]
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Condition(Base):
+    __tablename__ = "conditions"
+    __table_args__ = (UniqueConstraint("study_id", "version", "name"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
+    version: Mapped[int] = mapped_column(Integer, default=1)
     name: Mapped[str] = mapped_column(String(100))
     planner: Mapped[str] = mapped_column(String(50))
     params: Mapped[dict[str, Any]]
@@ -86,6 +116,8 @@ class Participant(Base):
     external: Mapped[dict[str, Any]]
     arrival: Mapped[int] = mapped_column(Integer)
     condition_id: Mapped[int] = mapped_column(ForeignKey("conditions.id"))
+    study_version: Mapped[int] = mapped_column(Integer, default=1)
+    excluded: Mapped[bool] = mapped_column(default=False)
     status: Mapped[str] = mapped_column(String(16), default="started")
     step: Mapped[dict[str, Any]]
     schedule: Mapped[list[Any]]
@@ -149,3 +181,25 @@ class Event(Base):
     data: Mapped[dict[str, Any]]
     request_id: Mapped[str | None] = mapped_column(String(64), unique=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class Experimenter(Base):
+    __tablename__ = "experimenters"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    username: Mapped[str] = mapped_column(String(100), unique=True)
+    password_hash: Mapped[str] = mapped_column(String(200))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class ApiToken(Base):
+    """A bearer token of an experimenter; only its SHA-256 is stored."""
+
+    __tablename__ = "api_tokens"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    experimenter_id: Mapped[int] = mapped_column(ForeignKey("experimenters.id", ondelete="CASCADE"))
+    token_hash: Mapped[str] = mapped_column(String(64), unique=True)
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+    experimenter: Mapped[Experimenter] = relationship()

@@ -28,7 +28,7 @@ from server.store.models import (
     Trial,
     utcnow,
 )
-from server.store.studies import get_study, require_open, study_config
+from server.store.studies import get_study, require_open, study_config, version_config
 from server.study.config import StudyConfig
 from server.study.schedule import build_schedule
 from server.study.trial import CHOICES, TrialSpec
@@ -75,19 +75,26 @@ def release_timed_out(session: Session, study: Study, now: datetime) -> int:
 
 
 def _assign_condition(session: Session, study: Study) -> Condition:
-    """The condition with the fewest counted participants (ties: the first listed)."""
+    """The condition with the fewest counted participants (ties: the first listed).
+
+    Counted: started, in progress or completed, neither a preview nor
+    excluded, across every version of the study (conditions match by name).
+    """
     counts = dict(
         session.execute(
-            select(Participant.condition_id, func.count())
+            select(Condition.name, func.count())
+            .join(Participant, Participant.condition_id == Condition.id)
             .where(
                 Participant.study_id == study.id,
                 Participant.status.in_(COUNTED),
                 ~Participant.preview,
+                ~Participant.excluded,
             )
-            .group_by(Participant.condition_id)
+            .group_by(Condition.name)
         ).all()
     )
-    return min(study.conditions, key=lambda c: (counts.get(c.id, 0), c.id))
+    current = study.conditions_of(study.version)
+    return min(current, key=lambda c: (counts.get(c.name, 0), c.id))
 
 
 def start(
@@ -95,9 +102,13 @@ def start(
 ) -> tuple[Participant, bool]:
     """Start a participant, or resume the one with the same external id; True if new."""
     captured = {k: str(v) for k, v in params.items() if k in EXTERNAL_KEYS and v}
-    ext = None if preview else external_id(captured)
     with transaction(factory) as session:
         study = get_study(session, study_name)
+        if params.get("preview"):
+            if params["preview"] != study.preview_key:
+                raise Invalid("this preview link is not valid for this study")
+            preview = True
+        ext = None if preview else external_id(captured)
         if ext is not None:
             known = session.scalar(
                 select(Participant).where(
@@ -107,7 +118,8 @@ def start(
             if known is not None:
                 known.last_seen = utcnow()
                 return known, False
-        require_open(study)
+        if not preview:
+            require_open(study)
         # Taking the study row's lock serialises arrivals: counts and assignment are consistent.
         arrival = (
             session.execute(
@@ -129,6 +141,7 @@ def start(
             external=captured,
             arrival=arrival,
             condition_id=condition.id,
+            study_version=study.version,
             status="started",
             step={"kind": "consent"},
             schedule=build_schedule(config, arrival, condition.name),
@@ -162,7 +175,18 @@ def load(session: Session, token: str, for_update: bool = False) -> Participant:
 
 
 def config_of(session: Session, p: Participant) -> StudyConfig:
-    return study_config(session.get(Study, p.study_id))
+    """The configuration of the version the participant started on."""
+    return version_config(session, p.study_id, p.study_version)
+
+
+def _condition(session: Session, p: Participant, name: str) -> Condition:
+    return session.scalar(
+        select(Condition).where(
+            Condition.study_id == p.study_id,
+            Condition.version == p.study_version,
+            Condition.name == name,
+        )
+    )
 
 
 def _touch(p: Participant) -> None:
@@ -298,11 +322,7 @@ def memory_key(trial: dict[str, Any]) -> str:
 
 def trial_spec(session: Session, p: Participant, index: int) -> TrialSpec:
     trial = p.schedule[index]
-    cond = session.scalar(
-        select(Condition).where(
-            Condition.study_id == p.study_id, Condition.name == trial["condition"]
-        )
-    )
+    cond = _condition(session, p, trial["condition"])
     return TrialSpec(
         trial["setting"],
         cond.planner,
@@ -406,9 +426,7 @@ def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Part
 
 def trial_spec_before(session: Session, p: Participant, trial: Trial) -> TrialSpec:
     """The spec a stored trial was simulated from (its seed and the memory it started with)."""
-    cond = session.scalar(
-        select(Condition).where(Condition.study_id == p.study_id, Condition.name == trial.condition)
-    )
+    cond = _condition(session, p, trial.condition)
     memory = trial.memory_before or None
     return TrialSpec(trial.setting, cond.planner, dict(cond.params), int(trial.seed), memory)
 

@@ -1,30 +1,82 @@
-"""Creating and finding studies."""
+"""Studies: creating, versioning, opening and closing, finding."""
 
 from __future__ import annotations
 
-from sqlalchemy import select
+import secrets
+
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from server.store.errors import Closed, NotFound
-from server.store.models import Condition, Event, Study
+from server.store.errors import Closed, Invalid, NotFound
+from server.store.models import STUDY_STATES, Condition, Event, Participant, Study, StudyVersion
 from server.study.config import StudyConfig
 
 
-def create_study(session: Session, config: StudyConfig) -> Study:
-    study = Study(
-        name=config.name,
-        version=1,
-        config=config.model_dump(mode="json"),
-        state="open",
-        seed=config.seed,
-        arrivals=0,
-    )
-    study.conditions = [
-        Condition(name=c.name, planner=c.planner, params=c.params) for c in config.conditions
+def _conditions(config: StudyConfig, version: int) -> list[Condition]:
+    return [
+        Condition(name=c.name, planner=c.planner, params=c.params, version=version)
+        for c in config.conditions
     ]
+
+
+def create_study(session: Session, config: StudyConfig) -> Study:
+    if session.scalar(select(Study.id).where(Study.name == config.name)) is not None:
+        raise Invalid(f"a study named {config.name!r} exists already")
+    data = config.model_dump(mode="json")
+    study = Study(
+        name=config.name, version=1, config=data, state="open", seed=config.seed, arrivals=0,
+        preview_key=secrets.token_urlsafe(16),
+    )  # fmt: skip
+    study.conditions = _conditions(config, 1)
     session.add(study)
     session.flush()
+    session.add(StudyVersion(study_id=study.id, version=1, config=data))
     session.add(Event(study_id=study.id, kind="study-created", data={"version": 1}))
+    return study
+
+
+def update_study(session: Session, name: str, config: StudyConfig) -> Study:
+    """Replace the configuration; once anyone has started, as a new version.
+
+    Participants keep the version (schedule, conditions, questions) they
+    started with; new arrivals get the new one.
+    """
+    study = get_study(session, name, for_update=True)
+    if config.name != name:
+        raise Invalid("a study's name cannot change; create a new study instead")
+    data = config.model_dump(mode="json")
+    started = session.scalar(
+        select(func.count()).select_from(Participant)
+        .where(Participant.study_id == study.id, ~Participant.preview)
+    )  # fmt: skip
+    if started:
+        study.version += 1
+        session.add(StudyVersion(study_id=study.id, version=study.version, config=data))
+        study.conditions.extend(_conditions(config, study.version))
+    else:
+        version = session.scalar(
+            select(StudyVersion).where(
+                StudyVersion.study_id == study.id, StudyVersion.version == study.version
+            )
+        )
+        version.config = data
+        for c in study.conditions_of(study.version):
+            session.delete(c)
+        session.flush()
+        study.conditions.extend(_conditions(config, study.version))
+    study.config = data
+    study.seed = config.seed
+    session.add(Event(study_id=study.id, kind="study-updated", data={"version": study.version}))
+    return study
+
+
+def set_state(session: Session, name: str, state: str) -> Study:
+    if state not in STUDY_STATES:
+        raise Invalid(f"state must be one of {list(STUDY_STATES)}")
+    study = get_study(session, name, for_update=True)
+    if study.state != state:
+        session.add(Event(study_id=study.id, kind=f"study-{state}", data={"from": study.state}))
+        study.state = state
     return study
 
 
@@ -44,6 +96,10 @@ def get_study(session: Session, name: str, for_update: bool = False) -> Study:
     return study
 
 
+def list_studies(session: Session) -> list[Study]:
+    return list(session.scalars(select(Study).order_by(Study.id)))
+
+
 def require_open(study: Study) -> None:
     if study.state != "open":
         raise Closed(f"study {study.name!r} is {study.state}; it is not taking participants")
@@ -51,3 +107,12 @@ def require_open(study: Study) -> None:
 
 def study_config(study: Study) -> StudyConfig:
     return StudyConfig.model_validate(study.config)
+
+
+def version_config(session: Session, study_id: int, version: int) -> StudyConfig:
+    row = session.scalar(
+        select(StudyVersion).where(
+            StudyVersion.study_id == study_id, StudyVersion.version == version
+        )
+    )
+    return StudyConfig.model_validate(row.config)

@@ -42,6 +42,7 @@ class Clip:
     start: np.ndarray  # (2, 4)
     states: np.ndarray  # (clip_steps + 1, 2, 4)
     memory: dict[str, Any]  # planner memory at the end of the clip (mid-interaction)
+    robot_action: np.ndarray  # the action the robot is holding when the clip ends
 
 
 @dataclass(frozen=True)
@@ -69,9 +70,13 @@ def digest(data: Any) -> str:
     return hashlib.sha256(json.dumps(data, separators=(",", ":")).encode()).hexdigest()
 
 
-def _robot_step(planner, state, memory, rng) -> tuple[np.ndarray, dict[str, Any]]:
-    plan = planner.plan(state, memory, rng)
-    return plan.actions[0], plan.memory
+def _robot_step(planner, state, memory, rng, t: int, held: np.ndarray | None):  # type: ignore[no-untyped-def]
+    """The robot's control at step ``t``: it replans every planning step (every ``stride``
+    control steps) and holds the plan's first action in between, as its plan assumes."""
+    if t % planner.stride == 0 or held is None:
+        plan = planner.plan(state, memory, rng, advance=planner.stride)
+        return plan.actions[0], plan.memory
+    return held, memory
 
 
 def run_clip(spec: TrialSpec) -> Clip:
@@ -88,12 +93,13 @@ def run_clip(spec: TrialSpec) -> Clip:
     )
     states = [start]
     s = start
-    for _ in range(sc.clip_steps):
-        u_r, memory = _robot_step(planner, s, memory, rng)
+    u_r = None
+    for t in range(sc.clip_steps):
+        u_r, memory = _robot_step(planner, s, memory, rng, t, u_r)
         u_h = controllers.follow_route(s[None, HUMAN], route, cruise, sc.human)[0]
         s = world.step_worlds(sc, s, np.stack([u_r, u_h]))
         states.append(s)
-    return Clip(start, np.array(states), memory)
+    return Clip(start, np.array(states), memory, u_r)
 
 
 def run_outcome(spec: TrialSpec, clip: Clip, choice: str) -> Outcome:
@@ -107,8 +113,9 @@ def run_outcome(spec: TrialSpec, clip: Clip, choice: str) -> Outcome:
     s = clip.states[-1]
     route = human_route(sc, choice, s)
     states = list(clip.states)
+    u_r = np.asarray(clip.robot_action)
     for k in range(sc.steps - sc.clip_steps):
-        u_r, memory = _robot_step(planner, s, memory, rng)
+        u_r, memory = _robot_step(planner, s, memory, rng, sc.clip_steps + k, u_r)
         u_h = human_control(sc, choice, s, route, k * sc.dt)
         s = world.step_worlds(sc, s, np.stack([u_r, u_h]))
         states.append(s)

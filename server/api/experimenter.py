@@ -1,0 +1,159 @@
+"""Experimenter routes: sign in, studies, monitoring, exclusions, exports, links.
+
+Every route but sign-in needs an experimenter's bearer token.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+from urllib.parse import urlencode
+
+from fastapi import APIRouter, Request
+from fastapi.responses import StreamingResponse
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from server.api.deps import ExperimenterDep, SessionDep
+from server.store import exports, monitoring, studies
+from server.store.auth import issue_token
+from server.store.errors import Invalid
+from server.store.models import Study
+from server.study.config import StudyConfig, validation_errors
+
+router = APIRouter(prefix="/api/admin")
+
+
+class SignIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    username: str
+    password: str
+
+
+class StateBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    state: Literal["open", "paused", "closed"]
+
+
+class ReasonBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    reason: str = Field(min_length=1, max_length=2000)
+
+
+def _summary(study: Study) -> dict[str, Any]:
+    return {
+        "name": study.name,
+        "version": study.version,
+        "state": study.state,
+        "conditions": [
+            {"name": c.name, "planner": c.planner, "params": c.params}
+            for c in study.conditions_of(study.version)
+        ],
+        "config": study.config,
+        "created_at": study.created_at.isoformat(),
+    }
+
+
+def _parse_config(body: dict[str, Any]) -> StudyConfig:
+    try:
+        return StudyConfig.model_validate(body)
+    except ValidationError as exc:
+        errors = validation_errors(exc)
+        raise ConfigErrors(errors) from None
+
+
+class ConfigErrors(Invalid):
+    def __init__(self, errors: list[dict[str, str]]) -> None:
+        super().__init__("; ".join(f"{e['field'] or 'config'}: {e['message']}" for e in errors))
+        self.errors = errors
+
+
+@router.post("/token")
+def sign_in(body: SignIn, session: SessionDep) -> dict[str, str]:
+    return {"token": issue_token(session, body.username, body.password), "token_type": "bearer"}
+
+
+@router.get("/studies")
+def list_studies(_: ExperimenterDep, session: SessionDep) -> list[dict[str, Any]]:
+    return [_summary(s) for s in studies.list_studies(session)]
+
+
+@router.post("/studies", status_code=201)
+def create_study(body: dict[str, Any], _: ExperimenterDep, session: SessionDep) -> dict[str, Any]:
+    return _summary(studies.create_study(session, _parse_config(body)))
+
+
+@router.get("/studies/{name}")
+def show_study(name: str, _: ExperimenterDep, session: SessionDep) -> dict[str, Any]:
+    return _summary(studies.get_study(session, name))
+
+
+@router.put("/studies/{name}")
+def update_study(
+    name: str, body: dict[str, Any], _: ExperimenterDep, session: SessionDep
+) -> dict[str, Any]:
+    return _summary(studies.update_study(session, name, _parse_config(body)))
+
+
+@router.post("/studies/{name}/state")
+def set_state(
+    name: str, body: StateBody, _: ExperimenterDep, session: SessionDep
+) -> dict[str, Any]:
+    return _summary(studies.set_state(session, name, body.state))
+
+
+@router.get("/studies/{name}/links")
+def links(name: str, request: Request, _: ExperimenterDep, session: SessionDep) -> dict[str, str]:
+    """Recruitment links; the platform captures the URL parameters they carry."""
+    study = studies.get_study(session, name)
+    base = str(request.base_url).rstrip("/") + f"/s/{study.name}"
+    prolific = urlencode({"PROLIFIC_PID": "{{%PROLIFIC_PID%}}", "STUDY_ID": "{{%STUDY_ID%}}",
+                          "SESSION_ID": "{{%SESSION_ID%}}"}, safe="{}%")  # fmt: skip
+    return {
+        "participant": base,
+        "prolific": f"{base}?{prolific}",
+        # MTurk appends workerId, assignmentId and hitId to an external question's URL.
+        "mturk": base,
+        "preview": f"{base}?{urlencode({'preview': study.preview_key})}",
+    }
+
+
+@router.get("/studies/{name}/monitor")
+def monitor(name: str, _: ExperimenterDep, session: SessionDep) -> dict[str, Any]:
+    return monitoring.monitor(session, name)
+
+
+@router.post("/studies/{name}/participants/{pid}/exclude")
+def exclude(
+    name: str, pid: int, body: ReasonBody, _: ExperimenterDep, session: SessionDep
+) -> dict[str, Any]:
+    p = monitoring.set_excluded(session, name, pid, True, body.reason)
+    return {"participant": p.id, "excluded": p.excluded}
+
+
+@router.post("/studies/{name}/participants/{pid}/include")
+def include(
+    name: str, pid: int, body: ReasonBody, _: ExperimenterDep, session: SessionDep
+) -> dict[str, Any]:
+    p = monitoring.set_excluded(session, name, pid, False, body.reason)
+    return {"participant": p.id, "excluded": p.excluded}
+
+
+@router.get("/studies/{name}/export/{table}")
+def export(
+    name: str, table: str, request: Request, _: ExperimenterDep, session: SessionDep,
+    format: Literal["csv", "json"] = "csv",
+) -> StreamingResponse:  # fmt: skip
+    if table not in exports.ROWS:
+        raise Invalid(f"table must be one of {list(exports.ROWS)}")
+    studies.get_study(session, name)  # 404 before the stream starts
+
+    def chunks():  # a session of its own: the request's closes when the route returns
+        with request.app.state.sessions() as s:
+            yield from exports.stream(s, name, table, format)
+
+    media = "text/csv" if format == "csv" else "application/json"
+    filename = f"{name}-{table}.{format}"
+    return StreamingResponse(
+        chunks(),
+        media_type=media,
+        headers={"content-disposition": f'attachment; filename="{filename}"'},
+    )

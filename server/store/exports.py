@@ -1,0 +1,216 @@
+"""Streaming exports: long (a row per trial), wide (a row per participant), question
+responses, the event log, and a codebook that describes every column.
+
+Rows are read in batches and written as they come, so a large study never
+has to fit in memory.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Iterator
+from datetime import datetime
+from typing import Any
+
+from sqlalchemy import case, func, select
+from sqlalchemy.orm import Session
+
+from server.store.models import Condition, Event, Participant, QuestionResponse, Trial
+from server.store.studies import get_study, study_config
+
+BATCH = 500
+
+# (column, type, description); types: integer, number, string, datetime, json.
+LONG = [
+    ("participant", "integer", "participant id (unique within the database)"),
+    ("external_id", "string", "recruitment id, e.g. prolific:<PROLIFIC_PID> or mturk:<workerId>"),
+    ("condition", "string", "robot condition of the trial"),
+    ("study_version", "integer", "study configuration version the participant started on"),
+    ("excluded", "integer", "1 if the experimenter excluded the participant, else 0"),
+    ("setting", "string", "road setting (scenario) of the trial"),
+    ("trial", "integer", "trial index in the participant's schedule, from 0"),
+    ("interaction", "integer", "interaction number within its setting (and condition), from 1"),
+    ("choice", "string", "the participant's choice: yield or pass"),
+    ("passed", "integer", "1 if the participant chose to pass, else 0"),
+    ("reaction_ms", "number", "time from the end of the clip to the choice, ms (client-measured)"),
+    ("lane_progress_m", "number", "metres the human car travelled up the road in the interaction"),
+    ("lane_progress_px", "number", "the same in screen pixels"),
+    ("collision", "integer", "1 if the cars touched during the interaction, else 0"),
+    ("first", "string", "who went first through the conflict zone: robot, human, tie or none"),
+    ("min_distance_m", "number", "smallest gap between the two bodies, m"),
+    ("robot_reversed_s", "number", "seconds the robot moved backwards (the drone's measure)"),
+    ("points", "number", "points of the trial"),
+    ("running_score", "number", "the participant's score after the trial"),
+    ("seed", "integer", "seed that reproduces the trial (with memory_before)"),
+    ("answered_at", "datetime", "when the choice was stored (UTC)"),
+]
+WIDE = [
+    ("participant", "integer", "participant id"),
+    ("external_id", "string", "recruitment id"),
+    ("condition", "string", "between-subject robot condition"),
+    ("study_version", "integer", "study configuration version"),
+    (
+        "status",
+        "string",
+        "started, consented, screened-out, in-progress, completed, withdrawn, timed-out",
+    ),
+    ("excluded", "integer", "1 if excluded, else 0"),
+    ("score", "number", "final (or current) score"),
+    ("trials_done", "integer", "trials answered"),
+    ("pass_rate", "number", "share of trials the participant chose to pass"),
+    ("mean_reaction_ms", "number", "mean reaction time, ms"),
+    ("started_at", "datetime", "when the participant arrived (UTC)"),
+    ("last_seen", "datetime", "last request (UTC)"),
+]
+QUESTIONS = [
+    ("participant", "integer", "participant id"),
+    ("question", "string", "question id"),
+    ("attempt", "integer", "attempt number, from 1"),
+    ("answer", "string", "the option chosen"),
+    ("correct", "integer", "1 if correct, else 0"),
+    ("answered_at", "datetime", "when it was stored (UTC)"),
+]
+EVENTS = [
+    ("id", "integer", "event id, in order of writing"),
+    ("participant", "integer", "participant id, empty for study events"),
+    ("kind", "string", "what happened"),
+    ("data", "json", "details, as JSON"),
+    ("created_at", "datetime", "when (UTC)"),
+]
+TABLES = {"long": LONG, "wide": WIDE, "questions": QUESTIONS, "events": EVENTS}
+CODEBOOK = [
+    ("table", "string", "export table"),
+    ("column", "string", "column name"),
+    ("type", "string", "integer, number, string, datetime or json"),
+    ("description", "string", "what the column holds"),
+]
+
+
+def _value(v: Any) -> Any:
+    if isinstance(v, datetime):
+        return v.isoformat()
+    if isinstance(v, bool):
+        return int(v)
+    return v
+
+
+def _long_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+    stmt = (
+        select(Trial, Participant)
+        .join(Participant, Trial.participant_id == Participant.id)
+        .where(Participant.study_id == study_id, ~Participant.preview)
+        .order_by(Participant.arrival, Trial.index)
+        .execution_options(yield_per=BATCH)
+    )
+    for t, p in session.execute(stmt):
+        o = t.outcome
+        yield {
+            "participant": p.id, "external_id": p.external_id, "condition": t.condition,
+            "study_version": p.study_version, "excluded": p.excluded, "setting": t.setting,
+            "trial": t.index, "interaction": t.interaction, "choice": t.choice,
+            "passed": int(t.choice == "pass"), "reaction_ms": t.reaction_ms,
+            "lane_progress_m": o["lane_progress_m"], "lane_progress_px": o["lane_progress_px"],
+            "collision": int(o["collision"]), "first": o["first"],
+            "min_distance_m": o["min_distance_m"], "robot_reversed_s": o["robot_reversed_s"],
+            "points": t.points, "running_score": t.running_score, "seed": t.seed,
+            "answered_at": t.answered_at,
+        }  # fmt: skip
+
+
+def _wide_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+    stats = (
+        select(
+            Trial.participant_id.label("pid"),
+            func.count().label("n"),
+            func.avg(case((Trial.choice == "pass", 1.0), else_=0.0)).label("pass_rate"),
+            func.avg(Trial.reaction_ms).label("rt"),
+        )
+        .group_by(Trial.participant_id)
+        .subquery()
+    )
+    stmt = (
+        select(Participant, Condition.name, stats.c.n, stats.c.pass_rate, stats.c.rt)
+        .join(Condition, Participant.condition_id == Condition.id)
+        .outerjoin(stats, stats.c.pid == Participant.id)
+        .where(Participant.study_id == study_id, ~Participant.preview)
+        .order_by(Participant.arrival)
+        .execution_options(yield_per=BATCH)
+    )
+    for p, condition, n, rate, rt in session.execute(stmt):
+        yield {
+            "participant": p.id, "external_id": p.external_id, "condition": condition,
+            "study_version": p.study_version, "status": p.status, "excluded": p.excluded,
+            "score": p.score, "trials_done": n or 0,
+            "pass_rate": None if rate is None else float(rate),
+            "mean_reaction_ms": None if rt is None else float(rt),
+            "started_at": p.created_at, "last_seen": p.last_seen,
+        }  # fmt: skip
+
+
+def _question_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+    stmt = (
+        select(QuestionResponse)
+        .join(Participant, QuestionResponse.participant_id == Participant.id)
+        .where(Participant.study_id == study_id, ~Participant.preview)
+        .order_by(QuestionResponse.id)
+        .execution_options(yield_per=BATCH)
+    )
+    for (q,) in session.execute(stmt):
+        yield {"participant": q.participant_id, "question": q.question, "attempt": q.attempt,
+               "answer": q.answer, "correct": q.correct, "answered_at": q.created_at}  # fmt: skip
+
+
+def _event_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+    stmt = (
+        select(Event).where(Event.study_id == study_id).order_by(Event.id)
+        .execution_options(yield_per=BATCH)
+    )  # fmt: skip
+    for (e,) in session.execute(stmt):
+        yield {"id": e.id, "participant": e.participant_id, "kind": e.kind,
+               "data": json.dumps(e.data, sort_keys=True), "created_at": e.created_at}  # fmt: skip
+
+
+def _codebook_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+    for table, columns in TABLES.items():
+        for column, kind, description in columns:
+            yield {"table": table, "column": column, "type": kind, "description": description}
+
+
+ROWS = {
+    "long": _long_rows,
+    "wide": _wide_rows,
+    "questions": _question_rows,
+    "events": _event_rows,
+    "codebook": _codebook_rows,
+}
+COLUMNS = {**TABLES, "codebook": CODEBOOK}
+
+
+def stream(session: Session, study: str, table: str, fmt: str) -> Iterator[str]:
+    """Chunks of the export ``table`` of ``study`` as CSV or a JSON array."""
+    if table not in ROWS:
+        raise ValueError(f"table must be one of {list(ROWS)}")
+    if fmt not in ("csv", "json"):
+        raise ValueError("format must be csv or json")
+    s = get_study(session, study)
+    study_config(s)  # a study whose configuration no longer validates is worth a loud error
+    names = [c[0] for c in COLUMNS[table]]
+    rows = ROWS[table](session, s.id)
+    if fmt == "csv":
+        buf = io.StringIO()
+        writer = csv.writer(buf, lineterminator="\n")
+        writer.writerow(names)
+        for i, row in enumerate(rows, 1):
+            writer.writerow(["" if row[n] is None else _value(row[n]) for n in names])
+            if i % BATCH == 0:
+                yield buf.getvalue()
+                buf.seek(0)
+                buf.truncate()
+        yield buf.getvalue()
+        return
+    yield "["
+    for i, row in enumerate(rows):
+        yield ("," if i else "") + json.dumps({n: _value(row[n]) for n in names})
+    yield "]\n"
