@@ -37,18 +37,141 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
+    import os
+
     import uvicorn
 
-    from server.api.app import create_app
+    from server.api.app import create_app, prepare
 
-    app = create_app(args.db)
+    if args.workers > 1 and args.db.startswith("sqlite"):
+        print(
+            "error: --workers > 1 needs PostgreSQL (--db postgresql+psycopg://...): SQLite "
+            "allows one writer at a time and its file cannot be shared safely by many servers",
+            file=sys.stderr,
+        )
+        return 2
     base = f"http://{args.host}:{args.port}"
-    print(f"influence-study {__version__} serving {args.db}")
+    print(f"influence-study {__version__} serving {args.db} with {args.workers} worker(s)")
     print(f"demo study participant link: {base}/s/demo")
     prolific = "PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}"
     print(f"  Prolific: {base}/s/demo?{prolific}")
-    uvicorn.run(app, host=args.host, port=args.port, log_level="info")
+    sys.stdout.flush()
+    if args.workers == 1:
+        uvicorn.run(create_app(args.db), host=args.host, port=args.port, log_level=args.log_level)
+        return 0
+    prepare(args.db)  # once, before the workers start
+    os.environ["INFLUENCE_DB"] = args.db
+    uvicorn.run(
+        "server.api.app:app_from_env", factory=True, host=args.host, port=args.port,
+        workers=args.workers, log_level=args.log_level,
+    )  # fmt: skip
     return 0
+
+
+def _sessions(url: str):  # type: ignore[no-untyped-def]
+    from server.store.db import make_engine, migrate, session_factory
+
+    migrate(url)
+    return session_factory(make_engine(url))
+
+
+def _cmd_admin(args: argparse.Namespace) -> int:
+    import getpass
+
+    from server.store.auth import create_experimenter
+    from server.store.db import transaction
+
+    if args.password_stdin:
+        password = sys.stdin.readline().rstrip("\n")
+    else:
+        password = getpass.getpass(f"password for {args.username}: ")
+    with transaction(_sessions(args.db)) as session:
+        create_experimenter(session, args.username, password)
+    print(f"experimenter {args.username!r} created")
+    return 0
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from pydantic import ValidationError
+
+    from server.store import studies
+    from server.store.db import transaction
+    from server.study.config import StudyConfig, validation_errors
+
+    factory = _sessions(args.db)
+    with transaction(factory) as session:
+        if args.action == "list":
+            for s in studies.list_studies(session):
+                print(f"{s.name:<24} v{s.version:<3} {s.state}")
+            return 0
+        if args.action in ("create", "update"):
+            try:
+                config = StudyConfig.model_validate_json(open(args.config).read())
+            except ValidationError as exc:
+                for e in validation_errors(exc):
+                    print(f"error: {e['field'] or 'config'}: {e['message']}", file=sys.stderr)
+                return 2
+            if args.action == "create":
+                study = studies.create_study(session, config)
+            else:
+                study = studies.update_study(session, args.name or config.name, config)
+        elif args.action in ("open", "pause", "close"):
+            state = {"open": "open", "pause": "paused", "close": "closed"}[args.action]
+            study = studies.set_state(session, args.name, state)
+        else:
+            study = studies.get_study(session, args.name)
+        print(json.dumps({"name": study.name, "version": study.version, "state": study.state,
+                          "config": study.config}, indent=2))  # fmt: skip
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from server.store.exports import ROWS, stream
+
+    factory = _sessions(args.db)
+    tables = list(ROWS) if args.table == "all" else [args.table]
+    out = Path(args.out)
+    if len(tables) > 1:
+        out.mkdir(parents=True, exist_ok=True)
+    for table in tables:
+        path = out / f"{args.study}-{table}.{args.format}" if len(tables) > 1 else out
+        with factory() as session, open(path, "w", newline="") as f:
+            for chunk in stream(session, args.study, table, args.format):
+                f.write(chunk)
+        print(f"wrote {path}")
+    return 0
+
+
+def _cmd_bots(args: argparse.Namespace) -> int:
+    import os
+
+    from server.bots import run_bots
+
+    token = args.token or os.environ.get("INFLUENCE_TOKEN")
+    result = run_bots(args.url, args.study, args.n, args.concurrency, args.policy, args.seed,
+                      token, args.watch)  # fmt: skip
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key:<16}{value}")
+    return 0 if result["errors"] == 0 else 1
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from server.store.replay import replay
+
+    with _sessions(args.db)() as session:
+        result = replay(session, args.study, args.participant)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{result['checked']} trials re-simulated, {len(result['differences'])} differ")
+        for d in result["differences"]:
+            print(f"  participant {d['participant']} trial {d['trial']}: {', '.join(d['fields'])}")
+    return 0 if not result["differences"] else 1
 
 
 def _cmd_migrate(args: argparse.Namespace) -> int:
@@ -109,7 +232,66 @@ def build_parser() -> argparse.ArgumentParser:
         "--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)"
     )
     serve.add_argument("--port", type=int, default=8000, help="port (default 8000)")
+    serve.add_argument(
+        "--workers", type=int, default=1, help="worker processes (PostgreSQL for > 1)"
+    )
+    serve.add_argument("--log-level", default="info", help="uvicorn log level (default info)")
     serve.set_defaults(func=_cmd_serve)
+
+    admin = sub.add_parser("admin", help="experimenter accounts")
+    admin_sub = admin.add_subparsers(dest="admin_action", required=True)
+    create = admin_sub.add_parser("create", help="create an experimenter account")
+    create.add_argument("--db", default=DEFAULT_URL, help="database URL")
+    create.add_argument("--username", required=True)
+    create.add_argument(
+        "--password-stdin", action="store_true", help="read the password from stdin"
+    )
+    create.set_defaults(func=_cmd_admin)
+
+    study = sub.add_parser("study", help="create, update, list, show, open, pause or close studies")
+    study.add_argument(
+        "action", choices=["create", "update", "list", "show", "open", "pause", "close"]
+    )
+    study.add_argument("name", nargs="?", help="study name (all but create and list)")
+    study.add_argument("--db", default=DEFAULT_URL, help="database URL")
+    study.add_argument("--config", help="configuration document (JSON) for create and update")
+    study.set_defaults(func=_cmd_study)
+
+    export = sub.add_parser("export", help="write a study's data (streamed) as CSV or JSON")
+    export.add_argument("--db", default=DEFAULT_URL, help="database URL")
+    export.add_argument("--study", required=True)
+    export.add_argument("--format", choices=["csv", "json"], default="csv")
+    export.add_argument(
+        "--table",
+        choices=["long", "wide", "questions", "events", "codebook", "all"],
+        default="long",
+        help="which table (default long: a row per trial); all writes every table into --out",
+    )
+    export.add_argument("--out", required=True, help="file (a directory with --table all)")
+    export.set_defaults(func=_cmd_export)
+
+    bots = sub.add_parser("bots", help="take a study through the HTTP API as N participants")
+    bots.add_argument("--url", default="http://127.0.0.1:8000")
+    bots.add_argument("--study", required=True)
+    bots.add_argument("--n", type=int, default=10)
+    bots.add_argument("--concurrency", type=int, default=5)
+    bots.add_argument("--policy", default="random", help="always-yield, always-pass or random")
+    bots.add_argument("--seed", type=int, default=0)
+    bots.add_argument(
+        "--token", help="experimenter token, to read the right answers (or INFLUENCE_TOKEN)"
+    )
+    bots.add_argument(
+        "--watch", type=float, default=0.0, help="watch clips at this speed (1 = real time)"
+    )
+    bots.add_argument("--json", action="store_true")
+    bots.set_defaults(func=_cmd_bots)
+
+    rep = sub.add_parser("replay", help="re-simulate stored trials and report any that differ")
+    rep.add_argument("--db", default=DEFAULT_URL, help="database URL")
+    rep.add_argument("--study", required=True)
+    rep.add_argument("--participant", type=int)
+    rep.add_argument("--json", action="store_true")
+    rep.set_defaults(func=_cmd_replay)
 
     mig = sub.add_parser("migrate", help="bring a database to the newest schema")
     mig.add_argument("--db", default=DEFAULT_URL, help=f"database URL (default {DEFAULT_URL})")
@@ -149,7 +331,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except Exception as exc:
+        from server.store.errors import StoreError
+
+        if isinstance(exc, StoreError | ValueError | FileNotFoundError):
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        raise
 
 
 if __name__ == "__main__":

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -12,7 +13,7 @@ from fastapi.responses import HTMLResponse, JSONResponse
 from server import __version__
 from server.api import experimenter, participant
 from server.sim import scenarios
-from server.store.db import make_engine, migrate, session_factory, transaction
+from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.errors import StoreError
 from server.store.studies import ensure_study
 from server.study.config import StudyConfig
@@ -31,6 +32,25 @@ SECURITY_HEADERS = {
     "x-frame-options": "DENY",
     "cross-origin-opener-policy": "same-origin",
 }
+
+
+def app_from_env() -> FastAPI:
+    """The app of one of several worker processes (``influence serve --workers N``).
+
+    The parent process has migrated the database and created the demo study.
+    """
+    return create_app(os.environ["INFLUENCE_DB"], run_migrations=False, demo=False)
+
+
+def prepare(db_url: str) -> None:
+    """Migrate the database and make sure the demo study exists."""
+    migrate(db_url)
+    engine = make_engine(db_url)
+    try:
+        with transaction(session_factory(engine)) as session:
+            ensure_study(session, DEMO)
+    finally:
+        engine.dispose()
 
 
 def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -> FastAPI:
@@ -57,6 +77,7 @@ def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -
     )
     app.state.engine = make_engine(db_url)
     app.state.sessions = session_factory(app.state.engine)
+    app.state.readers = reader_factory(app.state.engine)
     app.state.trials = TrialCache()
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
 
@@ -73,6 +94,8 @@ def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -
         response = await call_next(request)
         for key, value in SECURITY_HEADERS.items():
             response.headers.setdefault(key, value)
+        # Which worker process answered (several share a port with --workers).
+        response.headers["x-worker"] = str(os.getpid())
         return response
 
     @app.exception_handler(RequestValidationError)
@@ -93,7 +116,7 @@ def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -
         return (
             "<!doctype html><html lang='en'><meta charset='utf-8'><title>influence-study</title>"
             "<h1>influence-study</h1><p><a href='/s/demo'>Take part in the demo study</a></p>"
-            "<p><a href='/docs'>API documentation</a></p></html>"
+            "<p><a href='/openapi.json'>API description (OpenAPI)</a></p></html>"
         )
 
     @app.get("/p/{token}", include_in_schema=False, response_class=HTMLResponse)

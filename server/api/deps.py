@@ -18,13 +18,23 @@ def get_session(request: Request) -> Iterator[Session]:
         yield session
 
 
-SessionDep = Annotated[Session, Depends(get_session)]
+def get_reader(request: Request) -> Iterator[Session]:
+    """A read-only session (no write lock on SQLite)."""
+    with request.app.state.readers() as session:
+        yield session
 
 
-def experimenter(request: Request, session: SessionDep) -> Experimenter:
+# scope="function": the transaction commits when the route returns, before the
+# response goes out, so nothing is acknowledged that is not stored.
+SessionDep = Annotated[Session, Depends(get_session, scope="function")]
+ReaderDep = Annotated[Session, Depends(get_reader, scope="function")]
+
+
+def experimenter(request: Request) -> Experimenter:
     header = request.headers.get("authorization", "")
     scheme, _, token = header.partition(" ")
-    return authenticate(session, token.strip() if scheme.lower() == "bearer" else None)
+    with request.app.state.readers() as session:
+        return authenticate(session, token.strip() if scheme.lower() == "bearer" else None)
 
 
 ExperimenterDep = Annotated[Experimenter, Depends(experimenter)]

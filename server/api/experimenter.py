@@ -12,9 +12,10 @@ from fastapi import APIRouter, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from server.api.deps import ExperimenterDep, SessionDep
+from server.api.deps import ExperimenterDep, ReaderDep, SessionDep
 from server.store import exports, monitoring, studies
 from server.store.auth import issue_token
+from server.store.db import transaction
 from server.store.errors import Invalid
 from server.store.models import Study
 from server.study.config import StudyConfig, validation_errors
@@ -67,12 +68,14 @@ class ConfigErrors(Invalid):
 
 
 @router.post("/token")
-def sign_in(body: SignIn, session: SessionDep) -> dict[str, str]:
-    return {"token": issue_token(session, body.username, body.password), "token_type": "bearer"}
+def sign_in(body: SignIn, request: Request) -> dict[str, str]:
+    with transaction(request.app.state.sessions) as session:
+        token = issue_token(session, body.username, body.password)
+    return {"token": token, "token_type": "bearer"}
 
 
 @router.get("/studies")
-def list_studies(_: ExperimenterDep, session: SessionDep) -> list[dict[str, Any]]:
+def list_studies(_: ExperimenterDep, session: ReaderDep) -> list[dict[str, Any]]:
     return [_summary(s) for s in studies.list_studies(session)]
 
 
@@ -82,7 +85,7 @@ def create_study(body: dict[str, Any], _: ExperimenterDep, session: SessionDep) 
 
 
 @router.get("/studies/{name}")
-def show_study(name: str, _: ExperimenterDep, session: SessionDep) -> dict[str, Any]:
+def show_study(name: str, _: ExperimenterDep, session: ReaderDep) -> dict[str, Any]:
     return _summary(studies.get_study(session, name))
 
 
@@ -101,7 +104,7 @@ def set_state(
 
 
 @router.get("/studies/{name}/links")
-def links(name: str, request: Request, _: ExperimenterDep, session: SessionDep) -> dict[str, str]:
+def links(name: str, request: Request, _: ExperimenterDep, session: ReaderDep) -> dict[str, str]:
     """Recruitment links; the platform captures the URL parameters they carry."""
     study = studies.get_study(session, name)
     base = str(request.base_url).rstrip("/") + f"/s/{study.name}"
@@ -117,7 +120,7 @@ def links(name: str, request: Request, _: ExperimenterDep, session: SessionDep) 
 
 
 @router.get("/studies/{name}/monitor")
-def monitor(name: str, _: ExperimenterDep, session: SessionDep) -> dict[str, Any]:
+def monitor(name: str, _: ExperimenterDep, session: ReaderDep) -> dict[str, Any]:
     return monitoring.monitor(session, name)
 
 
@@ -139,7 +142,7 @@ def include(
 
 @router.get("/studies/{name}/export/{table}")
 def export(
-    name: str, table: str, request: Request, _: ExperimenterDep, session: SessionDep,
+    name: str, table: str, request: Request, _: ExperimenterDep, session: ReaderDep,
     format: Literal["csv", "json"] = "csv",
 ) -> StreamingResponse:  # fmt: skip
     if table not in exports.ROWS:
@@ -147,7 +150,7 @@ def export(
     studies.get_study(session, name)  # 404 before the stream starts
 
     def chunks():  # a session of its own: the request's closes when the route returns
-        with request.app.state.sessions() as s:
+        with request.app.state.readers() as s:
             yield from exports.stream(s, name, table, format)
 
     media = "text/csv" if format == "csv" else "application/json"

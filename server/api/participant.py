@@ -41,7 +41,7 @@ def _content(config: StudyConfig, p: Participant) -> dict[str, Any]:
 
 
 def _state(request: Request, p: Participant) -> State:
-    factory = request.app.state.sessions
+    factory = request.app.state.readers
     with factory() as session:
         config = ops.config_of(session, p)
         name = ops.study_name(session, p)
@@ -64,7 +64,7 @@ def start(study: str, body: StartBody, request: Request) -> State:
 
 @router.get("/api/p/{token}", response_model=State)
 def current(token: str, request: Request) -> State:
-    with request.app.state.sessions() as session:
+    with request.app.state.readers() as session:
         p = ops.load(session, token)
     return _state(request, p)
 
@@ -93,7 +93,7 @@ def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
 @router.get("/api/p/{token}/trial")
 def trial_clip(token: str, request: Request) -> dict[str, Any]:
     """The clip of the current trial: frames of the start of the interaction, and its road."""
-    p, spec = ops.current_trial_spec(request.app.state.sessions, token)
+    p, spec = ops.current_trial_spec(request.app.state.readers, token)
     cache = request.app.state.trials
     cache.warm(spec)  # both outcomes start simulating while the participant watches
     clip = cache.clip(spec).result()
@@ -116,7 +116,7 @@ def trial_clip(token: str, request: Request) -> dict[str, Any]:
 def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
     """Commit the participant's choice and return the outcome of the interaction."""
     factory, cache = request.app.state.sessions, request.app.state.trials
-    with factory() as session:
+    with request.app.state.readers() as session:
         p = ops.load(session, token)
         replay = ops.find_trial(session, body.request_id)
         if replay is None:
@@ -138,7 +138,7 @@ def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
         digest(clip_frames), digest(all_frames),
     )  # fmt: skip
     if trial.index + 1 < len(p.schedule):
-        with factory() as session:
+        with request.app.state.readers() as session:
             cache.warm(ops.trial_spec(session, ops.load(session, token), trial.index + 1))
     return {
         "trial": trial.index,

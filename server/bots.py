@@ -1,0 +1,186 @@
+"""Test bots: take a study through the HTTP API as participants would.
+
+Each bot starts from the study link, consents, reads the instructions,
+answers the qualifying questions (from the study's configuration when an
+experimenter token is given, else by trying the options in turn), plays
+every trial under its policy and finishes. Every write is retried with the
+same request id until the server confirms it, as the browser does.
+"""
+
+from __future__ import annotations
+
+import random
+import threading
+import time
+import uuid
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any
+
+import httpx
+import numpy as np
+
+Policy = Callable[[dict[str, Any], random.Random], str]
+
+
+def _always(choice: str) -> Policy:
+    return lambda clip, rng: choice
+
+
+POLICIES: dict[str, Policy] = {
+    "always-yield": _always("yield"),
+    "always-pass": _always("pass"),
+    "random": lambda clip, rng: rng.choice(["yield", "pass"]),
+}
+
+
+def register_policy(name: str, policy: Policy) -> None:
+    """Simulated humans plug in here as further policies."""
+    POLICIES[name] = policy
+
+
+@dataclass
+class Tally:
+    started: int = 0
+    completed: int = 0
+    screened_out: int = 0
+    trials: int = 0
+    errors: int = 0
+    retries: int = 0
+    choice_ms: list[float] = field(default_factory=list)
+    clip_ms: list[float] = field(default_factory=list)
+    messages: list[str] = field(default_factory=list)
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def add(self, **counts: int) -> None:
+        with self.lock:
+            for k, v in counts.items():
+                setattr(self, k, getattr(self, k) + v)
+
+
+class Bot:
+    def __init__(self, client: httpx.Client, study: str, policy: Policy, seed: int, tally: Tally,
+                 answers: dict[str, str], watch: float) -> None:  # fmt: skip
+        self.c, self.study, self.policy, self.tally = client, study, policy, tally
+        self.rng = random.Random(seed)
+        self.answers, self.watch = answers, watch
+        self.token = ""
+
+    def _send(self, method: str, path: str, body: dict[str, Any] | None = None) -> httpx.Response:
+        """Send, retrying transport errors and 5xx with the same body (same request id)."""
+        for attempt in range(6):
+            try:
+                r = self.c.request(method, path, json=body)
+            except httpx.TransportError:
+                r = None
+            if r is not None and r.status_code < 500:
+                return r
+            self.tally.add(retries=1)
+            time.sleep(0.2 * 2**attempt)
+        raise RuntimeError(f"{method} {path}: no answer after retries")
+
+    def _write(self, path: str, **body: Any) -> dict[str, Any]:
+        r = self._send(
+            "POST", f"/api/p/{self.token}/{path}", {"request_id": uuid.uuid4().hex, **body}
+        )
+        r.raise_for_status()
+        return r.json()
+
+    def run(self) -> None:
+        r = self._send("POST", f"/api/studies/{self.study}/start",
+                       {"params": {"PROLIFIC_PID": f"bot-{uuid.uuid4().hex[:16]}"}})  # fmt: skip
+        r.raise_for_status()
+        state = r.json()
+        self.token = state["token"]
+        self.tally.add(started=1)
+        state = self._write("consent", agree=True)
+        state = self._write("instructions")
+        tried: dict[str, int] = {}
+        while state["step"]["kind"] == "question":
+            q = state["content"]
+            options = q["options"]
+            given = self.answers.get(q["id"]) or options[tried.get(q["id"], 0) % len(options)]
+            tried[q["id"]] = tried.get(q["id"], 0) + 1
+            state = self._write("answer", question=q["id"], answer=given)["state"]
+        while state["step"]["kind"] == "trial":
+            t0 = time.perf_counter()
+            r = self._send("GET", f"/api/p/{self.token}/trial")
+            r.raise_for_status()
+            clip = r.json()
+            with self.tally.lock:
+                self.tally.clip_ms.append(1e3 * (time.perf_counter() - t0))
+            if self.watch:
+                time.sleep(self.watch * (len(clip["frames"]) - 1) * clip["dt"] + 0.5 * self.watch)
+            choice = self.policy(clip, self.rng)
+            t0 = time.perf_counter()
+            out = self._write("choice", trial=clip["trial"], choice=choice, reaction_ms=500.0)
+            with self.tally.lock:
+                self.tally.choice_ms.append(1e3 * (time.perf_counter() - t0))
+            self.tally.add(trials=1)
+            if self.watch:
+                time.sleep(self.watch * (len(out["frames"]) - 1) * clip["dt"])
+            state = self._write("next")
+        outcome = state["step"].get("outcome")
+        self.tally.add(
+            completed=int(outcome == "completed"), screened_out=int(outcome == "screened-out")
+        )
+
+
+def _percentile(values: list[float], q: float) -> float | None:
+    return round(float(np.percentile(values, q)), 2) if values else None
+
+
+def run_bots(
+    url: str, study: str, n: int, concurrency: int, policy: str = "random", seed: int = 0,
+    token: str | None = None, watch: float = 0.0, timeout: float = 120.0,
+) -> dict[str, Any]:  # fmt: skip
+    """Run ``n`` bots, ``concurrency`` at a time; returns the tally as plain data.
+
+    ``watch`` scales the time a bot spends watching each clip and outcome
+    (1.0 = real time, 0 = not at all).
+    """
+    if policy not in POLICIES:
+        raise ValueError(f"unknown policy {policy!r}; choose from {', '.join(POLICIES)}")
+    tally = Tally()
+    headers = {"authorization": f"Bearer {token}"} if token else {}
+    limits = httpx.Limits(
+        max_connections=concurrency + 4, max_keepalive_connections=concurrency + 4
+    )
+    with httpx.Client(base_url=url, timeout=timeout, limits=limits) as client:
+        answers: dict[str, str] = {}
+        if token:
+            r = client.get(f"/api/admin/studies/{study}", headers=headers)
+            r.raise_for_status()
+            answers = {q["id"]: q["answer"] for q in r.json()["config"]["questions"]}
+
+        def one(i: int) -> None:
+            try:
+                Bot(
+                    client, study, POLICIES[policy], seed * 1_000_003 + i, tally, answers, watch
+                ).run()
+            except Exception as exc:  # a bot's failure is counted and reported, not raised
+                tally.add(errors=1)
+                with tally.lock:
+                    if len(tally.messages) < 10:
+                        tally.messages.append(f"{type(exc).__name__}: {exc}")
+
+        t0 = time.perf_counter()
+        with ThreadPoolExecutor(max_workers=concurrency) as pool:
+            list(pool.map(one, range(n)))
+        wall = time.perf_counter() - t0
+    return {
+        "started": tally.started,
+        "completed": tally.completed,
+        "screened_out": tally.screened_out,
+        "trials": tally.trials,
+        "errors": tally.errors,
+        "retries": tally.retries,
+        "p50_ms": _percentile(tally.choice_ms, 50),
+        "p99_ms": _percentile(tally.choice_ms, 99),
+        "clip_p50_ms": _percentile(tally.clip_ms, 50),
+        "clip_p99_ms": _percentile(tally.clip_ms, 99),
+        "wall_s": round(wall, 2),
+        "trials_per_s": round(tally.trials / wall, 2) if wall > 0 else None,
+        "error_messages": tally.messages,
+    }

@@ -1,0 +1,378 @@
+"""The experimenter side over real HTTP: auth on every route, studies, monitoring, exports, bots."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import subprocess
+import sys
+import time
+
+import httpx
+import pandas as pd
+import pytest
+from sqlalchemy import func, select, update
+
+from server.bots import run_bots
+from server.store.auth import create_experimenter
+from server.store.db import make_engine, session_factory, transaction
+from server.store.models import Participant, Trial
+from tests.conftest import LiveServer, _free_port
+from tests.participant_client import Walker
+
+PASSWORD = "correct horse battery"
+
+
+def _sessions(url):
+    return session_factory(make_engine(url))
+
+
+@pytest.fixture
+def admin(http, live) -> httpx.Client:
+    with transaction(_sessions(live.db_url)) as s:
+        create_experimenter(s, "ada", PASSWORD)
+    token = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD}).json()[
+        "token"
+    ]
+    http.headers["authorization"] = f"Bearer {token}"
+    return http
+
+
+SMALL = {"name": "small", "trials_per_setting": 1, "conditions": [{"name": "a"}, {"name": "b"}]}
+
+
+def test_every_experimenter_route_refuses_anonymous_wrong_and_participant_tokens(http, live):
+    participant = Walker(http, "demo", PROLIFIC_PID="nosy").token
+    # Every experimenter route the app publishes (its OpenAPI description lists them all).
+    paths = {p: ops for p, ops in live.app.openapi()["paths"].items() if p.startswith("/api/admin")}
+    assert len(paths) >= 9
+    tokens = [None, "nope", participant]
+    checked = 0
+    for path, ops in paths.items():
+        if path == "/api/admin/token":
+            continue
+        url = path.format(name="demo", pid=1, table="long")
+        for method in ops:
+            for token in tokens:
+                headers = {"authorization": f"Bearer {token}"} if token else {}
+                r = http.request(method.upper(), url, headers=headers, json={})
+                assert r.status_code in (401, 403), (method, path, token, r.status_code)
+                assert r.json()["detail"]
+                checked += 1
+            basic = http.request(method.upper(), url, headers={"authorization": "Basic YWRhOnB3"})
+            assert basic.status_code == 401
+    assert checked >= 30
+    bad = http.post("/api/admin/token", json={"username": "ada", "password": "wrong password"})
+    assert bad.status_code == 401
+
+
+def test_study_crud_versioning_and_states(admin, live):
+    r = admin.post("/api/admin/studies", json=SMALL)
+    assert r.status_code == 201 and r.json()["version"] == 1
+    assert admin.post("/api/admin/studies", json=SMALL).status_code == 422  # exists already
+    assert {s["name"] for s in admin.get("/api/admin/studies").json()} == {"demo", "small"}
+    # Before anyone starts, an update replaces version 1.
+    r = admin.put("/api/admin/studies/small", json={**SMALL, "trials_per_setting": 2})
+    assert r.json()["version"] == 1 and r.json()["config"]["trials_per_setting"] == 2
+    w = Walker(admin, "small", PROLIFIC_PID="first")
+    # Afterwards it becomes version 2; the first participant keeps version 1's schedule.
+    r = admin.put("/api/admin/studies/small", json={**SMALL, "trials_per_setting": 3})
+    assert r.json()["version"] == 2
+    later = Walker(admin, "small", PROLIFIC_PID="second")
+    assert (w.state["trials"], later.state["trials"]) == (6, 9)
+    for state in ("paused", "closed", "open"):
+        assert (
+            admin.post("/api/admin/studies/small/state", json={"state": state}).json()["state"]
+            == state
+        )
+        if state == "paused":
+            refused = admin.post("/api/studies/small/start", json={"params": {}})
+            assert refused.status_code == 403 and "paused" in refused.json()["detail"]
+    links = admin.get("/api/admin/studies/small/links").json()
+    assert "PROLIFIC_PID={{%PROLIFIC_PID%}}" in links["prolific"]
+    preview = admin.get(links["preview"].removeprefix(live.url), follow_redirects=False)
+    assert preview.status_code == 303
+    assert (
+        admin.get("/api/admin/studies/small/monitor").json()["participants"] == 2
+    )  # preview not counted
+
+
+def test_a_configuration_with_errors_is_refused_with_every_error_named(admin):
+    bad = {
+        "name": "bad name",
+        "settings": ["moon"],
+        "trials_per_setting": -1,
+        "conditions": [{"name": "x", "planner": "magic"}],
+        "extra": 1,
+    }
+    r = admin.post("/api/admin/studies", json=bad)
+    assert r.status_code == 422
+    fields = {e["field"] for e in r.json()["errors"]}
+    assert fields == {"name", "settings", "trials_per_setting", "conditions.0.planner", "extra"}
+    assert "unknown planner 'magic'" in r.json()["detail"]
+    assert admin.get("/api/admin/studies/bad name").status_code == 404
+
+
+def test_monitoring_matches_the_database_and_exclusions_reach_the_exports(admin, live):
+    admin.post("/api/admin/studies", json=SMALL)
+    result = run_bots(
+        live.url,
+        "small",
+        n=4,
+        concurrency=2,
+        policy="random",
+        token=admin.headers["authorization"][7:],
+    )
+    assert result["errors"] == 0 and result["completed"] == 4 and result["trials"] == 12
+    half = Walker(admin, "small", PROLIFIC_PID="halfway")
+    half.qualify()
+    half.trial()
+    m = admin.get("/api/admin/studies/small/monitor").json()
+    with _sessions(live.db_url)() as s:
+        study_id = s.scalar(
+            select(Participant.study_id).where(Participant.external_id == "prolific:halfway")
+        )
+        rows = s.scalars(select(Participant).where(Participant.study_id == study_id)).all()
+        assert m["participants"] == len(rows) == 5
+        for status in ("completed", "in-progress"):
+            assert m["by_status"][status] == sum(p.status == status for p in rows)
+        assert sum(sum(v.values()) for v in m["by_condition"].values()) == 5
+        n_trials = s.scalar(
+            select(func.count())
+            .select_from(Trial)
+            .join(Participant)
+            .where(Participant.study_id == study_id)
+        )
+        assert sum(p["trials_done"] for p in m["people"]) == n_trials == 13
+    target = m["people"][0]["id"]
+    r = admin.post(
+        f"/api/admin/studies/small/participants/{target}/exclude",
+        json={"reason": "failed attention check"},
+    )
+    assert r.json()["excluded"] is True
+    assert (
+        admin.post(
+            f"/api/admin/studies/small/participants/{target}/exclude", json={"reason": " "}
+        ).status_code
+        == 422
+    )
+    long = pd.read_csv(io.StringIO(admin.get("/api/admin/studies/small/export/long").text))
+    assert set(long.loc[long.participant == target, "excluded"]) == {1}
+    assert set(long.loc[long.participant != target, "excluded"]) == {0}
+    events = admin.get("/api/admin/studies/small/export/events?format=json").json()
+    assert any(
+        e["kind"] == "excluded" and json.loads(e["data"])["reason"] == "failed attention check"
+        for e in events
+    )
+    admin.post(
+        f"/api/admin/studies/small/participants/{target}/include", json={"reason": "checked again"}
+    )
+    assert admin.get("/api/admin/studies/small/monitor").json()["excluded"] == 0
+
+
+def _typed(frame: pd.DataFrame, codebook: pd.DataFrame, table: str) -> pd.DataFrame:
+    """Read a CSV export back with the codebook's column types."""
+    kinds = dict(codebook.loc[codebook.table == table, ["column", "type"]].values)
+    assert list(frame.columns) == list(kinds)
+    for column, kind in kinds.items():
+        if kind == "integer":
+            frame[column] = frame[column].astype("Int64")
+        elif kind == "number":
+            frame[column] = frame[column].astype(float)
+        elif kind == "datetime":
+            frame[column] = pd.to_datetime(frame[column], format="ISO8601")
+        else:
+            frame[column] = frame[column].astype("string")
+    return frame
+
+
+def test_exports_of_a_bot_run_read_back_with_the_codebooks_types(admin, live, tmp_path):
+    admin.post("/api/admin/studies", json=SMALL)
+    result = run_bots(live.url, "small", n=3, concurrency=3, policy="always-pass")
+    assert result["errors"] == 0 and result["completed"] == 3
+    out = tmp_path / "exports"
+    cli = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "server.cli",
+            "export",
+            "--db",
+            live.db_url,
+            "--study",
+            "small",
+            "--table",
+            "all",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert "small-long.csv" in cli.stdout
+    codebook = pd.read_csv(out / "small-codebook.csv")
+    long = _typed(pd.read_csv(out / "small-long.csv", dtype=str), codebook, "long")
+    wide = _typed(pd.read_csv(out / "small-wide.csv", dtype=str), codebook, "wide")
+    assert len(long) == 9 and len(wide) == 3
+    assert set(long.passed) == {1} and set(long.choice) == {"pass"}
+    assert long.groupby("participant").trial.apply(list).tolist() == [[0, 1, 2]] * 3
+    assert (wide.pass_rate == 1.0).all() and (wide.trials_done == 3).all()
+    np_close = (long.lane_progress_px - 5 * long.lane_progress_m).abs().max()
+    assert np_close < 1e-6
+    # The API streams the same rows as the CLI writes.
+    api_long = pd.read_csv(
+        io.StringIO(admin.get("/api/admin/studies/small/export/long").text), dtype=str
+    )
+    assert api_long.equals(pd.read_csv(out / "small-long.csv", dtype=str))
+    as_json = admin.get("/api/admin/studies/small/export/wide?format=json").json()
+    assert [r["participant"] for r in as_json] == wide.participant.tolist()
+    assert admin.get("/api/admin/studies/small/export/nothing").status_code == 422
+
+
+def test_influence_bots_cli_completes_participants_on_a_live_server(live):
+    with httpx.Client(base_url=live.url) as c:
+        with transaction(_sessions(live.db_url)) as s:
+            from server.store.studies import create_study
+            from server.study.config import StudyConfig
+
+            create_study(s, StudyConfig(name="bots", trials_per_setting=1))
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "server.cli",
+            "bots",
+            "--url",
+            live.url,
+            "--study",
+            "bots",
+            "--n",
+            "5",
+            "--concurrency",
+            "3",
+            "--policy",
+            "random",
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    result = json.loads(r.stdout)
+    assert r.returncode == 0, r.stderr
+    assert result["started"] == result["completed"] == 5 and result["errors"] == 0
+    assert result["trials"] == 15 and result["p50_ms"] > 0 and result["p99_ms"] >= result["p50_ms"]
+    del c
+
+
+def test_replay_reports_no_difference_after_a_bot_run_and_catches_an_altered_outcome(live):
+    with transaction(_sessions(live.db_url)) as s:
+        from server.store.studies import create_study
+        from server.study.config import StudyConfig
+
+        create_study(s, StudyConfig(name="rep", trials_per_setting=1))
+    assert run_bots(live.url, "rep", n=2, concurrency=2)["errors"] == 0
+
+    def replay():
+        r = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "server.cli",
+                "replay",
+                "--db",
+                live.db_url,
+                "--study",
+                "rep",
+                "--json",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        return r.returncode, json.loads(r.stdout)
+
+    code, clean = replay()
+    assert code == 0 and clean["checked"] == 6 and clean["differences"] == []
+    with transaction(_sessions(live.db_url)) as s:
+        t = s.scalars(select(Trial).order_by(Trial.id)).all()[4]
+        s.execute(update(Trial).where(Trial.id == t.id).values(points=t.points + 1.0))
+    code, dirty = replay()
+    assert code == 1 and dirty["differences"] == [
+        {"participant": t.participant_id, "trial": t.index, "fields": ["points"]}
+    ]
+
+
+def test_two_workers_on_postgresql_serve_one_participant_identically(db_url, tmp_path):
+    if db_url.startswith("sqlite"):
+        refused = subprocess.run(
+            [sys.executable, "-m", "server.cli", "serve", "--db", db_url, "--workers", "2"],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert refused.returncode == 2 and "needs PostgreSQL" in refused.stderr
+        return
+    port = _free_port()
+    server = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "server.cli",
+            "serve",
+            "--db",
+            db_url,
+            "--port",
+            str(port),
+            "--workers",
+            "2",
+            "--log-level",
+            "warning",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env={**os.environ},
+    )
+    try:
+        url = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                if httpx.get(f"{url}/healthz").status_code == 200:
+                    break
+            except httpx.TransportError:
+                pass
+            assert time.monotonic() < deadline, "the two-worker server did not start"
+            time.sleep(0.2)
+        with transaction(_sessions(db_url)) as s:
+            from server.store.studies import create_study
+            from server.study.config import StudyConfig
+
+            create_study(s, StudyConfig(name="multi", trials_per_setting=1, seed=3))
+            create_study(s, StudyConfig(name="single", trials_per_setting=1, seed=3))
+        workers = set()
+        # A fresh connection per request, so the kernel spreads them over both processes.
+        transport = httpx.HTTPTransport(limits=httpx.Limits(max_keepalive_connections=0))
+        with httpx.Client(
+            base_url=url,
+            transport=transport,
+            timeout=60,
+            event_hooks={"response": [lambda r: workers.add(r.headers["x-worker"])]},
+        ) as http:
+            multi = Walker(http, "multi")
+            multi.qualify()
+            multi.finish()
+        assert len(workers) == 2, workers
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+    with LiveServer(db_url) as one, httpx.Client(base_url=one.url, timeout=60) as http:
+        single = Walker(http, "single")
+        single.qualify()
+        single.finish()
+    assert [o["frames"] for o in multi.outcomes] == [o["frames"] for o in single.outcomes]
+    assert [o["running_score"] for o in multi.outcomes] == [
+        o["running_score"] for o in single.outcomes
+    ]
