@@ -29,6 +29,7 @@ test: venv lint
 bench: venv
 	$(BIN)/influence bench sim --json
 	$(BIN)/influence bench planner --json
+	$(BIN)/influence bench server --json
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

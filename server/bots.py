@@ -49,6 +49,7 @@ class Tally:
     errors: int = 0
     retries: int = 0
     choice_ms: list[float] = field(default_factory=list)
+    acked: list[str] = field(default_factory=list)  # request ids of choices the server confirmed
     clip_ms: list[float] = field(default_factory=list)
     messages: list[str] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
@@ -60,8 +61,16 @@ class Tally:
 
 
 class Bot:
-    def __init__(self, client: httpx.Client, study: str, policy: Policy, seed: int, tally: Tally,
-                 answers: dict[str, str], watch: float) -> None:  # fmt: skip
+    def __init__(
+        self,
+        client: httpx.Client,
+        study: str,
+        policy: Policy,
+        seed: int,
+        tally: Tally,
+        answers: dict[str, str],
+        watch: float,
+    ) -> None:
         self.c, self.study, self.policy, self.tally = client, study, policy, tally
         self.rng = random.Random(seed)
         self.answers, self.watch = answers, watch
@@ -88,8 +97,11 @@ class Bot:
         return r.json()
 
     def run(self) -> None:
-        r = self._send("POST", f"/api/studies/{self.study}/start",
-                       {"params": {"PROLIFIC_PID": f"bot-{uuid.uuid4().hex[:16]}"}})  # fmt: skip
+        r = self._send(
+            "POST",
+            f"/api/studies/{self.study}/start",
+            {"params": {"PROLIFIC_PID": f"bot-{uuid.uuid4().hex[:16]}"}},
+        )
         r.raise_for_status()
         state = r.json()
         self.token = state["token"]
@@ -114,9 +126,22 @@ class Bot:
                 time.sleep(self.watch * (len(clip["frames"]) - 1) * clip["dt"] + 0.5 * self.watch)
             choice = self.policy(clip, self.rng)
             t0 = time.perf_counter()
-            out = self._write("choice", trial=clip["trial"], choice=choice, reaction_ms=500.0)
+            request_id = uuid.uuid4().hex
+            r = self._send(
+                "POST",
+                f"/api/p/{self.token}/choice",
+                {
+                    "request_id": request_id,
+                    "trial": clip["trial"],
+                    "choice": choice,
+                    "reaction_ms": 500.0,
+                },
+            )
+            r.raise_for_status()
+            out = r.json()
             with self.tally.lock:
                 self.tally.choice_ms.append(1e3 * (time.perf_counter() - t0))
+                self.tally.acked.append(request_id)
             self.tally.add(trials=1)
             if self.watch:
                 time.sleep(self.watch * (len(out["frames"]) - 1) * clip["dt"])
@@ -132,9 +157,17 @@ def _percentile(values: list[float], q: float) -> float | None:
 
 
 def run_bots(
-    url: str, study: str, n: int, concurrency: int, policy: str = "random", seed: int = 0,
-    token: str | None = None, watch: float = 0.0, timeout: float = 120.0,
-) -> dict[str, Any]:  # fmt: skip
+    url: str,
+    study: str,
+    n: int,
+    concurrency: int,
+    policy: str = "random",
+    seed: int = 0,
+    token: str | None = None,
+    watch: float = 0.0,
+    timeout: float = 120.0,
+    acks: bool = False,
+) -> dict[str, Any]:
     """Run ``n`` bots, ``concurrency`` at a time; returns the tally as plain data.
 
     ``watch`` scales the time a bot spends watching each clip and outcome
@@ -183,4 +216,5 @@ def run_bots(
         "wall_s": round(wall, 2),
         "trials_per_s": round(tally.trials / wall, 2) if wall > 0 else None,
         "error_messages": tally.messages,
+        **({"acked": tally.acked} if acks else {}),
     }

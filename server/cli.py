@@ -202,6 +202,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from bench.sim import run
 
         result = run(batch=args.batch, steps=args.steps, baseline_worlds=args.baseline_worlds)
+    elif args.target == "server":
+        from bench.server import run as run_server
+
+        result = run_server(db=args.db, watch=args.watch)
     elif args.target == "planner":
         from bench.planner import run as run_planner
 
@@ -313,7 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser(
         "bench", help="run a benchmark against its baseline, measured in the same run"
     )
-    bench.add_argument("target", choices=["sim", "planner"], help="what to benchmark")
+    bench.add_argument("target", choices=["sim", "planner", "server"], help="what to benchmark")
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument(
         "--batch", type=int, default=8192, help="worlds stepped at once (default 8192)"
@@ -324,6 +328,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--states", type=int, default=12, help="planner: sampled states per scenario (default 12)"
+    )
+    bench.add_argument("--db", help="server: database URL (default: a fresh SQLite file)")
+    bench.add_argument(
+        "--watch",
+        type=float,
+        default=1.0,
+        help="server: bots watch clips at this speed (1 = real time)",
     )
     bench.set_defaults(func=_cmd_bench)
     return parser

@@ -11,7 +11,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse
 
 from server import __version__
-from server.api import experimenter, participant
+from server.api import bench, experimenter, participant
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.errors import StoreError
@@ -127,6 +127,8 @@ def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -
             f"<p>Your session: <a href='/api/p/{token}'>/api/p/{token}</a></p></html>"
         )
 
+    if os.environ.get("INFLUENCE_BENCH") == "1":
+        app.include_router(bench.router)
     app.include_router(participant.router)
     app.include_router(experimenter.router)
     return app

@@ -1,21 +1,29 @@
-"""Dependencies: one transaction per request, and the signed-in experimenter."""
+"""Request-scoped pieces: the write transaction, a read session, the signed-in experimenter."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
+from contextlib import AbstractContextManager
 from typing import Annotated
 
 from fastapi import Depends, Request
 from sqlalchemy.orm import Session
 
 from server.store.auth import authenticate
+from server.store.db import transaction
 from server.store.models import Experimenter
 
 
-def get_session(request: Request) -> Iterator[Session]:
-    """A session whose transaction commits when the route returns (rolls back on error)."""
-    with request.app.state.sessions() as session, session.begin():
-        yield session
+def writing(request: Request) -> AbstractContextManager[Session]:
+    """The request's one write transaction, opened and committed in the route's own thread.
+
+    Not a yield-dependency on purpose: FastAPI runs a sync dependency's
+    setup and teardown on pool threads of their own, so a transaction would
+    begin in one thread and commit in another, and with every thread busy
+    waiting for SQLite's write lock, the holder could never get a thread to
+    commit and release it. The route commits before it answers.
+    """
+    return transaction(request.app.state.sessions)
 
 
 def get_reader(request: Request) -> Iterator[Session]:
@@ -24,9 +32,6 @@ def get_reader(request: Request) -> Iterator[Session]:
         yield session
 
 
-# scope="function": the transaction commits when the route returns, before the
-# response goes out, so nothing is acknowledged that is not stored.
-SessionDep = Annotated[Session, Depends(get_session, scope="function")]
 ReaderDep = Annotated[Session, Depends(get_reader, scope="function")]
 
 

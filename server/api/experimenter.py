@@ -12,7 +12,7 @@ from fastapi import APIRouter, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from server.api.deps import ExperimenterDep, ReaderDep, SessionDep
+from server.api.deps import ExperimenterDep, ReaderDep, writing
 from server.store import exports, monitoring, studies
 from server.store.auth import issue_token
 from server.store.db import transaction
@@ -80,8 +80,10 @@ def list_studies(_: ExperimenterDep, session: ReaderDep) -> list[dict[str, Any]]
 
 
 @router.post("/studies", status_code=201)
-def create_study(body: dict[str, Any], _: ExperimenterDep, session: SessionDep) -> dict[str, Any]:
-    return _summary(studies.create_study(session, _parse_config(body)))
+def create_study(body: dict[str, Any], request: Request, _: ExperimenterDep) -> dict[str, Any]:
+    config = _parse_config(body)
+    with writing(request) as session:
+        return _summary(studies.create_study(session, config))
 
 
 @router.get("/studies/{name}")
@@ -91,16 +93,17 @@ def show_study(name: str, _: ExperimenterDep, session: ReaderDep) -> dict[str, A
 
 @router.put("/studies/{name}")
 def update_study(
-    name: str, body: dict[str, Any], _: ExperimenterDep, session: SessionDep
+    name: str, body: dict[str, Any], request: Request, _: ExperimenterDep
 ) -> dict[str, Any]:
-    return _summary(studies.update_study(session, name, _parse_config(body)))
+    config = _parse_config(body)
+    with writing(request) as session:
+        return _summary(studies.update_study(session, name, config))
 
 
 @router.post("/studies/{name}/state")
-def set_state(
-    name: str, body: StateBody, _: ExperimenterDep, session: SessionDep
-) -> dict[str, Any]:
-    return _summary(studies.set_state(session, name, body.state))
+def set_state(name: str, body: StateBody, request: Request, _: ExperimenterDep) -> dict[str, Any]:
+    with writing(request) as session:
+        return _summary(studies.set_state(session, name, body.state))
 
 
 @router.get("/studies/{name}/links")
@@ -126,18 +129,20 @@ def monitor(name: str, _: ExperimenterDep, session: ReaderDep) -> dict[str, Any]
 
 @router.post("/studies/{name}/participants/{pid}/exclude")
 def exclude(
-    name: str, pid: int, body: ReasonBody, _: ExperimenterDep, session: SessionDep
+    name: str, pid: int, body: ReasonBody, request: Request, _: ExperimenterDep
 ) -> dict[str, Any]:
-    p = monitoring.set_excluded(session, name, pid, True, body.reason)
-    return {"participant": p.id, "excluded": p.excluded}
+    with writing(request) as session:
+        p = monitoring.set_excluded(session, name, pid, True, body.reason)
+        return {"participant": p.id, "excluded": p.excluded}
 
 
 @router.post("/studies/{name}/participants/{pid}/include")
 def include(
-    name: str, pid: int, body: ReasonBody, _: ExperimenterDep, session: SessionDep
+    name: str, pid: int, body: ReasonBody, request: Request, _: ExperimenterDep
 ) -> dict[str, Any]:
-    p = monitoring.set_excluded(session, name, pid, False, body.reason)
-    return {"participant": p.id, "excluded": p.excluded}
+    with writing(request) as session:
+        p = monitoring.set_excluded(session, name, pid, False, body.reason)
+        return {"participant": p.id, "excluded": p.excluded}
 
 
 @router.get("/studies/{name}/export/{table}")

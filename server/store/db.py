@@ -11,6 +11,12 @@ from sqlalchemy.orm import Session, sessionmaker
 
 MIGRATIONS = Path(__file__).resolve().parents[2] / "migrations"
 DEFAULT_URL = "sqlite:///influence.db"
+# More connections than the server's request threads (anyio's default is 40): a
+# sync route holds a thread while it waits for a connection, and a session
+# gives its connection back from another thread, so with fewer connections
+# than threads every thread can end up waiting for a connection no thread can
+# return. On PostgreSQL that is up to 45 connections per worker process.
+POOL_SIZE = 45
 
 
 def make_engine(url: str = DEFAULT_URL) -> Engine:
@@ -18,7 +24,12 @@ def make_engine(url: str = DEFAULT_URL) -> Engine:
     if url.startswith("postgresql://"):
         url = "postgresql+psycopg://" + url.removeprefix("postgresql://")
     if url.startswith("sqlite"):
-        engine = create_engine(url, connect_args={"timeout": 30, "check_same_thread": False})
+        engine = create_engine(
+            url,
+            connect_args={"timeout": 30, "check_same_thread": False},
+            pool_size=POOL_SIZE,
+            max_overflow=0,
+        )
 
         @event.listens_for(engine, "connect")
         def _sqlite_pragmas(dbapi_conn, _record) -> None:  # type: ignore[no-untyped-def]
@@ -40,7 +51,7 @@ def make_engine(url: str = DEFAULT_URL) -> Engine:
             conn.exec_driver_sql("BEGIN" if read_only else "BEGIN IMMEDIATE")
 
         return engine
-    return create_engine(url, pool_size=10, max_overflow=20, pool_pre_ping=True)
+    return create_engine(url, pool_size=10, max_overflow=POOL_SIZE - 10, pool_pre_ping=True)
 
 
 def migrate(url: str) -> None:
