@@ -22,6 +22,7 @@ import httpx
 import numpy as np
 
 Policy = Callable[[dict[str, Any], random.Random], str]
+READING_S = 10.0  # a watching bot's time on the consent form and instructions (people take longer)
 
 
 def _always(choice: str) -> Policy:
@@ -106,6 +107,8 @@ class Bot:
         state = r.json()
         self.token = state["token"]
         self.tally.add(started=1)
+        if self.watch:  # reading the consent form and the instructions
+            time.sleep(READING_S * self.watch)
         state = self._write("consent", agree=True)
         state = self._write("instructions")
         tried: dict[str, int] = {}

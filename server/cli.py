@@ -57,7 +57,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     print(f"  Prolific: {base}/s/demo?{prolific}")
     sys.stdout.flush()
     if args.workers == 1:
-        uvicorn.run(create_app(args.db), host=args.host, port=args.port, log_level=args.log_level)
+        app = create_app(args.db, trial_processes=True)
+        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
         return 0
     prepare(args.db)  # once, before the workers start
     os.environ["INFLUENCE_DB"] = args.db

@@ -39,7 +39,9 @@ def app_from_env() -> FastAPI:
 
     The parent process has migrated the database and created the demo study.
     """
-    return create_app(os.environ["INFLUENCE_DB"], run_migrations=False, demo=False)
+    return create_app(
+        os.environ["INFLUENCE_DB"], run_migrations=False, demo=False, trial_processes=True
+    )
 
 
 def prepare(db_url: str) -> None:
@@ -53,7 +55,9 @@ def prepare(db_url: str) -> None:
         engine.dispose()
 
 
-def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -> FastAPI:
+def create_app(
+    db_url: str, *, run_migrations: bool = True, demo: bool = True, trial_processes: bool = False
+) -> FastAPI:
     """One app per database: migrates it, makes sure the demo study exists, serves."""
 
     @asynccontextmanager
@@ -78,7 +82,7 @@ def create_app(db_url: str, *, run_migrations: bool = True, demo: bool = True) -
     app.state.engine = make_engine(db_url)
     app.state.sessions = session_factory(app.state.engine)
     app.state.readers = reader_factory(app.state.engine)
-    app.state.trials = TrialCache()
+    app.state.trials = TrialCache(processes=trial_processes)
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
 
     @app.exception_handler(StoreError)

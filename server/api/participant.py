@@ -49,16 +49,25 @@ def _state(request: Request, p: Participant) -> State:
                  trials=len(p.schedule), content=_content(config, p))  # fmt: skip
 
 
+def _warm_first_trial(request: Request, p: Participant) -> None:
+    """Simulate the first trial while the participant reads the consent and instructions."""
+    if p.step["kind"] in ("consent", "instructions", "question") and p.schedule:
+        with request.app.state.readers() as session:
+            request.app.state.trials.warm(ops.trial_spec(session, p, 0))
+
+
 @router.get("/s/{study}", include_in_schema=False)
 def study_link(study: str, request: Request) -> RedirectResponse:
     """The recruitment link: start or resume, then go to the participant's own page."""
     p, _ = ops.start(request.app.state.sessions, study, dict(request.query_params))
+    _warm_first_trial(request, p)
     return RedirectResponse(f"/p/{p.token}", status_code=303)
 
 
 @router.post("/api/studies/{study}/start", response_model=State)
 def start(study: str, body: StartBody, request: Request) -> State:
     p, _ = ops.start(request.app.state.sessions, study, body.params)
+    _warm_first_trial(request, p)
     return _state(request, p)
 
 
@@ -96,7 +105,7 @@ def trial_clip(token: str, request: Request) -> dict[str, Any]:
     p, spec = ops.current_trial_spec(request.app.state.readers, token)
     cache = request.app.state.trials
     cache.warm(spec)  # both outcomes start simulating while the participant watches
-    clip = cache.clip(spec).result()
+    clip = cache.clip(spec)
     sc = scenarios.get(spec.setting)
     index = p.step["index"]
     return {
@@ -129,7 +138,7 @@ def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
                 ops.trial_spec_before(session, p, replay),
             )
     # Simulated outside any transaction (usually already done while the clip played).
-    result = cache.outcome(spec, picked).result()
+    result = cache.outcome(spec, picked)
     sc = scenarios.get(spec.setting)
     all_frames = frames(sc, result.states)
     clip_frames = all_frames[: sc.clip_steps + 1]
