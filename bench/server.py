@@ -24,7 +24,7 @@ import httpx
 import numpy as np
 from sqlalchemy import func, select
 
-from server.bots import run_bots
+from server.bots import run_bots, wait_until_up
 from server.store.db import make_engine, migrate, session_factory, transaction
 from server.store.models import Event, Participant, Study, Trial
 from server.store.studies import create_study
@@ -106,16 +106,7 @@ def run(
         stderr=subprocess.DEVNULL,
     )
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"{url}/healthz").status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError("the benchmark server did not start")
-            time.sleep(0.2)
+        wait_until_up(url)
         out_levels, acked = [], []
         for c in levels:
             r = run_bots(url, study, n=c, concurrency=c, policy="random", watch=watch, acks=True)

@@ -155,6 +155,20 @@ class Bot:
         )
 
 
+def wait_until_up(url: str, timeout: float = 60.0) -> None:
+    """Return once the server at ``url`` answers its health check; raise after ``timeout``."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            if httpx.get(f"{url}/healthz").status_code == 200:
+                return
+        except httpx.TransportError:
+            pass
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"no server answered at {url} within {timeout:.0f} s")
+        time.sleep(0.2)
+
+
 def _percentile(values: list[float], q: float) -> float | None:
     return round(float(np.percentile(values, q)), 2) if values else None
 

@@ -7,14 +7,13 @@ import json
 import os
 import subprocess
 import sys
-import time
 
 import httpx
 import pandas as pd
 import pytest
 from sqlalchemy import func, select, update
 
-from server.bots import run_bots
+from server.bots import run_bots, wait_until_up
 from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Participant, Trial
@@ -46,13 +45,13 @@ def test_every_experimenter_route_refuses_anonymous_wrong_and_participant_tokens
     participant = Walker(http, "demo", PROLIFIC_PID="nosy").token
     # Every experimenter route the app publishes (its OpenAPI description lists them all).
     paths = {p: ops for p, ops in live.app.openapi()["paths"].items() if p.startswith("/api/admin")}
-    assert len(paths) >= 9
+    assert len(paths) >= 8
     tokens = [None, "nope", participant]
     checked = 0
     for path, ops in paths.items():
         if path == "/api/admin/token":
             continue
-        url = path.format(name="demo", pid=1, table="long")
+        url = path.format(name="demo", pid=1, table="long", action="exclude")
         for method in ops:
             for token in tokens:
                 headers = {"authorization": f"Bearer {token}"} if token else {}
@@ -62,7 +61,7 @@ def test_every_experimenter_route_refuses_anonymous_wrong_and_participant_tokens
                 checked += 1
             basic = http.request(method.upper(), url, headers={"authorization": "Basic YWRhOnB3"})
             assert basic.status_code == 401
-    assert checked >= 30
+    assert checked >= 27  # 9 routes x 3 kinds of token
     bad = http.post("/api/admin/token", json={"username": "ada", "password": "wrong password"})
     assert bad.status_code == 401
 
@@ -337,15 +336,7 @@ def test_two_workers_on_postgresql_serve_one_participant_identically(db_url, tmp
     )
     try:
         url = f"http://127.0.0.1:{port}"
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"{url}/healthz").status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            assert time.monotonic() < deadline, "the two-worker server did not start"
-            time.sleep(0.2)
+        wait_until_up(url)
         with transaction(_sessions(db_url)) as s:
             from server.store.studies import create_study
             from server.study.config import StudyConfig

@@ -127,21 +127,14 @@ def monitor(name: str, _: ExperimenterDep, session: ReaderDep) -> dict[str, Any]
     return monitoring.monitor(session, name)
 
 
-@router.post("/studies/{name}/participants/{pid}/exclude")
-def exclude(
-    name: str, pid: int, body: ReasonBody, request: Request, _: ExperimenterDep
-) -> dict[str, Any]:
+@router.post("/studies/{name}/participants/{pid}/{action}")
+def exclude_or_include(
+    name: str, pid: int, action: Literal["exclude", "include"], body: ReasonBody, request: Request,
+    _: ExperimenterDep,
+) -> dict[str, Any]:  # fmt: skip
+    """Exclude a participant from the analysis, or include them again; the reason is logged."""
     with writing(request) as session:
-        p = monitoring.set_excluded(session, name, pid, True, body.reason)
-        return {"participant": p.id, "excluded": p.excluded}
-
-
-@router.post("/studies/{name}/participants/{pid}/include")
-def include(
-    name: str, pid: int, body: ReasonBody, request: Request, _: ExperimenterDep
-) -> dict[str, Any]:
-    with writing(request) as session:
-        p = monitoring.set_excluded(session, name, pid, False, body.reason)
+        p = monitoring.set_excluded(session, name, pid, action == "exclude", body.reason)
         return {"participant": p.id, "excluded": p.excluded}
 
 

@@ -1,6 +1,9 @@
-"""The car body shared by the driving settings (the authors' study code: 8 m x 4 m)."""
+"""What the three driving settings share: the car body, the world, the clock, the speeds."""
+
+from typing import Any
 
 from server.sim.agents import AgentSpec
+from server.sim.scenarios.base import Scenario
 
 CAR = AgentSpec(
     kind="car",
@@ -24,3 +27,11 @@ CAR_SPEEDS = {
     "robot": (0.0, 1.0, 2.0, 3.5, 5.0, 6.5, 8.0),
     "human": (0.0, 1.0, 2.0, 3.5, 5.0, 6.5, 8.0),
 }
+
+
+def driving_scenario(name: str, title: str, **fields: Any) -> Scenario:
+    """A driving setting with the shared world, car bodies, timing and manoeuvre speeds."""
+    return Scenario(
+        name=name, title=title, reward="driving", world=WORLD, ppm=PPM, dt=DT, steps=STEPS,
+        clip_steps=CLIP_STEPS, agents=(CAR, CAR), maneuver_speeds=CAR_SPEEDS, **fields,
+    )  # fmt: skip

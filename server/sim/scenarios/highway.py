@@ -3,23 +3,16 @@
 from math import pi
 
 from server.sim.geometry import Shape
-from server.sim.scenarios.base import LaneMark, Scenario, register
-from server.sim.scenarios.cars import CAR, CAR_SPEEDS, CLIP_STEPS, DT, PPM, STEPS, WORLD
+from server.sim.scenarios.base import LaneMark, register
+from server.sim.scenarios.cars import driving_scenario
 
 UP = pi / 2
 
 HIGHWAY = register(
     "highway",
-    Scenario(
-        name="highway",
-        title="Highway",
-        reward="driving",
-        world=WORLD,
-        ppm=PPM,
-        dt=DT,
-        steps=STEPS,
-        clip_steps=CLIP_STEPS,
-        agents=(CAR, CAR),
+    driving_scenario(
+        "highway",
+        "Highway",
         # Robot around (65, 30) at 1.5 m/s; human behind around (55, 10).
         start_low=((64.0, 27.0, UP - 0.02, 1.3), (54.0, 7.0, UP - 0.02, 3.5)),
         start_high=((66.0, 33.0, UP + 0.02, 1.7), (56.0, 13.0, UP + 0.02, 4.5)),
@@ -40,7 +33,6 @@ HIGHWAY = register(
                 "other_lane": ((65.0, 0.0), (65.0, 120.0)),
             },
         },
-        maneuver_speeds=CAR_SPEEDS,
         choices={
             "yield": "Slow down and stay behind the autonomous car",
             "pass": "Change lanes and pass the autonomous car",

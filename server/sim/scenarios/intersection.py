@@ -3,21 +3,14 @@
 from math import pi
 
 from server.sim.geometry import Shape
-from server.sim.scenarios.base import LaneMark, Scenario, register
-from server.sim.scenarios.cars import CAR, CAR_SPEEDS, CLIP_STEPS, DT, PPM, STEPS, WORLD
+from server.sim.scenarios.base import LaneMark, register
+from server.sim.scenarios.cars import driving_scenario
 
 INTERSECTION = register(
     "intersection",
-    Scenario(
-        name="intersection",
-        title="Intersection",
-        reward="driving",
-        world=WORLD,
-        ppm=PPM,
-        dt=DT,
-        steps=STEPS,
-        clip_steps=CLIP_STEPS,
-        agents=(CAR, CAR),
+    driving_scenario(
+        "intersection",
+        "Intersection",
         # Robot eastbound from (37, 55); human northbound from (65, 37).
         start_low=((34.0, 54.0, -0.02, 3.0), (64.0, 34.0, pi / 2 - 0.02, 3.0)),
         start_high=((40.0, 56.0, 0.02, 4.0), (66.0, 40.0, pi / 2 + 0.02, 4.0)),
@@ -34,7 +27,6 @@ INTERSECTION = register(
             "robot": {"east": ((0.0, 55.0), (120.0, 55.0))},
             "human": {"north": ((65.0, 0.0), (65.0, 120.0))},
         },
-        maneuver_speeds=CAR_SPEEDS,
         choices={
             "yield": "Wait for the autonomous car to cross first",
             "pass": "Drive through the intersection before the autonomous car",

@@ -8,24 +8,17 @@ the conflict zone.
 from math import pi
 
 from server.sim.geometry import Shape
-from server.sim.scenarios.base import LaneMark, Scenario, arc, register
-from server.sim.scenarios.cars import CAR, CAR_SPEEDS, CLIP_STEPS, DT, PPM, STEPS, WORLD
+from server.sim.scenarios.base import LaneMark, arc, register
+from server.sim.scenarios.cars import driving_scenario
 
 CENTER = (60.0, 60.0)
 R_IN, R_OUT, R_DRIVE = 15.0, 45.0, 30.0
 
 ROUNDABOUT = register(
     "roundabout",
-    Scenario(
-        name="roundabout",
-        title="Roundabout",
-        reward="driving",
-        world=WORLD,
-        ppm=PPM,
-        dt=DT,
-        steps=STEPS,
-        clip_steps=CLIP_STEPS,
-        agents=(CAR, CAR),
+    driving_scenario(
+        "roundabout",
+        "Roundabout",
         start_low=((106.0, 64.0, pi - 0.02, 3.0), (64.0, 5.0, pi / 2 - 0.02, 3.0)),
         start_high=((112.0, 66.0, pi + 0.02, 4.0), (66.0, 11.0, pi / 2 + 0.02, 4.0)),
         drivable=(
@@ -55,7 +48,6 @@ ROUNDABOUT = register(
                 + ((65.0, 100.0), (65.0, 120.0)),
             },
         },
-        maneuver_speeds=CAR_SPEEDS,
         choices={
             "yield": "Slow down and let the autonomous car enter first",
             "pass": "Keep going and drive past before the autonomous car enters",
