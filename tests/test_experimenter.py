@@ -367,3 +367,53 @@ def test_two_workers_on_postgresql_serve_one_participant_identically(db_url, tmp
     assert [o["running_score"] for o in multi.outcomes] == [
         o["running_score"] for o in single.outcomes
     ]
+
+
+def test_responses_carry_the_security_headers(http):
+    r = http.get("/")
+    csp = r.headers["content-security-policy"]
+    assert "default-src 'self'" in csp and "script-src 'self'" in csp and "unsafe-inline" not in csp
+    assert r.headers["x-content-type-options"] == "nosniff"
+    assert r.headers["x-frame-options"] == "DENY"
+    assert http.get("/docs").status_code == 404  # Swagger UI would load a CDN's scripts
+
+
+def test_study_management_from_the_command_line(tmp_path):
+    db = f"sqlite:///{tmp_path / 'cli.db'}"
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"name": "x", "settings": ["moon"], "trials_per_setting": 0}))
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps(SMALL))
+
+    def cli(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-m", "server.cli", *args, "--db", db], capture_output=True, text=True
+        )
+
+    refused = cli("study", "create", "--config", str(bad))
+    assert refused.returncode == 2
+    assert "error: settings: unknown setting(s) moon" in refused.stderr
+    assert "error: trials_per_setting:" in refused.stderr
+    assert json.loads(cli("study", "create", "--config", str(good)).stdout)["state"] == "open"
+    assert json.loads(cli("study", "pause", "small").stdout)["state"] == "paused"
+    assert "small" in cli("study", "list").stdout
+    missing = cli("study", "show", "nope")
+    assert missing.returncode == 2 and "no study named 'nope'" in missing.stderr
+    made = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "server.cli",
+            "admin",
+            "create",
+            "--db",
+            db,
+            "--username",
+            "bo",
+            "--password-stdin",
+        ],
+        input="a long enough password\n",
+        capture_output=True,
+        text=True,
+    )
+    assert made.returncode == 0 and "created" in made.stdout
