@@ -417,3 +417,23 @@ def test_study_management_from_the_command_line(tmp_path):
         text=True,
     )
     assert made.returncode == 0 and "created" in made.stdout
+
+
+def test_analysis_loads_the_same_tidy_frame_from_the_database_and_from_a_csv(admin, live, tmp_path):
+    from analysis.load import from_csv, trials
+
+    admin.post("/api/admin/studies", json=SMALL)
+    assert run_bots(live.url, "small", n=2, concurrency=2, policy="random")["errors"] == 0
+    path = tmp_path / "long.csv"
+    path.write_text(admin.get("/api/admin/studies/small/export/long").text)
+    db, csv_frame = trials(live.db_url, "small"), from_csv(path)
+    pd.testing.assert_frame_equal(db, csv_frame)
+    assert (
+        len(db) == 6
+        and str(db.passed.dtype) == "Int64"
+        and str(db.lane_progress_m.dtype) == "float64"
+    )
+    assert set(db.setting) == {"highway", "intersection", "roundabout"}
+    (tmp_path / "other.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="is not a long export"):
+        from_csv(tmp_path / "other.csv")

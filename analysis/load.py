@@ -1,0 +1,50 @@
+"""Trial data as one tidy long data frame (the columns of the long export and its codebook)."""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+
+import pandas as pd
+
+from server.store.db import make_engine, reader_factory
+from server.store.exports import LONG, stream
+
+TYPES = {"integer": "Int64", "number": "float64", "string": "string"}
+
+
+def _typed(frame: pd.DataFrame) -> pd.DataFrame:
+    for column, kind, _ in LONG:
+        if kind == "datetime":
+            frame[column] = pd.to_datetime(frame[column], format="ISO8601")
+        else:
+            frame[column] = frame[column].astype(TYPES[kind])
+    return frame
+
+
+def from_csv(path: str | Path) -> pd.DataFrame:
+    """Read a long export (``influence export --table long``) with the codebook's types."""
+    frame = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""])
+    missing = [c for c, _, _ in LONG if c not in frame.columns]
+    if missing:
+        raise ValueError(f"{path} is not a long export: no column(s) {', '.join(missing)}")
+    return _typed(frame[[c for c, _, _ in LONG]])
+
+
+def trials(db_url: str, study: str) -> pd.DataFrame:
+    """Every (non-preview) trial of ``study`` in the database at ``db_url``."""
+    engine = make_engine(db_url)
+    try:
+        with reader_factory(engine)() as session:
+            text = "".join(stream(session, study, "long", "csv"))
+    finally:
+        engine.dispose()
+    frame = pd.read_csv(
+        io.StringIO(text),
+        dtype=str,
+        keep_default_na=False,
+        na_values=[""],
+        quoting=csv.QUOTE_MINIMAL,
+    )
+    return _typed(frame)
