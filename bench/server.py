@@ -12,8 +12,6 @@ database is counted: every acknowledged choice must be stored once.
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 import tempfile
 import time
 import uuid
@@ -24,7 +22,7 @@ import httpx
 import numpy as np
 from sqlalchemy import func, select
 
-from server.bots import run_bots, wait_until_up
+from server.bots import run_bots, spawn_server, wait_until_up
 from server.store.db import make_engine, migrate, session_factory, transaction
 from server.store.models import Event, Participant, Study, Trial
 from server.store.studies import create_study
@@ -88,23 +86,7 @@ def run(
         create_study(s, StudyConfig(name=study, trials_per_setting=1))
     port = _free_port()
     url = f"http://127.0.0.1:{port}"
-    server = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "server.cli",
-            "serve",
-            "--db",
-            db,
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-        ],
-        env={**os.environ, "INFLUENCE_BENCH": "1"},
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    server = spawn_server(db, port, env={"INFLUENCE_BENCH": "1"})
     try:
         wait_until_up(url)
         out_levels, acked = [], []

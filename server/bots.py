@@ -9,7 +9,10 @@ same request id until the server confirms it, as the browser does.
 
 from __future__ import annotations
 
+import os
 import random
+import subprocess
+import sys
 import threading
 import time
 import uuid
@@ -153,6 +156,30 @@ class Bot:
         self.tally.add(
             completed=int(outcome == "completed"), screened_out=int(outcome == "screened-out")
         )
+
+
+def spawn_server(
+    db: str, port: int, workers: int = 1, env: dict[str, str] | None = None
+) -> subprocess.Popen:
+    """``influence serve`` in a child process on 127.0.0.1:``port``, quiet, ready once
+    :func:`wait_until_up` returns."""
+    cmd = [
+        sys.executable,
+        "-m",
+        "server.cli",
+        "serve",
+        "--db",
+        db,
+        "--port",
+        str(port),
+        "--workers",
+        str(workers),
+        "--log-level",
+        "warning",
+    ]
+    return subprocess.Popen(
+        cmd, env={**os.environ, **(env or {})}, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
 
 
 def wait_until_up(url: str, timeout: float = 60.0) -> None:

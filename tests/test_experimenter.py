@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import subprocess
 import sys
 
@@ -13,7 +12,7 @@ import pandas as pd
 import pytest
 from sqlalchemy import func, select, update
 
-from server.bots import run_bots, wait_until_up
+from server.bots import run_bots, spawn_server, wait_until_up
 from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Participant, Trial
@@ -231,12 +230,11 @@ def test_exports_of_a_bot_run_read_back_with_the_codebooks_types(admin, live, tm
 
 
 def test_influence_bots_cli_completes_participants_on_a_live_server(live):
-    with httpx.Client(base_url=live.url) as c:
-        with transaction(_sessions(live.db_url)) as s:
-            from server.store.studies import create_study
-            from server.study.config import StudyConfig
+    with transaction(_sessions(live.db_url)) as s:
+        from server.store.studies import create_study
+        from server.study.config import StudyConfig
 
-            create_study(s, StudyConfig(name="bots", trials_per_setting=1))
+        create_study(s, StudyConfig(name="bots", trials_per_setting=1))
     r = subprocess.run(
         [
             sys.executable,
@@ -263,7 +261,6 @@ def test_influence_bots_cli_completes_participants_on_a_live_server(live):
     assert r.returncode == 0, r.stderr
     assert result["started"] == result["completed"] == 5 and result["errors"] == 0
     assert result["trials"] == 15 and result["p50_ms"] > 0 and result["p99_ms"] >= result["p50_ms"]
-    del c
 
 
 def test_replay_reports_no_difference_after_a_bot_run_and_catches_an_altered_outcome(live):
@@ -304,7 +301,7 @@ def test_replay_reports_no_difference_after_a_bot_run_and_catches_an_altered_out
     ]
 
 
-def test_two_workers_on_postgresql_serve_one_participant_identically(db_url, tmp_path):
+def test_two_workers_on_postgresql_serve_one_participant_identically(db_url):
     if db_url.startswith("sqlite"):
         refused = subprocess.run(
             [sys.executable, "-m", "server.cli", "serve", "--db", db_url, "--workers", "2"],
@@ -315,25 +312,7 @@ def test_two_workers_on_postgresql_serve_one_participant_identically(db_url, tmp
         assert refused.returncode == 2 and "needs PostgreSQL" in refused.stderr
         return
     port = _free_port()
-    server = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "server.cli",
-            "serve",
-            "--db",
-            db_url,
-            "--port",
-            str(port),
-            "--workers",
-            "2",
-            "--log-level",
-            "warning",
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        env={**os.environ},
-    )
+    server = spawn_server(db_url, port, workers=2)
     try:
         url = f"http://127.0.0.1:{port}"
         wait_until_up(url)
