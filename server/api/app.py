@@ -8,16 +8,18 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
 
 from server import __version__
-from server.api import bench, experimenter, participant
+from server.api import bench, experimenter, pages, participant
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.errors import StoreError
 from server.store.studies import ensure_study
 from server.study.config import StudyConfig
 from server.study.precompute import TrialCache
+from server.study.trial import still
 
 DEMO = StudyConfig(name="demo", title="Driving with an autonomous car (demo)")
 
@@ -84,6 +86,10 @@ def create_app(
     app.state.readers = reader_factory(app.state.engine)
     app.state.trials = TrialCache(processes=trial_processes)
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
+    app.state.scenes = {
+        name: {"scenario": app.state.geometry[name], "still": still(scenarios.get(name))}
+        for name in scenarios.names()
+    }
 
     @app.exception_handler(StoreError)
     async def _store_error(_: Request, exc: StoreError) -> JSONResponse:
@@ -98,6 +104,9 @@ def create_app(
         response = await call_next(request)
         for key, value in SECURITY_HEADERS.items():
             response.headers.setdefault(key, value)
+        if request.url.path.startswith("/static/"):
+            # Revalidate every time: an upgraded server must not run yesterday's modules.
+            response.headers["cache-control"] = "no-cache"
         # Which worker process answered (several share a port with --workers).
         response.headers["x-worker"] = str(os.getpid())
         return response
@@ -115,24 +124,10 @@ def create_app(
     def healthz() -> dict[str, str]:
         return {"status": "ok", "version": __version__}
 
-    @app.get("/", include_in_schema=False, response_class=HTMLResponse)
-    def home() -> str:
-        return (
-            "<!doctype html><html lang='en'><meta charset='utf-8'><title>influence-study</title>"
-            "<h1>influence-study</h1><p><a href='/s/demo'>Take part in the demo study</a></p>"
-            "<p><a href='/openapi.json'>API description (OpenAPI)</a></p></html>"
-        )
-
-    @app.get("/p/{token}", include_in_schema=False, response_class=HTMLResponse)
-    def participant_page(token: str) -> str:
-        # The browser front end replaces this page; until then it points at the JSON API.
-        return (
-            "<!doctype html><html lang='en'><meta charset='utf-8'><title>influence-study</title>"
-            f"<p>Your session: <a href='/api/p/{token}'>/api/p/{token}</a></p></html>"
-        )
-
     if os.environ.get("INFLUENCE_BENCH") == "1":
         app.include_router(bench.router)
     app.include_router(participant.router)
     app.include_router(experimenter.router)
+    app.include_router(pages.router)
+    app.mount("/static", StaticFiles(directory=pages.WEB), name="static")
     return app

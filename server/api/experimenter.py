@@ -12,7 +12,9 @@ from fastapi import APIRouter, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from server import planners
 from server.api.deps import ExperimenterDep, ReaderDep, writing
+from server.sim import scenarios
 from server.store import exports, monitoring, studies
 from server.store.auth import issue_token
 from server.store.db import transaction
@@ -72,6 +74,17 @@ def sign_in(body: SignIn, request: Request) -> dict[str, str]:
     with transaction(request.app.state.sessions) as session:
         token = issue_token(session, body.username, body.password)
     return {"token": token, "token_type": "bearer"}
+
+
+@router.get("/options")
+def options(_: ExperimenterDep) -> dict[str, Any]:
+    """What a study configuration may name: planners and road settings."""
+    return {
+        "planners": planners.names(),
+        "settings": [{"name": n, "title": scenarios.get(n).title} for n in scenarios.names()],
+        "exports": list(exports.ROWS),
+        "defaults": StudyConfig(name="new-study").model_dump(),
+    }
 
 
 @router.get("/studies")

@@ -10,21 +10,27 @@ from fastapi.responses import RedirectResponse
 from server.api.schemas import AckBody, AnswerBody, ChoiceBody, ConsentBody, StartBody, State
 from server.sim import scenarios
 from server.store import participants as ops
+from server.store.errors import NotFound
 from server.store.models import Participant
 from server.study.config import StudyConfig
-from server.study.trial import digest, frames
+from server.study.trial import TrialSpec, digest, frames
 
 router = APIRouter()
 
 
-def _content(config: StudyConfig, p: Participant) -> dict[str, Any]:
+def _content(request: Request, config: StudyConfig, p: Participant) -> dict[str, Any]:
     """The words and links the current step shows."""
     step = p.step
     kind = step["kind"]
     if kind == "consent":
         return {"text": config.consent}
     if kind == "instructions":
-        return {"text": config.instructions, "settings": config.settings}
+        scenes = request.app.state.scenes
+        return {
+            "text": config.instructions,
+            "settings": config.settings,
+            "scenes": {s: scenes[s] for s in config.settings},
+        }
     if kind == "question":
         q = config.questions[step["index"]]
         return {"id": q.id, "text": q.text, "options": q.options}
@@ -45,8 +51,16 @@ def _state(request: Request, p: Participant) -> State:
     with factory() as session:
         config = ops.config_of(session, p)
         name = ops.study_name(session, p)
-    return State(token=p.token, study=name, status=p.status, step=p.step, score=p.score,
-                 trials=len(p.schedule), content=_content(config, p))  # fmt: skip
+    return State(
+        token=p.token,
+        study=name,
+        title=config.title,
+        status=p.status,
+        step=p.step,
+        score=p.score,
+        trials=len(p.schedule),
+        content=_content(request, config, p),
+    )
 
 
 def _warm_first_trial(request: Request, p: Participant) -> None:
@@ -54,6 +68,15 @@ def _warm_first_trial(request: Request, p: Participant) -> None:
     if p.step["kind"] in ("consent", "instructions", "question") and p.schedule:
         with request.app.state.readers() as session:
             request.app.state.trials.warm(ops.trial_spec(session, p, 0))
+
+
+@router.get("/api/scenarios/{name}")
+def scene(name: str, request: Request) -> dict[str, Any]:
+    """A road setting's geometry and a typical start, for the page to draw."""
+    scenes = request.app.state.scenes
+    if name not in scenes:
+        raise NotFound(f"unknown setting {name!r}; known: {', '.join(scenes)}")
+    return scenes[name]
 
 
 @router.get("/s/{study}", include_in_schema=False)
@@ -149,10 +172,28 @@ def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
     if trial.index + 1 < len(p.schedule):
         with request.app.state.readers() as session:
             cache.warm(ops.trial_spec(session, ops.load(session, token), trial.index + 1))
+    return _outcome(trial, all_frames[sc.clip_steps :])
+
+
+@router.get("/api/p/{token}/outcome")
+def outcome(token: str, request: Request) -> dict[str, Any]:
+    """The outcome of the trial just answered, again (after a reload at the outcome step)."""
+    with request.app.state.readers() as session:
+        p = ops.load(session, token)
+        ops.expect_step(p, "trial", phase="outcome")
+        trial = ops.trial_by_index(session, p, p.step["index"])
+        spec: TrialSpec = ops.trial_spec_before(session, p, trial)
+    sc = scenarios.get(spec.setting)
+    result = request.app.state.trials.outcome(spec, trial.choice)
+    return _outcome(trial, frames(sc, result.states)[sc.clip_steps :])
+
+
+def _outcome(trial: Any, outcome_frames: list[Any]) -> dict[str, Any]:
     return {
         "trial": trial.index,
+        "setting": trial.setting,
         "choice": trial.choice,
-        "frames": all_frames[sc.clip_steps :],
+        "frames": outcome_frames,
         "points": trial.points,
         "running_score": trial.running_score,
         "outcome": trial.outcome,

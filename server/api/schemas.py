@@ -44,6 +44,7 @@ class State(BaseModel):
 
     token: str
     study: str
+    title: str
     status: str
     step: dict[str, Any]
     score: float

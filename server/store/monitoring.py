@@ -5,9 +5,11 @@ from __future__ import annotations
 from datetime import UTC
 from typing import Any
 
+import pandas as pd
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from analysis.curves import pass_by_interaction, records
 from server.store.errors import Invalid, NotFound
 from server.store.models import PARTICIPANT_STATUSES, Condition, Event, Participant, Trial
 from server.store.studies import get_study
@@ -76,7 +78,20 @@ def monitor(session: Session, name: str) -> dict[str, Any]:
         "timed_out": by_status["timed-out"],
         "excluded": sum(p["excluded"] for p in people),
         "people": people,
+        "curves": _curves(session, study.id),
     }
+
+
+def _curves(session: Session, study_id: int) -> list[dict[str, Any]]:
+    """Pass % by interaction number per setting and condition, excluded participants left out."""
+    rows = session.execute(
+        select(Trial.setting, Trial.condition, Trial.interaction, Trial.choice)
+        .join(Participant, Trial.participant_id == Participant.id)
+        .where(Participant.study_id == study_id, ~Participant.preview, ~Participant.excluded)
+    ).all()
+    frame = pd.DataFrame(rows, columns=["setting", "condition", "interaction", "choice"])
+    frame["passed"] = (frame["choice"] == "pass").astype(int)
+    return records(pass_by_interaction(frame))
 
 
 def set_excluded(

@@ -66,6 +66,11 @@ def frames(sc: Scenario, states: np.ndarray) -> list[list[list[float]]]:
     return out
 
 
+def still(sc: Scenario) -> list[list[float]]:
+    """One typical start of the scenario (seed 0), as a frame, for the instructions' pictures."""
+    return frames(sc, sc.sample_initial(np.random.default_rng(0))[None])[0]
+
+
 def digest(data: Any) -> str:
     return hashlib.sha256(json.dumps(data, separators=(",", ":")).encode()).hexdigest()
 

@@ -1,0 +1,368 @@
+// The experimenter's pages: sign in, studies, creating one, its links, live
+// progress, exclusions, downloads and the pass % chart. Hash routes:
+// #/ lists the studies, #/study/<name> shows one.
+
+import { Api, ApiError } from "./api.js";
+import { passCharts } from "./chart.js";
+
+const $ = (id) => document.getElementById(id);
+const TOKEN = "influence-admin-token";
+const api = new Api({
+  onConnection: (offline) => offline && showError("Connection lost. Retrying…"),
+  headers: () => (sessionStorage.getItem(TOKEN) ? { authorization: `Bearer ${sessionStorage.getItem(TOKEN)}` } : {}),
+});
+const STATUSES = ["started", "consented", "in-progress", "completed", "screened-out", "withdrawn", "timed-out"];
+let options = null;
+let timer = null;
+
+function showError(message) {
+  $("error").hidden = !message;
+  $("error").textContent = message || "";
+}
+
+function show(section) {
+  for (const id of ["sign-in", "studies", "study"]) $(id).hidden = id !== section;
+  $("sign-out").hidden = section === "sign-in";
+}
+
+async function call(method, path, body) {
+  try {
+    const answer = await api.request(method, path, body);
+    showError("");
+    return answer;
+  } catch (error) {
+    if (error instanceof ApiError && error.status === 401) {
+      sessionStorage.removeItem(TOKEN);
+      route();
+    }
+    throw error;
+  }
+}
+
+function cell(text, className) {
+  const td = document.createElement("td");
+  td.textContent = text ?? "";
+  if (className) td.className = className;
+  return td;
+}
+
+function row(...cells) {
+  const tr = document.createElement("tr");
+  tr.append(...cells);
+  return tr;
+}
+
+async function route() {
+  clearInterval(timer);
+  timer = null;
+  if (!sessionStorage.getItem(TOKEN)) {
+    show("sign-in");
+    return;
+  }
+  try {
+    options ??= await call("GET", "/api/admin/options");
+    const match = location.hash.match(/^#\/study\/(.+)$/);
+    if (match) await showStudy(decodeURIComponent(match[1]));
+    else await showStudies();
+  } catch (error) {
+    if (!(error instanceof ApiError && error.status === 401)) showError(error.message);
+  }
+}
+
+// ---- studies and the create form ----
+
+async function showStudies() {
+  const studies = await call("GET", "/api/admin/studies");
+  $("studies-body").replaceChildren(
+    ...studies.map((s) => {
+      const link = document.createElement("a");
+      link.href = `#/study/${encodeURIComponent(s.name)}`;
+      link.textContent = s.name;
+      const name = document.createElement("td");
+      name.append(link);
+      const state = document.createElement("td");
+      state.append(badge(s.state));
+      return row(name, cell(s.config.title), state, cell(String(s.version), "num"),
+        cell(s.conditions.map((c) => `${c.name} (${c.planner})`).join(", ")));
+    }),
+  );
+  buildCreateForm();
+  show("studies");
+}
+
+function badge(state) {
+  const span = document.createElement("span");
+  span.className = `badge ${state}`;
+  span.textContent = state;
+  return span;
+}
+
+function buildCreateForm() {
+  const box = $("settings-options");
+  if (box.childElementCount) return;
+  const defaults = options.defaults;
+  for (const s of options.settings) {
+    const label = document.createElement("label");
+    label.className = "option";
+    const input = Object.assign(document.createElement("input"), { type: "checkbox", name: "settings", value: s.name });
+    input.checked = defaults.settings.includes(s.name);
+    const span = document.createElement("span");
+    span.textContent = s.title;
+    label.append(input, span);
+    box.append(label);
+  }
+  $("create-form").elements.title.value = defaults.title;
+  addCondition("stackelberg", "stackelberg");
+  $("paste-form").elements.config.value = JSON.stringify({ ...defaults, name: "my-study" }, null, 2);
+}
+
+function addCondition(name = "", planner = "stackelberg") {
+  const n = $("conditions").childElementCount + 1;
+  const wrap = document.createElement("div");
+  wrap.className = "condition-row";
+  const nameInput = Object.assign(document.createElement("input"), { type: "text", value: name, placeholder: "condition name" });
+  nameInput.className = "condition-name";
+  nameInput.setAttribute("aria-label", `Condition ${n} name`);
+  const select = document.createElement("select");
+  select.className = "condition-planner";
+  select.setAttribute("aria-label", `Condition ${n} robot planner`);
+  for (const p of options.planners) select.append(new Option(p, p, false, p === planner));
+  const remove = Object.assign(document.createElement("button"), { type: "button", textContent: "Remove" });
+  remove.className = "secondary";
+  remove.setAttribute("aria-label", `Remove condition ${n}`);
+  remove.addEventListener("click", () => wrap.remove());
+  wrap.append(nameInput, select, remove);
+  $("conditions").append(wrap);
+}
+
+function formConfig(form) {
+  const f = form.elements;
+  const number = (v) => (v === "" ? undefined : Number(v));
+  const conditions = [...$("conditions").children].map((r) => ({
+    name: r.querySelector(".condition-name").value.trim(),
+    planner: r.querySelector(".condition-planner").value,
+  }));
+  const config = {
+    name: f.name.value.trim(),
+    title: f.title.value.trim() || undefined,
+    settings: [...form.querySelectorAll("input[name=settings]:checked")].map((i) => i.value),
+    trials_per_setting: number(f.trials_per_setting.value),
+    conditions,
+    seed: number(f.seed.value),
+    timeout_minutes: number(f.timeout_minutes.value),
+  };
+  if (f.within.checked) config.within = conditions.map((c) => c.name);
+  return config;
+}
+
+function showFieldErrors(form, errors) {
+  for (const span of form.querySelectorAll("[data-error-for]")) span.textContent = "";
+  const others = [];
+  for (const { field, message } of errors) {
+    const top = field.split(".")[0];
+    const span = form.querySelector(`[data-error-for="${top}"]`);
+    if (span) span.textContent = span.textContent ? `${span.textContent}; ${message}` : message;
+    else others.push(field ? `${field}: ${message}` : message);
+  }
+  $("create-other-errors").textContent = others.join("; ");
+  form.querySelector("[data-error-for]:not(:empty)")?.previousElementSibling?.focus?.();
+}
+
+async function create(config, onErrors) {
+  try {
+    const study = await call("POST", "/api/admin/studies", config);
+    location.hash = `#/study/${encodeURIComponent(study.name)}`;
+  } catch (error) {
+    if (error instanceof ApiError && error.status < 500) onErrors(error.errors.length ? error.errors : [{ field: "", message: error.message }]);
+    else throw error;
+  }
+}
+
+// ---- one study ----
+
+async function showStudy(name) {
+  const [study, links] = await Promise.all([
+    call("GET", `/api/admin/studies/${encodeURIComponent(name)}`),
+    call("GET", `/api/admin/studies/${encodeURIComponent(name)}/links`),
+  ]);
+  $("study-heading").textContent = `${study.name}: ${study.config.title}`;
+  $("study").dataset.study = study.name;
+  renderState(study);
+  $("links").replaceChildren(
+    ...Object.entries(links).map(([kind, url]) => {
+      const line = document.createElement("div");
+      line.className = "link-row";
+      const label = Object.assign(document.createElement("label"), { className: "label", textContent: kind, htmlFor: `link-${kind}` });
+      const input = Object.assign(document.createElement("input"), { type: "text", readOnly: true, value: url, id: `link-${kind}` });
+      const copy = Object.assign(document.createElement("button"), { type: "button", className: "secondary", textContent: "Copy" });
+      copy.setAttribute("aria-label", `Copy the ${kind} link`);
+      copy.addEventListener("click", () => copyText(input, kind));
+      line.append(label, input, copy);
+      return line;
+    }),
+  );
+  $("downloads").replaceChildren(
+    ...options.exports.flatMap((table) =>
+      ["csv", "json"].map((format) => {
+        const b = Object.assign(document.createElement("button"), { type: "button", className: "secondary", textContent: `${table} (${format.toUpperCase()})` });
+        b.setAttribute("aria-label", `Download the ${table} table as ${format.toUpperCase()}`);
+        b.addEventListener("click", () => download(study.name, table, format).catch((e) => showError(e.message)));
+        return b;
+      }),
+    ),
+  );
+  show("study");
+  await refreshMonitor(study.name);
+  timer = setInterval(() => refreshMonitor(study.name).catch((e) => showError(e.message)), 3000);
+}
+
+function renderState(study) {
+  const state = $("study-state");
+  state.textContent = study.state;
+  state.className = `badge ${study.state}`;
+  $("study-version").textContent = study.version;
+  for (const b of document.querySelectorAll("[data-state]")) b.disabled = b.dataset.state === study.state;
+}
+
+async function copyText(input, kind) {
+  try {
+    await navigator.clipboard.writeText(input.value);
+  } catch {
+    input.select();
+    document.execCommand("copy");
+  }
+  $("copy-status").textContent = `Copied the ${kind} link.`;
+}
+
+async function download(name, table, format) {
+  const response = await api.request("GET", `/api/admin/studies/${encodeURIComponent(name)}/export/${table}?format=${format}`, undefined, { raw: true });
+  const blob = await response.blob();
+  const url = URL.createObjectURL(blob);
+  const a = Object.assign(document.createElement("a"), { href: url, download: `${name}-${table}.${format}` });
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 10000);
+}
+
+async function refreshMonitor(name) {
+  if ($("study").dataset.study !== name || $("study").hidden) return;
+  const m = await call("GET", `/api/admin/studies/${encodeURIComponent(name)}/monitor`);
+  const head = row(...["Condition", ...STATUSES, "excluded"].map((t) => {
+    const th = document.createElement("th");
+    th.textContent = t;
+    return th;
+  }));
+  const bodyRows = Object.entries(m.by_condition).map(([c, counts]) =>
+    row(cell(c), ...STATUSES.map((s) => cell(String(counts[s] ?? 0), "num")), cell("", "num")));
+  const total = row(cell("all"), ...STATUSES.map((s) => cell(String(m.by_status[s] ?? 0), "num")), cell(String(m.excluded), "num"));
+  total.id = "counts-total";
+  const thead = document.createElement("thead");
+  thead.append(head);
+  const tbody = document.createElement("tbody");
+  tbody.append(...bodyRows, total);
+  $("counts").replaceChildren(thead, tbody);
+  for (const s of STATUSES) total.children[1 + STATUSES.indexOf(s)].dataset.status = s;
+
+  $("people").replaceChildren(...m.people.map(personRow(name)));
+  const titles = Object.fromEntries(options.settings.map((s) => [s.name, s.title]));
+  const charts = passCharts(m.curves, titles);
+  $("charts").replaceChildren(...(charts.length ? charts : [Object.assign(document.createElement("p"), { className: "muted", textContent: "No trials yet." })]));
+  $("updated").textContent = new Date().toLocaleTimeString();
+}
+
+function personRow(study) {
+  return (p) => {
+    const progress = document.createElement("td");
+    const track = Object.assign(document.createElement("span"), { className: "bar-track" });
+    const fill = Object.assign(document.createElement("span"), { className: "bar-fill" });
+    fill.style.width = `${p.trials ? (100 * p.trials_done) / p.trials : 0}%`;
+    track.append(fill);
+    progress.append(track, ` ${p.trials_done} / ${p.trials}`);
+    const action = document.createElement("td");
+    const b = Object.assign(document.createElement("button"), { type: "button", className: p.excluded ? "secondary" : "danger",
+      textContent: p.excluded ? "Include" : "Exclude" });
+    b.setAttribute("aria-label", `${p.excluded ? "Include" : "Exclude"} participant ${p.id}`);
+    b.addEventListener("click", () => toggleExclusion(study, p));
+    action.append(p.excluded ? "excluded " : "", b);
+    const tr = row(cell(String(p.id), "num"), cell(p.external_id || "–"), cell(p.condition), cell(p.status), progress,
+      cell(p.score.toFixed(1), "num"), cell(p.seconds_per_trial ?? "–", "num"), action);
+    tr.dataset.participant = p.id;
+    return tr;
+  };
+}
+
+function toggleExclusion(study, p) {
+  const dialog = $("exclude-dialog");
+  const action = p.excluded ? "include" : "exclude";
+  $("exclude-heading").textContent = `${p.excluded ? "Include" : "Exclude"} participant ${p.id}`;
+  const form = $("exclude-form");
+  form.reset();
+  form.onsubmit = async (event) => {
+    event.preventDefault();
+    const reason = form.elements.reason.value.trim();
+    if (!reason) return;
+    dialog.close();
+    await call("POST", `/api/admin/studies/${encodeURIComponent(study)}/participants/${p.id}/${action}`, { reason })
+      .then(() => refreshMonitor(study))
+      .catch((e) => showError(e.message));
+  };
+  dialog.showModal();
+}
+
+function bind() {
+  $("sign-in-form").addEventListener("submit", async (event) => {
+    event.preventDefault();
+    const f = event.target.elements;
+    try {
+      const { token } = await api.post("/api/admin/token", { username: f.username.value, password: f.password.value });
+      sessionStorage.setItem(TOKEN, token);
+      $("who").textContent = f.username.value;
+      $("sign-in-error").hidden = true;
+      event.target.reset();
+      route();
+    } catch (error) {
+      $("sign-in-error").hidden = false;
+      $("sign-in-error").textContent = error.message;
+    }
+  });
+  $("sign-out").addEventListener("click", () => {
+    sessionStorage.removeItem(TOKEN);
+    location.hash = "#/";
+    route();
+  });
+  $("add-condition").addEventListener("click", () => addCondition());
+  $("create-form").addEventListener("submit", (event) => {
+    event.preventDefault();
+    create(formConfig(event.target), (errors) => showFieldErrors(event.target, errors)).catch((e) => showError(e.message));
+  });
+  $("paste-form").addEventListener("submit", (event) => {
+    event.preventDefault();
+    const list = $("paste-errors");
+    let config;
+    try {
+      config = JSON.parse(event.target.elements.config.value);
+    } catch (error) {
+      list.replaceChildren(Object.assign(document.createElement("li"), { textContent: `Not valid JSON: ${error.message}` }));
+      return;
+    }
+    create(config, (errors) =>
+      list.replaceChildren(...errors.map((e) => Object.assign(document.createElement("li"), { textContent: e.field ? `${e.field}: ${e.message}` : e.message }))),
+    ).catch((e) => showError(e.message));
+  });
+  for (const b of document.querySelectorAll("[data-state]")) {
+    b.addEventListener("click", async () => {
+      const name = $("study").dataset.study;
+      try {
+        renderState(await call("POST", `/api/admin/studies/${encodeURIComponent(name)}/state`, { state: b.dataset.state }));
+      } catch (error) {
+        showError(error.message);
+      }
+    });
+  }
+  $("exclude-cancel").addEventListener("click", () => $("exclude-dialog").close());
+  window.addEventListener("hashchange", route);
+}
+
+bind();
+route();

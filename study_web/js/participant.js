@@ -1,0 +1,318 @@
+// The participant's page: consent, instructions, qualifying questions, the
+// trials and the debrief. The server owns the state; this page renders the
+// current step, so a reload or a second device resumes where the person was.
+
+import { Api, ApiError, forgetRequestId, requestId } from "./api.js";
+import { Scene, play } from "./scene.js";
+
+const $ = (id) => document.getElementById(id);
+const token = decodeURIComponent(location.pathname.split("/")[2] || "");
+const base = `/api/p/${encodeURIComponent(token)}`;
+const api = new Api({ onConnection: (offline) => ($("notice").hidden = !offline) });
+const SECTIONS = ["consent", "instructions", "question", "trial", "done"];
+const scenes = new Map(); // setting -> {scenario, still}, fetched once
+const stills = []; // instruction pictures, redrawn on resize
+
+let state = null;
+let busy = false; // one write at a time: a double click or a held key submits once
+let current = null; // the trial on screen: {index, scenario, scene, clip, chosen, shownAt}
+
+const fmt = (x) => (Math.round(x * 10) / 10).toFixed(1);
+const signed = (x) => (x > 0 ? "+" : x < 0 ? "−" : "") + fmt(Math.abs(x));
+
+function show(section) {
+  $("loading").hidden = true;
+  for (const name of SECTIONS) $(name).hidden = name !== section;
+}
+
+function setScore(score) {
+  $("score").hidden = false;
+  $("score-value").textContent = fmt(score);
+}
+
+function fail(error) {
+  $("error").hidden = false;
+  $("error").textContent =
+    error instanceof ApiError ? error.message : `Something went wrong: ${error.message || error}`;
+}
+
+/** A write under a request id that survives reloads; null if another write is under way. */
+async function write(key, path, body = {}) {
+  if (busy) return null;
+  busy = true;
+  try {
+    const answer = await api.post(`${base}/${path}`, { request_id: requestId(token, key), ...body });
+    forgetRequestId(token, key);
+    return answer;
+  } catch (error) {
+    if (error instanceof ApiError && error.status === 409) {
+      // Another tab or an earlier request moved on: show where the server says we are.
+      forgetRequestId(token, key);
+      await refresh();
+      return null;
+    }
+    throw error;
+  } finally {
+    busy = false;
+  }
+}
+
+async function scene(setting) {
+  if (!scenes.has(setting)) scenes.set(setting, await api.get(`/api/scenarios/${setting}`));
+  return scenes.get(setting);
+}
+
+async function refresh() {
+  render(await api.get(base));
+}
+
+function render(next) {
+  state = next;
+  document.title = state.title;
+  $("study-title").textContent = state.title;
+  $("error").hidden = true;
+  const { kind } = state.step;
+  if (kind === "trial" || kind === "done") setScore(state.score);
+  if (kind === "consent") renderConsent();
+  else if (kind === "instructions") renderInstructions();
+  else if (kind === "question") renderQuestion();
+  else if (kind === "trial" && state.step.phase === "clip") startTrial().catch(fail);
+  else if (kind === "trial") resumeOutcome().catch(fail);
+  else renderDone();
+}
+
+function renderConsent() {
+  $("consent-text").textContent = state.content.text;
+  show("consent");
+}
+
+function renderInstructions() {
+  $("instructions-text").textContent = state.content.text;
+  const box = $("scenes");
+  box.replaceChildren();
+  stills.length = 0;
+  show("instructions");
+  for (const setting of state.content.settings) {
+    const { scenario, still } = state.content.scenes[setting];
+    const figure = document.createElement("figure");
+    const canvas = document.createElement("canvas");
+    canvas.setAttribute("role", "img");
+    canvas.setAttribute(
+      "aria-label",
+      `Still picture of the ${scenario.title.toLowerCase()} setting: your blue car labelled You and the orange autonomous car`,
+    );
+    const caption = document.createElement("figcaption");
+    caption.textContent = `${scenario.title}: you drive the blue car; the orange car is autonomous.`;
+    figure.append(canvas, caption);
+    box.append(figure);
+    const drawn = new Scene(canvas, scenario);
+    drawn.draw(still);
+    stills.push(drawn);
+  }
+}
+
+function renderQuestion() {
+  const { content, step } = state;
+  $("question-text").textContent = content.text;
+  const options = $("question-options");
+  options.replaceChildren(
+    ...content.options.map((text, i) => {
+      const label = document.createElement("label");
+      label.className = "option";
+      const input = document.createElement("input");
+      Object.assign(input, { type: "radio", name: "answer", value: text, id: `option-${i}` });
+      input.required = true;
+      const span = document.createElement("span");
+      span.textContent = text;
+      label.append(input, span);
+      return label;
+    }),
+  );
+  const feedback = $("question-feedback");
+  feedback.hidden = !step.feedback;
+  if (step.feedback) {
+    const left = step.attempts_left;
+    feedback.textContent = `${step.feedback} (${left} ${left === 1 ? "try" : "tries"} left)`;
+  }
+  show("question");
+}
+
+async function startTrial() {
+  const index = state.step.index;
+  show("trial");
+  resetTrial(index);
+  const clip = await api.get(`${base}/trial`);
+  const scene = new Scene($("clip"), clip.scenario);
+  current = { index, clip, scenario: clip.scenario, scene, chosen: false, shownAt: null };
+  labelTrial(clip.scenario, clip.choices);
+  $("trial-status").textContent = "Watch the start of the interaction.";
+  await play(scene, clip.frames, clip.dt);
+  if (current?.index !== index || current.chosen) return;
+  $("choices").hidden = false;
+  $("replay").disabled = false;
+  $("trial-status").textContent = "What does your car do now?";
+  current.shownAt = performance.now();
+}
+
+function resetTrial(index) {
+  current = null;
+  $("trial-progress").textContent = `Trial ${index + 1} of ${state.trials}`;
+  $("trial-bar").max = state.trials;
+  $("trial-bar").value = index;
+  $("choices").hidden = true;
+  $("outcome").hidden = true;
+  $("replay").disabled = true;
+  $("next").disabled = true;
+  for (const b of $("choices").querySelectorAll("button")) {
+    b.disabled = false;
+    b.removeAttribute("aria-pressed");
+  }
+}
+
+function labelTrial(scenario, choices) {
+  $("trial-setting").textContent = scenario.title;
+  $("clip").setAttribute(
+    "aria-label",
+    `Animation of the ${scenario.title.toLowerCase()} interaction: your blue car labelled You and the orange autonomous car`,
+  );
+  $("choose-yield").querySelector("span").textContent = choices.yield;
+  $("choose-pass").querySelector("span").textContent = choices.pass;
+}
+
+async function choose(choice) {
+  if (!current || current.chosen || current.shownAt === null || busy) return;
+  current.chosen = true;
+  const { index } = current;
+  const reaction = Math.round(performance.now() - current.shownAt);
+  for (const b of $("choices").querySelectorAll("button")) {
+    b.disabled = true;
+    if (b.dataset.choice === choice) b.setAttribute("aria-pressed", "true");
+  }
+  $("replay").disabled = true;
+  $("trial-status").textContent = "Saving your choice…";
+  const outcome = await write(`choice:${index}`, "choice", {
+    trial: index,
+    choice,
+    reaction_ms: reaction,
+  });
+  if (outcome) showOutcome(outcome);
+}
+
+async function resumeOutcome() {
+  const index = state.step.index;
+  show("trial");
+  resetTrial(index);
+  const outcome = await api.get(`${base}/outcome`);
+  const { scenario } = await scene(outcome.setting);
+  current = { index, scenario, scene: new Scene($("clip"), scenario), chosen: true, shownAt: null };
+  labelTrial(scenario, scenario.choices);
+  showOutcome(outcome);
+}
+
+function showOutcome(outcome) {
+  const { scenario, scene, index } = current;
+  $("trial-bar").value = index + 1;
+  $("choices").hidden = true;
+  $("outcome").hidden = false;
+  $("outcome-choice").textContent = scenario.choices[outcome.choice];
+  const points = $("outcome-points");
+  points.textContent = signed(outcome.points);
+  points.className = `points ${outcome.points >= 0 ? "gain" : "loss"}`;
+  $("outcome-score").textContent = fmt(outcome.running_score);
+  $("outcome-note").textContent = outcome.outcome.collision
+    ? "The cars collided."
+    : outcome.outcome.first === "human"
+      ? "You went first."
+      : outcome.outcome.first === "robot"
+        ? "The autonomous car went first."
+        : "";
+  setScore(outcome.running_score);
+  $("trial-status").textContent = "Here is what happened.";
+  play(scene, outcome.frames, scenario.dt).then(() => {
+    if (current?.index !== index) return;
+    $("next").disabled = false;
+    $("next").focus();
+    $("trial-status").textContent = "Press Next to continue.";
+  });
+}
+
+async function next() {
+  if (!current || $("next").disabled) return;
+  $("next").disabled = true;
+  const answer = await write(`next:${current.index}`, "next");
+  if (answer) render(answer);
+}
+
+function renderDone() {
+  const { content, step } = state;
+  const heading = {
+    completed: "Thank you",
+    "screened-out": "Thank you for your interest",
+    withdrawn: "You chose not to take part",
+  }[step.outcome];
+  $("done-heading").textContent = heading || "Thank you";
+  $("done-text").textContent =
+    step.outcome === "completed"
+      ? content.debrief
+      : step.outcome === "screened-out"
+        ? "Your answers to the questions mean you cannot take part in this study."
+        : "Nothing more is recorded. You can close this page.";
+  $("done-code").hidden = !content.code;
+  $("done-code-value").textContent = content.code || "";
+  $("done-redirect").hidden = !content.redirect_url;
+  if (content.redirect_url) {
+    $("done-link").href = content.redirect_url;
+    setTimeout(() => location.assign(content.redirect_url), 4000);
+  }
+  show("done");
+}
+
+function bind() {
+  $("agree").addEventListener("click", () =>
+    write("consent", "consent", { agree: true }).then((s) => s && render(s)).catch(fail),
+  );
+  $("decline").addEventListener("click", () =>
+    write("consent", "consent", { agree: false }).then((s) => s && render(s)).catch(fail),
+  );
+  $("instructions-done").addEventListener("click", () =>
+    write("instructions", "instructions").then((s) => s && render(s)).catch(fail),
+  );
+  $("question-form").addEventListener("submit", (event) => {
+    event.preventDefault();
+    const picked = new FormData(event.target).get("answer");
+    if (picked === null) return;
+    const { step, content } = state;
+    const key = `answer:${content.id}:${step.attempts_left ?? "first"}`;
+    write(key, "answer", { question: content.id, answer: picked })
+      .then((r) => r && render(r.state))
+      .catch(fail);
+  });
+  for (const b of $("choices").querySelectorAll("button")) {
+    b.addEventListener("click", () => choose(b.dataset.choice).catch(fail));
+  }
+  $("replay").addEventListener("click", replay);
+  $("next").addEventListener("click", () => next().catch(fail));
+  document.addEventListener("keydown", (event) => {
+    if (event.ctrlKey || event.metaKey || event.altKey || $("trial").hidden) return;
+    if (event.target.closest?.("input, textarea, select")) return;
+    const key = event.key.toLowerCase();
+    if (key === "y" || key === "1") choose("yield").catch(fail);
+    else if (key === "p" || key === "2") choose("pass").catch(fail);
+    else if (key === "r") replay();
+    else if (key === "n") next().catch(fail);
+    else return;
+    event.preventDefault();
+  });
+  window.addEventListener("resize", () => {
+    for (const s of stills) s.draw(s.frame);
+    if (current?.scene.frame && !current.scene.playing) current.scene.draw(current.scene.frame);
+  });
+}
+
+function replay() {
+  if (!current?.clip || $("replay").disabled) return;
+  play(current.scene, current.clip.frames, current.clip.dt);
+}
+
+bind();
+refresh().catch(fail);
