@@ -254,7 +254,7 @@ async function refreshMonitor(name) {
     return th;
   }));
   const bodyRows = Object.entries(m.by_condition).map(([c, counts]) =>
-    row(cell(c), ...STATUSES.map((s) => cell(String(counts[s] ?? 0), "num")), cell("", "num")));
+    row(cell(c), ...STATUSES.map((s) => cell(String(counts[s] ?? 0), "num")), cell("–", "num")));
   const total = row(cell("all"), ...STATUSES.map((s) => cell(String(m.by_status[s] ?? 0), "num")), cell(String(m.excluded), "num"));
   total.id = "counts-total";
   const thead = document.createElement("thead");
