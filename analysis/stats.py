@@ -134,6 +134,8 @@ def paired_t(x: object, y: object) -> PairedT:
     if n < 2:
         raise ValueError("a paired t-test needs at least two pairs")
     mean, sd = float(d.mean()), float(d.std(ddof=1))
+    if sd == 0:
+        raise ValueError("every difference is the same: the t statistic is undefined")
     se = sd / np.sqrt(n)
     t = mean / se
     half = sps.t.ppf(0.975, n - 1) * se
@@ -192,6 +194,8 @@ def rm_anova(
     ss_subj = k * ((x.mean(axis=1) - grand) ** 2).sum()
     ss_err = ((x - grand) ** 2).sum() - ss_cond - ss_subj
     df1, df2 = k - 1, (k - 1) * (n - 1)
+    if ss_err <= 1e-12 * max(1.0, ((x - grand) ** 2).sum()):
+        raise ValueError("the error variance is zero (every subject differs alike): F is undefined")
     f = (ss_cond / df1) / (ss_err / df2)
     p = float(sps.f.sf(f, df1, df2))
     cov = np.cov(x, rowvar=False)

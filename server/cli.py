@@ -175,6 +175,41 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     return 0 if not result["differences"] else 1
 
 
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from analysis import load, paper, report
+    from analysis.examples import examples
+    from server.sim import scenarios
+
+    if bool(args.trials) == bool(args.study):
+        raise ValueError("give either --db URL --study NAME or --trials FILE.csv")
+    if args.trials:
+        trials, title = load.from_csv(args.trials), f"Analysis of {Path(args.trials).name}"
+    else:
+        trials, title = load.trials(args.db, args.study), f"Analysis of study {args.study}"
+    if trials.empty:
+        raise ValueError("no trials to analyse (is the study name right, has anyone taken part?)")
+    results = paper.analyze(trials, group=args.group)
+    drawn = examples(args.db, trials) if args.study else None
+    titles = {n: scenarios.get(n).title for n in scenarios.names()}
+    paths = report.write(results, Path(args.out), title, titles, drawn)
+    if args.json:
+        print(paths["results"].read_text(encoding="utf-8"), end="")
+    else:
+        s = results["summary"]
+        print(f"{s['participants']} participants, {s['trials']} trials analysed "
+              f"({s['excluded_participants']} excluded participants left out)")  # fmt: skip
+        for row in results["wilcoxon_first_last"]:
+            test = row.get("apa") or row["note"]
+            print(f"  pass, first vs last, {row['condition']} / {row['setting']}: {test}")
+        for row in results["anova"]:
+            test = row.get("apa") or row["note"]
+            print(f"  lane progress across robots ({row['group']}): {test}")
+        print(f"wrote {paths['report']} and {len(paths) - 1} data files")
+    return 0
+
+
 def _cmd_migrate(args: argparse.Namespace) -> int:
     from server.store.db import migrate
 
@@ -290,6 +325,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bots.add_argument("--json", action="store_true")
     bots.set_defaults(func=_cmd_bots)
+
+    ana = sub.add_parser(
+        "analyze", help="the paper's statistics and figures: report.html, results.json, CSVs"
+    )
+    ana.add_argument("--db", default=DEFAULT_URL, help="database URL (with --study)")
+    ana.add_argument("--study", help="study name in the database")
+    ana.add_argument("--trials", help="a long export (CSV) instead of the database")
+    ana.add_argument("--out", required=True, help="directory for the report and tables")
+    ana.add_argument(
+        "--group", help="a column of the long export to analyse separately (e.g. a human type)"
+    )
+    ana.add_argument("--json", action="store_true", help="print results.json")
+    ana.set_defaults(func=_cmd_analyze)
 
     rep = sub.add_parser("replay", help="re-simulate stored trials and report any that differ")
     rep.add_argument("--db", default=DEFAULT_URL, help="database URL")

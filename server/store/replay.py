@@ -8,6 +8,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from server.sim import scenarios
+from server.store.errors import NotFound
 from server.store.models import Participant, Trial
 from server.store.participants import trial_spec_before
 from server.store.studies import get_study
@@ -44,3 +45,15 @@ def replay(session: Session, study: str, participant: int | None = None) -> dict
         if bad:
             differences.append({"participant": p.id, "trial": t.index, "fields": bad})
     return {"study": study, "checked": checked, "differences": differences}
+
+
+def trajectory(session: Session, participant: int, index: int) -> Any:
+    """The stored trial's whole interaction, re-simulated: states ``(steps + 1, 2, 4)``."""
+    p = session.get(Participant, participant)
+    t = session.scalar(
+        select(Trial).where(Trial.participant_id == participant, Trial.index == index)
+    )
+    if p is None or t is None:
+        raise NotFound(f"participant {participant} has no trial {index}")
+    spec = trial_spec_before(session, p, t)
+    return run_outcome(spec, run_clip(spec), t.choice).states

@@ -1,0 +1,405 @@
+"""The report's figures as SVG text: the paper's Figure 2 and Figure 4 layouts.
+
+Plain string building (no plotting library at run time): every element
+carries a class and data attributes, so tests and readers can find a
+condition's curve or bar in the markup.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from html import escape
+from typing import Any
+
+from analysis.curves import POOLED
+
+PALETTE = ["#1f5fbf", "#e0701a", "#1d7a3a", "#b3261e", "#5a6472", "#c2185b"]
+# The paper draws the Stackelberg robot gray and Belief Entropy purple.
+NAMED = {
+    "stackelberg": "#7f7f7f",
+    "belief-entropy": "#8e44ad",
+    "noise": "#1f5fbf",
+    "state-entropy": "#e0701a",
+}
+INK, MUTED, GRID = "#1d232b", "#5a6472", "#e3e6ea"
+
+
+def colors(conditions: Iterable[str]) -> dict[str, str]:
+    out, spare = {}, iter(PALETTE * 4)
+    for c in conditions:
+        out[c] = NAMED.get(c) or next(spare)
+    return out
+
+
+def _attrs(**attrs: Any) -> str:
+    return " ".join(
+        f'{k.rstrip("_").replace("_", "-")}="{escape(str(v))}"' for k, v in attrs.items()
+    )
+
+
+def _tag(name: str, body: str = "", **attrs: Any) -> str:
+    return f"<{name} {_attrs(**attrs)}>{body}</{name}>" if body else f"<{name} {_attrs(**attrs)}/>"
+
+
+def _text(x: float, y: float, s: str, size: int = 11, anchor: str = "start", **attrs: Any) -> str:
+    return _tag(
+        "text",
+        escape(s),
+        x=f"{x:.1f}",
+        y=f"{y:.1f}",
+        font_size=size,
+        text_anchor=anchor,
+        fill=attrs.pop("fill", INK),
+        **attrs,
+    )
+
+
+def _ticks(lo: float, hi: float, n: int = 4) -> list[float]:
+    span = hi - lo or 1.0
+    step = 10 ** math.floor(math.log10(span / n))
+    for m in (1, 2, 2.5, 5, 10):
+        if span / (m * step) <= n:
+            step *= m
+            break
+    first = math.ceil(lo / step) * step
+    return [first + i * step for i in range(int((hi - first) / step + 1e-9) + 1)]
+
+
+def line_panel(
+    rows: Sequence[dict[str, Any]],
+    mean: str,
+    se: str,
+    title: str,
+    ylabel: str,
+    palette: dict[str, str],
+    ylim: tuple[float, float] | None = None,
+    width: int = 300,
+    height: int = 220,
+    key: str = "",
+) -> str:
+    """Lines of ``mean`` by interaction, one per condition, with ±1 SE bands."""
+    m = {"l": 46, "r": 10, "t": 26, "b": 36}
+    xs = [r["interaction"] for r in rows] or [1, 2]
+    x0, x1 = min(xs), max(max(xs), min(xs) + 1)
+    if ylim is None:
+        lo = min((r[mean] - (r[se] or 0) for r in rows), default=0.0)
+        hi = max((r[mean] + (r[se] or 0) for r in rows), default=1.0)
+        lo, hi = min(0.0, lo), hi if hi > lo else lo + 1
+        ylim = (lo, hi * 1.05)
+
+    def X(i: float) -> float:
+        return m["l"] + (i - x0) / (x1 - x0) * (width - m["l"] - m["r"])
+
+    def Y(v: float) -> float:
+        return m["t"] + (1 - (v - ylim[0]) / (ylim[1] - ylim[0])) * (height - m["t"] - m["b"])
+
+    parts = [_text(m["l"], 16, title, 13, font_weight=600)]
+    for v in _ticks(*ylim):
+        parts.append(
+            _tag(
+                "line",
+                x1=m["l"],
+                x2=width - m["r"],
+                y1=f"{Y(v):.1f}",
+                y2=f"{Y(v):.1f}",
+                stroke=GRID,
+            )
+        )
+        parts.append(_text(m["l"] - 5, Y(v) + 4, f"{v:g}", 10, "end", fill=MUTED))
+    for i in _ticks(x0, x1, 6):
+        if float(i).is_integer():
+            parts.append(_text(X(i), height - m["b"] + 14, f"{int(i)}", 10, "middle", fill=MUTED))
+    parts.append(_text((m["l"] + width - m["r"]) / 2, height - 6, "interaction", 11, "middle"))
+    cy = (m["t"] + height - m["b"]) / 2
+    parts.append(_text(12, cy, ylabel, 11, "middle", transform=f"rotate(-90 12 {cy:.1f})"))
+    for condition, color in palette.items():
+        own = sorted(
+            (r for r in rows if r["condition"] == condition), key=lambda r: r["interaction"]
+        )
+        if not own:
+            continue
+        up = [f"{X(r['interaction']):.1f},{Y(r[mean] + (r[se] or 0)):.1f}" for r in own]
+        down = [f"{X(r['interaction']):.1f},{Y(r[mean] - (r[se] or 0)):.1f}" for r in own][::-1]
+        parts.append(
+            _tag(
+                "polygon",
+                points=" ".join(up + down),
+                fill=color,
+                fill_opacity=0.15,
+                class_="band",
+                data_condition=condition,
+            )
+        )
+        line = " ".join(f"{X(r['interaction']):.1f},{Y(r[mean]):.1f}" for r in own)
+        parts.append(
+            _tag(
+                "polyline",
+                points=line,
+                fill="none",
+                stroke=color,
+                stroke_width=2,
+                class_="curve",
+                data_condition=condition,
+            )
+        )
+    label = f"{title}: {ylabel} by interaction"
+    return _tag(
+        "svg",
+        _tag("title", escape(label)) + "".join(parts),
+        viewBox=f"0 0 {width} {height}",
+        role="img",
+        aria_label=label,
+        class_="panel",
+        data_panel=key or title,
+    )
+
+
+def legend(palette: dict[str, str]) -> str:
+    items = "".join(
+        f'<span class="key"><span class="swatch" style="background:{c}"></span>{escape(n)}</span>'
+        for n, c in palette.items()
+    )
+    return f'<p class="legend">{items}</p>'
+
+
+def figure2(results: dict[str, Any], titles: dict[str, str]) -> str:
+    """Top row: pass % by interaction per setting and averaged; bottom: lane progress (m)."""
+    palette = colors(results["summary"]["conditions"])
+    settings = results["summary"]["settings"] + (
+        [POOLED] if len(results["summary"]["settings"]) > 1 else []
+    )
+    name = {**titles, POOLED: "Average across settings"}
+    top = [
+        line_panel(
+            [r for r in results["pass_by_interaction"] if r["setting"] == s],
+            "pass_pct",
+            "se_pct",
+            name.get(s, s),
+            "pass %",
+            palette,
+            (0, 100),
+            key=f"pass-{s}",
+        )
+        for s in settings
+    ]
+    bottom = [
+        line_panel(
+            [r for r in results["progress_by_interaction"] if r["setting"] == s],
+            "mean",
+            "se",
+            name.get(s, s),
+            "lane progress (m)",
+            palette,
+            key=f"progress-{s}",
+        )
+        for s in settings
+    ]
+    return (
+        legend(palette)
+        + f'<div class="row" data-row="pass">{"".join(top)}</div>'
+        + f'<div class="row" data-row="progress">{"".join(bottom)}</div>'
+    )
+
+
+def bars(
+    rows: Sequence[dict[str, Any]],
+    posthoc: Sequence[dict[str, Any]],
+    palette: dict[str, str],
+    ylabel: str = "average lane progress (m)",
+) -> str:
+    """Grouped bars of mean ± SE per group and condition; * over Holm-significant pairs."""
+    groups = list(dict.fromkeys(r["group"] for r in rows))
+    conditions = [c for c in palette if any(r["condition"] == c for r in rows)]
+    bw, gap = 22, 26
+    gw = bw * len(conditions) + gap
+    m = {"l": 52, "r": 10, "t": 24, "b": 44}
+    sig = [c for c in posthoc if c["p_adj"] < 0.05]
+    per_group = {g: sum(1 for c in sig if c["group"] == g) for g in groups}
+    width = max(360, m["l"] + m["r"] + gw * max(1, len(groups)))
+    gap = (width - m["l"] - m["r"]) / max(1, len(groups)) - bw * len(conditions)
+    gw = bw * len(conditions) + gap
+    height = 260 + 14 * max(per_group.values(), default=0)
+    top = max((r["mean"] + (r["se"] or 0) for r in rows), default=1.0) or 1.0
+    ylim = (0.0, top * 1.08)
+
+    def Y(v: float) -> float:
+        return (
+            m["t"]
+            + 14 * max(per_group.values(), default=0)
+            + (1 - v / ylim[1])
+            * (height - m["t"] - m["b"] - 14 * max(per_group.values(), default=0))
+        )
+
+    parts = []
+    for v in _ticks(*ylim):
+        parts.append(
+            _tag(
+                "line",
+                x1=m["l"],
+                x2=width - m["r"],
+                y1=f"{Y(v):.1f}",
+                y2=f"{Y(v):.1f}",
+                stroke=GRID,
+            )
+        )
+        parts.append(_text(m["l"] - 5, Y(v) + 4, f"{v:g}", 10, "end", fill=MUTED))
+    cy = (m["t"] + height - m["b"]) / 2
+    parts.append(_text(12, cy, ylabel, 11, "middle", transform=f"rotate(-90 12 {cy:.1f})"))
+    centre: dict[tuple[str, str], tuple[float, float]] = {}
+    for gi, g in enumerate(groups):
+        gx = m["l"] + gap / 2 + gi * gw
+        name = "all settings" if g == POOLED else g
+        parts.append(_text(gx + bw * len(conditions) / 2, height - m["b"] + 16, name, 11, "middle"))
+        for ci, c in enumerate(conditions):
+            r = next((r for r in rows if r["group"] == g and r["condition"] == c), None)
+            if r is None:
+                continue
+            x = gx + ci * bw
+            parts.append(
+                _tag(
+                    "rect",
+                    x=f"{x:.1f}",
+                    y=f"{Y(r['mean']):.1f}",
+                    width=bw - 3,
+                    height=f"{Y(0) - Y(r['mean']):.1f}",
+                    fill=palette[c],
+                    class_="bar",
+                    data_group=g,
+                    data_condition=c,
+                    data_mean=f"{r['mean']:.4f}",
+                )
+            )
+            if r["se"]:
+                cx = x + (bw - 3) / 2
+                parts.append(
+                    _tag(
+                        "line",
+                        x1=f"{cx:.1f}",
+                        x2=f"{cx:.1f}",
+                        y1=f"{Y(r['mean'] - r['se']):.1f}",
+                        y2=f"{Y(r['mean'] + r['se']):.1f}",
+                        stroke=INK,
+                    )
+                )
+            centre[(g, c)] = (x + (bw - 3) / 2, Y(r["mean"] + (r["se"] or 0)))
+        for k, c in enumerate(s for s in sig if s["group"] == g):
+            if (g, c["a"]) not in centre or (g, c["b"]) not in centre:
+                continue
+            (xa, _), (xb, _) = centre[(g, c["a"])], centre[(g, c["b"])]
+            y = m["t"] + 4 + 14 * k
+            parts.append(
+                _tag(
+                    "path",
+                    d=f"M{xa:.1f},{y + 6:.1f} V{y:.1f} H{xb:.1f} V{y + 6:.1f}",
+                    fill="none",
+                    stroke=INK,
+                    class_="significance",
+                    data_a=c["a"],
+                    data_b=c["b"],
+                    data_group=g,
+                )
+            )
+            parts.append(_text((xa + xb) / 2, y - 1, "*", 13, "middle"))
+    label = f"Average lane progress per {('group and ' if len(groups) > 1 else '')}robot"
+    return _tag(
+        "svg",
+        _tag("title", escape(label)) + "".join(parts),
+        viewBox=f"0 0 {width:.0f} {height:.0f}",
+        role="img",
+        aria_label=label,
+        class_="bars",
+    )
+
+
+def trajectories(examples: Sequence[dict[str, Any]], palette: dict[str, str]) -> str:
+    """Top-down example interactions: per example, the road and both agents' paths.
+
+    Each example: {"condition", "label", "scenario" (Scenario.to_dict), "states" [[x, y], ...]
+    per step and agent}. The robot's path is drawn in the condition's colour, the human's dark.
+    """
+    panels = []
+    for ex in examples:
+        sc = ex["scenario"]
+        W, H = sc["world"]
+        # The road's bounding box, so a highway is not a sliver in a square of grass.
+        xs = [
+            p
+            for r in sc["drivable"]
+            if r["kind"] == "rect"
+            for p in (r["params"][0], r["params"][2])
+        ]
+        x0, x1 = (min(xs), max(xs)) if xs else (0.0, W)
+        pad = 4.0
+        x0, x1 = x0 - pad, x1 + pad
+        s = 300 / H
+        w = (x1 - x0) * s
+        parts = [_tag("rect", x=0, y=0, width=f"{w:.1f}", height=300, fill="#7aa65a")]
+        for r in sc["drivable"]:
+            p = r["params"]
+            if r["kind"] == "rect":
+                parts.append(
+                    _tag(
+                        "rect",
+                        x=f"{(p[0] - x0) * s:.1f}",
+                        y=f"{(H - p[3]) * s:.1f}",
+                        width=f"{(p[2] - p[0]) * s:.1f}",
+                        height=f"{(p[3] - p[1]) * s:.1f}",
+                        fill="#5b5f66",
+                    )
+                )
+        for mark in sc["lane_marks"]:
+            pts = " ".join(f"{(x - x0) * s:.1f},{(H - y) * s:.1f}" for x, y in mark["points"])
+            parts.append(
+                _tag(
+                    "polyline",
+                    points=pts,
+                    fill="none",
+                    stroke="#f4f4f4",
+                    stroke_width=1,
+                    stroke_dasharray="6 6" if mark["dashed"] else "none",
+                )
+            )
+        for agent, color in ((0, palette.get(ex["condition"], INK)), (1, "#1d232b")):
+            pts = " ".join(
+                f"{(st[agent][0] - x0) * s:.1f},{(H - st[agent][1]) * s:.1f}" for st in ex["states"]
+            )
+            parts.append(
+                _tag(
+                    "polyline",
+                    points=pts,
+                    fill="none",
+                    stroke=color,
+                    stroke_width=2.5,
+                    class_="path",
+                    data_agent="robot" if agent == 0 else "human",
+                )
+            )
+        label = f"{ex['condition']}: {ex['label']}"
+        panels.append(
+            "<figure class='example'>"
+            + _tag(
+                "svg",
+                _tag("title", escape(label)) + "".join(parts),
+                viewBox=f"0 0 {w:.0f} 300",
+                role="img",
+                aria_label=label,
+                class_="trajectory",
+                data_condition=ex["condition"],
+            )
+            + f"<figcaption>{escape(label)}</figcaption></figure>"
+        )
+    return "".join(panels)
+
+
+def figure4(results: dict[str, Any], examples: Sequence[dict[str, Any]] = ()) -> str:
+    """Left: example interactions (when given); right: average lane progress per robot."""
+    palette = colors(results["summary"]["conditions"])
+    left = (
+        f'<div class="examples">{trajectories(examples, palette)}</div>'
+        if examples
+        else '<p class="muted">Example trajectories are drawn when the report reads the '
+        "database (<code>--db</code>), which can re-simulate stored trials.</p>"
+    )
+    right = bars(results["progress_by_condition"], results["posthoc"], palette)
+    return legend(palette) + f'<div class="row fig4">{left}<div>{right}</div></div>'

@@ -1,0 +1,150 @@
+"""``influence analyze``'s outputs: report.html (figures as SVG), results.json and CSV tables."""
+
+from __future__ import annotations
+
+import json
+import math
+from html import escape
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from analysis.figures import figure2, figure4
+
+TABLES = (
+    "pass_by_interaction",
+    "progress_by_interaction",
+    "wilcoxon_first_last",
+    "paired_t_first_last",
+    "anova",
+    "posthoc",
+    "progress_by_condition",
+)
+
+STYLE = """
+body { font-family: system-ui, sans-serif; color: #1d232b; margin: 2rem auto; max-width: 1200px;
+       padding: 0 1rem; line-height: 1.45; }
+h1 { font-size: 1.6rem; } h2 { margin-top: 2rem; font-size: 1.25rem; }
+.row { display: grid; grid-template-columns: repeat(auto-fit, minmax(240px, 1fr)); gap: 0.75rem; }
+.row svg { width: 100%; height: auto; background: #fff; border: 1px solid #d5d9de;
+           border-radius: 8px; }
+.fig4 { grid-template-columns: minmax(0, 1fr) minmax(0, 1.4fr); align-items: start; }
+.fig4 svg.bars { max-width: 640px; }
+.examples { display: flex; gap: 0.5rem; flex-wrap: wrap; }
+.example { margin: 0; flex: 1 1 90px; max-width: 160px; }
+.example svg { border-radius: 6px; border: 0; }
+.example figcaption { font-size: 0.8rem; color: #5a6472; }
+.legend { display: flex; gap: 1rem; flex-wrap: wrap; }
+.swatch { display: inline-block; width: 0.9em; height: 0.9em; border-radius: 3px;
+          margin-right: 0.35em; vertical-align: -0.1em; }
+table { border-collapse: collapse; width: 100%; font-size: 0.9rem; margin: 0.5rem 0 1rem; }
+th, td { padding: 0.3rem 0.5rem; border-bottom: 1px solid #d5d9de; text-align: left; }
+td.num { text-align: right; font-variant-numeric: tabular-nums; }
+.muted { color: #5a6472; }
+"""
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    return value
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "\u2013"  # an en dash
+    if isinstance(value, float):
+        return f"{value:.3g}" if abs(value) < 0.001 and value != 0 else f"{value:.3f}"
+    return str(value)
+
+
+def _table(rows: list[dict[str, Any]], columns: list[tuple[str, str]], caption: str) -> str:
+    if not rows:
+        return f'<p class="muted">{escape(caption)}: nothing the data can support.</p>'
+    head = "".join(f"<th>{escape(label)}</th>" for _, label in columns)
+    body = "".join(
+        "<tr>"
+        + "".join(
+            f'<td class="{"num" if isinstance(r.get(k), int | float) else ""}">'
+            f"{escape(_fmt(r.get(k)))}</td>"
+            for k, _ in columns
+        )
+        + "</tr>"
+        for r in rows
+    )
+    return f"<table><caption>{escape(caption)}</caption><tr>{head}</tr>{body}</table>"
+
+
+def html(
+    results: dict[str, Any],
+    title: str,
+    titles: dict[str, str],
+    examples: list[dict[str, Any]] | None = None,
+) -> str:
+    s = results["summary"]
+    lines = [
+        f"{s['participants']} participants, {s['trials']} trials "
+        f"({s['excluded_participants']} excluded participants left out)",
+        f"robot conditions: {', '.join(s['conditions'])} ({s['design']}-subject)",
+        f"settings: {', '.join(s['settings'])}",
+    ]
+    wil = [("condition", "condition"), ("setting", "setting"), ("pairs", "pairs"),
+           ("first_mean", "pass, first"), ("last_mean", "pass, last"), ("apa", "test"),
+           ("r", "r"), ("direction", "direction"), ("note", "note")]  # fmt: skip
+    tt = [("condition", "condition"), ("setting", "setting"), ("pairs", "pairs"),
+          ("first_mean", "first (m)"), ("last_mean", "last (m)"), ("apa", "test"),
+          ("ci_low", "95% CI low"), ("ci_high", "95% CI high"), ("dz", "d_z"),
+          ("note", "note")]  # fmt: skip
+    an = [("group", "group"), ("apa", "test"), ("partial_eta_sq", "partial η²"),
+          ("gg_epsilon", "GG ε"), ("p_gg", "p (GG)"), ("mauchly_p", "Mauchly p"), ("n", "n"),
+          ("note", "note")]  # fmt: skip
+    ph = [("group", "group"), ("a", "a"), ("b", "b"), ("statistic", "t"), ("p", "p"),
+          ("p_adj", "p (Holm)")]  # fmt: skip
+    return f"""<!doctype html>
+<html lang="en"><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<title>{escape(title)}</title><style>{STYLE}</style></head>
+<body>
+<h1>{escape(title)}</h1>
+<ul>{"".join(f"<li>{escape(x)}</li>" for x in lines)}</ul>
+<h2 id="figure-2">Influence over repeated interactions (Figure 2 layout)</h2>
+<p class="muted">Top: share of participants who passed, by interaction number; bottom: the
+human's lane progress. Right-most: the average across settings. Shaded: ±1 standard error.</p>
+{figure2(results, titles)}
+<h2 id="figure-4">Lane progress per robot (Figure 4 layout)</h2>
+<p class="muted">Left: example interactions, the robot's path in its colour and the human's in
+black. Right: average lane progress per participant, ±1 standard error; * marks a pair of robots
+whose Holm-corrected paired t-test gives p &lt; .05.</p>
+{figure4(results, examples or [])}
+<h2>First vs last interaction</h2>
+{_table(results["wilcoxon_first_last"], wil, "Wilcoxon signed-rank test of passing, first vs last")}
+{_table(results["paired_t_first_last"], tt, "Paired t-test of lane progress, first vs final")}
+<h2>Across robot conditions</h2>
+{_table(results["anova"], an, "Repeated-measures ANOVA of mean lane progress")}
+{_table(results["posthoc"], ph, "Post hoc paired t-tests")}
+</body></html>
+"""
+
+
+def write(
+    results: dict[str, Any],
+    out: Path,
+    title: str,
+    titles: dict[str, str],
+    examples: list[dict[str, Any]] | None = None,
+) -> dict[str, Path]:
+    """Write report.html, results.json and one CSV per table into ``out``; returns the paths."""
+    out.mkdir(parents=True, exist_ok=True)
+    results = _clean(results)
+    paths = {"report": out / "report.html", "results": out / "results.json"}
+    paths["report"].write_text(html(results, title, titles, examples), encoding="utf-8")
+    paths["results"].write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    for name in TABLES:
+        paths[name] = out / f"{name}.csv"
+        pd.DataFrame(results[name]).to_csv(paths[name], index=False)
+    return paths
