@@ -6,7 +6,10 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv run test lint bench clean
+CHROMIUM := /usr/bin/chromium
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: venv run test lint bench clean chromium
 
 venv: $(STAMP)
 
@@ -23,7 +26,13 @@ lint: venv
 	$(BIN)/ruff check server analysis bench tests migrations
 	$(BIN)/ruff format --check server analysis bench tests migrations
 
-test: venv lint
+# The browser tests drive Debian's Chromium; Playwright never downloads one.
+chromium:
+	@test -x $(CHROMIUM) || { echo "installing Debian's chromium for the browser tests"; \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium >/dev/null; }
+
+test: venv lint chromium
 	$(BIN)/python -m pytest
 
 bench: venv
@@ -32,4 +41,4 @@ bench: venv
 	$(BIN)/influence bench server --json
 
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info
+	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info test-output

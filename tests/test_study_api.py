@@ -271,6 +271,9 @@ def test_bad_input_gets_a_clear_4xx_and_writes_nothing(http, live):
         ),
         (w.post("next", {"request_id": rid()}), 409, "not the current step"),
         (http.get(f"/api/p/{w.token}/trial"), 409, "not the current step"),
+        (http.get(f"/api/p/{w.token}/outcome"), 409, "not the current step"),
+        (http.get("/api/scenarios/motorway"), 404, "unknown setting 'motorway'"),
+        (http.get("/api/admin/options"), 401, ""),
     ]
     for response, status, words in cases:
         assert response.status_code == status, response.text
@@ -286,3 +289,16 @@ def test_bad_input_gets_a_clear_4xx_and_writes_nothing(http, live):
         and "one of the question's options" in not_option.json()["detail"]
     )
     assert _count(live.db_url, QuestionResponse) == 0
+
+
+def test_the_pages_and_their_files_are_served_with_the_security_policy(http):
+    for path in ("/", "/admin", "/p/any-token"):
+        r = http.get(path)
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+        assert "script-src 'self'" in r.headers["content-security-policy"]
+    module = http.get("/static/js/participant.js")
+    assert module.status_code == 200 and "javascript" in module.headers["content-type"]
+    assert module.headers["cache-control"] == "no-cache"
+    assert http.get("/static/js/nothing.js").status_code == 404
+    scene = http.get("/api/scenarios/highway").json()
+    assert scene["scenario"]["name"] == "highway" and len(scene["still"]) == 2
