@@ -8,7 +8,7 @@ condition's curve or bar in the markup.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from html import escape
 from typing import Any
 
@@ -66,6 +66,25 @@ def _ticks(lo: float, hi: float, n: int = 4) -> list[float]:
     return [first + i * step for i in range(int((hi - first) / step + 1e-9) + 1)]
 
 
+def _y_axis(
+    ylim: tuple[float, float],
+    Y: Callable[[float], float],
+    m: dict[str, float],
+    width: float,
+    height: float,
+    label: str,
+) -> list[str]:
+    """Grid lines with their values, and the axis label turned on its side."""
+    parts = []
+    for v in _ticks(*ylim):
+        y = f"{Y(v):.1f}"
+        parts.append(_tag("line", x1=m["l"], x2=width - m["r"], y1=y, y2=y, stroke=GRID))
+        parts.append(_text(m["l"] - 5, Y(v) + 4, f"{v:g}", 10, "end", fill=MUTED))
+    cy = (m["t"] + height - m["b"]) / 2
+    parts.append(_text(12, cy, label, 11, "middle", transform=f"rotate(-90 12 {cy:.1f})"))
+    return parts
+
+
 def line_panel(
     rows: Sequence[dict[str, Any]],
     mean: str,
@@ -95,24 +114,11 @@ def line_panel(
         return m["t"] + (1 - (v - ylim[0]) / (ylim[1] - ylim[0])) * (height - m["t"] - m["b"])
 
     parts = [_text(m["l"], 16, title, 13, font_weight=600)]
-    for v in _ticks(*ylim):
-        parts.append(
-            _tag(
-                "line",
-                x1=m["l"],
-                x2=width - m["r"],
-                y1=f"{Y(v):.1f}",
-                y2=f"{Y(v):.1f}",
-                stroke=GRID,
-            )
-        )
-        parts.append(_text(m["l"] - 5, Y(v) + 4, f"{v:g}", 10, "end", fill=MUTED))
+    parts += _y_axis(ylim, Y, m, width, height, ylabel)
     for i in _ticks(x0, x1, 6):
         if float(i).is_integer():
             parts.append(_text(X(i), height - m["b"] + 14, f"{int(i)}", 10, "middle", fill=MUTED))
     parts.append(_text((m["l"] + width - m["r"]) / 2, height - 6, "interaction", 11, "middle"))
-    cy = (m["t"] + height - m["b"]) / 2
-    parts.append(_text(12, cy, ylabel, 11, "middle", transform=f"rotate(-90 12 {cy:.1f})"))
     for condition, color in palette.items():
         own = sorted(
             (r for r in rows if r["condition"] == condition), key=lambda r: r["interaction"]
@@ -232,20 +238,7 @@ def bars(
         )
 
     parts = []
-    for v in _ticks(*ylim):
-        parts.append(
-            _tag(
-                "line",
-                x1=m["l"],
-                x2=width - m["r"],
-                y1=f"{Y(v):.1f}",
-                y2=f"{Y(v):.1f}",
-                stroke=GRID,
-            )
-        )
-        parts.append(_text(m["l"] - 5, Y(v) + 4, f"{v:g}", 10, "end", fill=MUTED))
-    cy = (m["t"] + height - m["b"]) / 2
-    parts.append(_text(12, cy, ylabel, 11, "middle", transform=f"rotate(-90 12 {cy:.1f})"))
+    parts += _y_axis(ylim, Y, m, width, height, ylabel)
     centre: dict[tuple[str, str], tuple[float, float]] = {}
     for gi, g in enumerate(groups):
         gx = m["l"] + gap / 2 + gi * gw
