@@ -155,6 +155,29 @@ class Trial(Base):
     request_id: Mapped[str] = mapped_column(String(64), unique=True)
 
 
+class Trajectory(Base):
+    """A trial's whole interaction step by step: what driving cloning learns from.
+
+    Simulated runs (``influence simulate``) and in-person trials store one
+    per trial: ``states`` (T + 1, 2, 4) and ``controls`` (T, 2, 2), robot
+    then human; ``tick_ms`` the wall-clock time of each step where it was
+    driven live; ``complete`` false when the interaction was cut short.
+    """
+
+    __tablename__ = "trajectories"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    trial_id: Mapped[int] = mapped_column(
+        ForeignKey("trials.id", ondelete="CASCADE"), unique=True
+    )
+    dt: Mapped[float] = mapped_column(Float)
+    states: Mapped[list[Any]]
+    controls: Mapped[list[Any]]
+    tick_ms: Mapped[list[Any] | None] = mapped_column(JSON, nullable=True)
+    late_ticks: Mapped[int] = mapped_column(Integer, default=0)
+    complete: Mapped[bool] = mapped_column(default=True)
+
+
 class QuestionResponse(Base):
     __tablename__ = "question_responses"
     __table_args__ = (UniqueConstraint("participant_id", "question", "attempt"),)

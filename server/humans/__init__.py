@@ -1,0 +1,49 @@
+"""Simulated humans (section 5), by name: each drives in the simulator and answers online.
+
+``make(name, scenario)`` builds one; ``register(name, factory)`` adds one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from server.humans.base import SimulatedHuman
+from server.humans.belief import BeliefHuman
+from server.humans.cloning import ClonedHuman, shipped
+from server.humans.memory import MemoryHuman
+from server.humans.stackelberg import StackelbergHuman
+from server.planners.config import PlannerConfig
+from server.sim.scenarios.base import Scenario
+
+Factory = Callable[[Scenario, PlannerConfig | None], SimulatedHuman]
+_REGISTRY: dict[str, Factory] = {}
+
+
+def register(name: str, factory: Factory) -> None:
+    _REGISTRY[name] = factory
+
+
+def names() -> list[str]:
+    return list(_REGISTRY)
+
+
+def make(name: str, scenario: Scenario, config: PlannerConfig | None = None) -> SimulatedHuman:
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown simulated human {name!r}; choose from {', '.join(_REGISTRY)}")
+    return _REGISTRY[name](scenario, config)
+
+
+def _cloned(model: str) -> Factory:
+    def factory(scenario: Scenario, config: PlannerConfig | None = None) -> SimulatedHuman:
+        human = ClonedHuman(scenario, config, shipped(model))
+        human.name = model
+        return human
+
+    return factory
+
+
+register("stackelberg", StackelbergHuman)
+register("memory", MemoryHuman)
+register("belief", BeliefHuman)
+register("bc-first4", _cloned("bc-first4"))
+register("bc-last4", _cloned("bc-last4"))

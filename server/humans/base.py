@@ -1,0 +1,108 @@
+"""What every simulated human is: a driver in the closed-loop simulator and a chooser online.
+
+A simulated human keeps what it learns in a JSON-ready ``memory`` dict (as
+the planners do), so a run can be stored and resumed. Each planning step
+(``plan_dt``, the robot's grid) it forms a response over the planner's
+horizon and holds its first action until the next planning step.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from server.planners.candidates import Candidates, ManeuverTables, generate
+from server.planners.config import PlannerConfig
+from server.planners.stackelberg import Prediction
+from server.sim import dynamics
+from server.sim.outcome import measure
+from server.sim.rollout import score_pairs
+from server.sim.scenarios.base import Scenario
+
+Memory = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Response:
+    """A human's plan over the horizon and the robot motion it expects.
+
+    actions : (H, 2) at ``plan_dt``; human_states, robot_states : (H + 1, 4).
+    """
+
+    actions: np.ndarray
+    human_states: np.ndarray
+    robot_states: np.ndarray
+    label: str
+
+
+class SimulatedHuman:
+    """Base class: subclasses say how the robot's motion is predicted (``respond``)."""
+
+    name = "base"
+
+    def __init__(self, scenario: Scenario, config: PlannerConfig | None = None) -> None:
+        self.scenario = scenario
+        self.config = config or PlannerConfig()
+        self.stride = round(self.config.plan_dt / scenario.dt)
+        self.horizon = self.config.horizon
+        self.model = dataclasses.replace(scenario, dt=self.config.plan_dt)
+        self.tables = ManeuverTables.of(scenario)
+
+    # -- memory -------------------------------------------------------------------
+    def initial_memory(self) -> Memory:
+        return {"human": self.name, "interactions": 0, "held": None}
+
+    def end_interaction(self, memory: Memory, states: np.ndarray) -> Memory:
+        """What the human carries to the next interaction, given its states ``(T + 1, 2, 4)``."""
+        return {**memory, "interactions": int(memory["interactions"]) + 1, "held": None}
+
+    # -- deciding -------------------------------------------------------------------
+    def respond(
+        self, state: np.ndarray, memory: Memory, robot_plan: Prediction | None,
+        rng: np.random.Generator, t: int,
+    ) -> Response:  # fmt: skip
+        """The human's response at joint state ``(2, 4)``, control step ``t`` of the interaction.
+
+        ``robot_plan`` is the robot's plan made at this step (a Stackelberg
+        human reads it; the others ignore it), None where there is none.
+        """
+        raise NotImplementedError
+
+    def act(
+        self, state: np.ndarray, memory: Memory, robot_plan: Prediction | None,
+        rng: np.random.Generator, t: int,
+    ) -> tuple[np.ndarray, Memory]:  # fmt: skip
+        """The control ``(2,)`` at control step ``t``: replanned each planning step, then held."""
+        if t % self.stride == 0 or memory.get("held") is None:
+            r = self.respond(state, memory, robot_plan, rng, t)
+            memory = {**memory, "held": r.actions[0].tolist()}
+        return np.asarray(memory["held"], dtype=float), memory
+
+    def choose(self, state: np.ndarray, memory: Memory, rng: np.random.Generator, t: int) -> str:
+        """The online study's choice at the end of a clip: "pass" if its plan goes first."""
+        r = self.respond(state, memory, None, rng, t)
+        both = np.stack([r.robot_states, r.human_states], axis=1)
+        first = measure(self.model, both[None]).records()[0]["first"]
+        return "pass" if first == "human" else "yield"
+
+    # -- shared pieces ----------------------------------------------------------------
+    def candidates(self, state: np.ndarray) -> tuple[Candidates, Candidates]:
+        """Both agents' manoeuvres from ``state`` over the horizon (the human acts at once)."""
+        return generate(self.model, self.tables, state, self.horizon, 0)
+
+    def best_response(self, state: np.ndarray, robot_states: np.ndarray) -> Response:
+        """The human manoeuvre with the highest return against robot states ``(H + 1, 4)``."""
+        _, human = self.candidates(state)
+        pairs = score_pairs(
+            self.model, robot_states[None], human.states, inflate=self.config.collision_margin
+        )
+        m = int(pairs.human_return[0].argmax())
+        return Response(human.controls[m], human.states[m], robot_states, human.labels[m])
+
+    def constant_velocity(self, robot: np.ndarray) -> np.ndarray:
+        """The robot's states ``(H + 1, 4)`` if it kept its speed and heading (no controls)."""
+        still = np.zeros((self.horizon, 2))
+        return dynamics.rollout(robot, still, self.model.dt, self.model.robot)
