@@ -39,6 +39,8 @@ def _attrs(**attrs: Any) -> str:
 
 
 def _tag(name: str, body: str = "", **attrs: Any) -> str:
+    if name == "svg":  # standalone-ready: the files written from these open on their own
+        attrs = {"xmlns": "http://www.w3.org/2000/svg", **attrs}
     return f"<{name} {_attrs(**attrs)}>{body}</{name}>" if body else f"<{name} {_attrs(**attrs)}/>"
 
 

@@ -90,9 +90,15 @@ def first_vs_last(data: pd.DataFrame, value: str, test: str) -> list[dict[str, A
 
 
 def across_conditions(
-    data: pd.DataFrame, value: str = "lane_progress_m", group: str | None = None
+    data: pd.DataFrame,
+    value: str = "lane_progress_m",
+    group: str | None = None,
+    subject: str = "participant",
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list[dict[str, Any]]]:
-    """RM-ANOVA of each participant's mean ``value`` across the conditions they all met.
+    """RM-ANOVA of each subject's mean ``value`` across the conditions they all met.
+
+    The subject is the participant, or for a simulation run the interaction
+    number (every robot's interaction ``i`` starts from the same state).
 
     Returns (anova rows, post hoc rows, bar rows): one set per value of the
     ``group`` column when one is named, else per setting and over all settings.
@@ -105,7 +111,7 @@ def across_conditions(
         if len(groups) > 1:
             groups.append((POOLED, data))
     for name, rows in groups:
-        cell = rows.groupby(["participant", "condition"], sort=True)[value].mean().reset_index()
+        cell = rows.groupby([subject, "condition"], sort=True)[value].mean().reset_index()
         for condition, own in cell.groupby("condition", sort=True):
             bars.append(
                 {
@@ -120,32 +126,47 @@ def across_conditions(
             )
         if cell["condition"].nunique() < 2:
             continue
-        if cell.groupby("participant")["condition"].nunique().max() < 2:
+        if cell.groupby(subject)["condition"].nunique().max() < 2:
             note = "conditions are between-subject; repeated measures need participants in several"
             anova.append({"group": str(name), "note": note})
             continue
         try:
-            result = stats.rm_anova(cell, value, "condition", "participant", drop_incomplete=True)
+            result = stats.rm_anova(cell, value, "condition", subject, drop_incomplete=True)
         except ValueError as exc:
             anova.append({"group": str(name), "note": str(exc)})
             continue
         fields = asdict(result)
         fields["dropped"] = list(fields["dropped"])
         anova.append({"group": str(name), **fields, "apa": stats.apa(result), "note": None})
-        complete = cell[~cell["participant"].astype(str).isin(result.dropped)]
-        for c in stats.pairwise(complete, value, "condition", "participant", "t", "holm"):
+        complete = cell[~cell[subject].astype(str).isin(result.dropped)]
+        for c in stats.pairwise(complete, value, "condition", subject, "t", "holm"):
             posthoc.append({"group": str(name), **asdict(c)})
     return anova, posthoc, bars
 
 
-def analyze(trials: pd.DataFrame, group: str | None = None) -> dict[str, Any]:
-    """Every analysis the data supports, as JSON-ready results (see the module docstring)."""
+def analyze(
+    trials: pd.DataFrame, group: str | None = None, subject: str = "participant"
+) -> dict[str, Any]:
+    """Every analysis the data supports, as JSON-ready results (see the module docstring).
+
+    ``group`` names a column to analyse separately; ``"human"`` is derived from
+    simulated participants' ids (``sim:<type>``) when the data has no such column.
+    """
+    if group == "human" and "human" not in trials.columns:
+        ids = trials["external_id"].astype("string")
+        if not ids.str.startswith("sim:").all():
+            raise ValueError("--group human needs a simulation run (ids sim:<human type>)")
+        trials = trials.assign(human=ids.str.removeprefix("sim:"))
+    if group is not None and group not in trials.columns:
+        raise ValueError(f"no column {group!r} to group by; the columns: {', '.join(trials)}")
+    if subject not in ("participant", "interaction"):
+        raise ValueError("--subject must be participant or interaction")
     excluded = trials.loc[trials["excluded"] == 1, "participant"].nunique()
     data = trials[trials["excluded"] != 1]
     within = bool(len(data)) and data.groupby("participant")["condition"].nunique().max() > 1
     pass_curves = pass_by_interaction(data, pooled=True)
     progress = by_interaction(data, "lane_progress_m", pooled=True)
-    anova, posthoc, bars = across_conditions(data, group=group)
+    anova, posthoc, bars = across_conditions(data, group=group, subject=subject)
     return {
         "summary": {
             "trials": len(data),

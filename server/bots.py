@@ -40,8 +40,34 @@ POLICIES: dict[str, Policy] = {
 
 
 def register_policy(name: str, policy: Policy) -> None:
-    """Simulated humans plug in here as further policies."""
+    """A stateless policy: ``(clip, rng) -> "yield" | "pass"``."""
     POLICIES[name] = policy
+
+
+class _Stateless:
+    def __init__(self, policy: Policy) -> None:
+        self.policy = policy
+
+    def choose(self, clip: dict[str, Any], rng: random.Random) -> str:
+        return self.policy(clip, rng)
+
+    def observe(self, clip: dict[str, Any], outcome: dict[str, Any]) -> None:
+        pass
+
+
+def policy_names() -> list[str]:
+    from server import humans
+
+    return [*POLICIES, *humans.names()]
+
+
+def make_player(name: str) -> Any:
+    """A bot's chooser: a stateless policy, or a simulated human that learns as it goes."""
+    if name in POLICIES:
+        return _Stateless(POLICIES[name])
+    from server.humans.online import Player
+
+    return Player(name)
 
 
 @dataclass
@@ -69,13 +95,13 @@ class Bot:
         self,
         client: httpx.Client,
         study: str,
-        policy: Policy,
+        player: Any,
         seed: int,
         tally: Tally,
         answers: dict[str, str],
         watch: float,
     ) -> None:
-        self.c, self.study, self.policy, self.tally = client, study, policy, tally
+        self.c, self.study, self.player, self.tally = client, study, player, tally
         self.rng = random.Random(seed)
         self.answers, self.watch = answers, watch
         self.token = ""
@@ -130,7 +156,7 @@ class Bot:
                 self.tally.clip_ms.append(1e3 * (time.perf_counter() - t0))
             if self.watch:
                 time.sleep(self.watch * (len(clip["frames"]) - 1) * clip["dt"] + 0.5 * self.watch)
-            choice = self.policy(clip, self.rng)
+            choice = self.player.choose(clip, self.rng)
             t0 = time.perf_counter()
             request_id = uuid.uuid4().hex
             r = self._send(
@@ -149,6 +175,7 @@ class Bot:
                 self.tally.choice_ms.append(1e3 * (time.perf_counter() - t0))
                 self.tally.acked.append(request_id)
             self.tally.add(trials=1)
+            self.player.observe(clip, out)
             if self.watch:
                 time.sleep(self.watch * (len(out["frames"]) - 1) * clip["dt"])
             state = self._write("next")
@@ -217,8 +244,8 @@ def run_bots(
     ``watch`` scales the time a bot spends watching each clip and outcome
     (1.0 = real time, 0 = not at all).
     """
-    if policy not in POLICIES:
-        raise ValueError(f"unknown policy {policy!r}; choose from {', '.join(POLICIES)}")
+    if policy not in policy_names():
+        raise ValueError(f"unknown policy {policy!r}; choose from {', '.join(policy_names())}")
     tally = Tally()
     headers = {"authorization": f"Bearer {token}"} if token else {}
     limits = httpx.Limits(
@@ -233,9 +260,8 @@ def run_bots(
 
         def one(i: int) -> None:
             try:
-                Bot(
-                    client, study, POLICIES[policy], seed * 1_000_003 + i, tally, answers, watch
-                ).run()
+                player = make_player(policy)
+                Bot(client, study, player, seed * 1_000_003 + i, tally, answers, watch).run()
             except Exception as exc:  # a bot's failure is counted and reported, not raised
                 tally.add(errors=1)
                 with tally.lock:

@@ -190,7 +190,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
         trials, title = load.trials(args.db, args.study), f"Analysis of study {args.study}"
     if trials.empty:
         raise ValueError("no trials to analyse (is the study name right, has anyone taken part?)")
-    results = paper.analyze(trials, group=args.group)
+    results = paper.analyze(trials, group=args.group, subject=args.subject)
     drawn = examples(args.db, trials) if args.study else None
     titles = {n: scenarios.get(n).title for n in scenarios.names()}
     paths = report.write(results, Path(args.out), title, titles, drawn)
@@ -207,6 +207,73 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
             test = row.get("apa") or row["note"]
             print(f"  lane progress across robots ({row['group']}): {test}")
         print(f"wrote {paths['report']} and {len(paths) - 1} data files")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from analysis import simulation
+    from server.humans.experiment import run_all
+
+    robots = [r.strip() for r in args.robots.split(",") if r.strip()]
+    people = [h.strip() for h in args.humans.split(",") if h.strip()]
+    if not robots or not people:
+        raise ValueError("name at least one robot (--robots) and one human (--humans)")
+    study = args.study or f"simulation-seed{args.seed}"
+    if args.db:
+        from sqlalchemy import select
+
+        from server.store.db import migrate
+        from server.store.models import Study
+
+        migrate(args.db)
+        with _sessions(args.db)() as session:  # refuse before hours of work, not after
+            if session.scalar(select(Study.id).where(Study.name == study)) is not None:
+                raise ValueError(f"a study named {study!r} exists already; choose --study NAME")
+    total = len(robots) * len(people) * args.interactions
+    t0 = time.perf_counter()
+    with tqdm(total=total, unit="interaction", desc="simulating", disable=args.quiet) as bar:
+        records = run_all(robots, people, args.interactions, args.seed, args.processes, bar.update)
+    wall = time.perf_counter() - t0
+    data = simulation.frame(records)
+    results = simulation.summarize(data, robots, people, args.seed, args.interactions, wall)
+    if args.db:
+        from server.store.db import transaction
+        from server.store.simulations import store_run
+
+        with transaction(_sessions(args.db)) as session:
+            store_run(session, study, robots, people, args.interactions, args.seed, records)
+        results["study"] = study
+    paths = simulation.write(results, records, Path(args.out or f"out/{study}"))
+    if args.json:
+        print(paths["results"].read_text(encoding="utf-8"), end="")
+    else:
+        for p in results["pairs"]:
+            print(
+                f"{p['human']:>12} x {p['robot']:<15} lane progress "
+                f"{p['lane_progress_m_mean']:6.2f} m (SE {p['lane_progress_m_se'] or 0:.2f})"
+            )
+        for a in results["anova"]:
+            print(f"{a['human']:>12}: {a.get('apa') or a['note']}")
+        print(f"wrote {paths['report']} ({wall:.0f} s)")
+    return 0
+
+
+def _cmd_train_bc(args: argparse.Namespace) -> int:
+    from server.humans import training
+
+    if bool(args.synthetic) == bool(args.study):
+        raise ValueError("give either --db URL --study NAME or --synthetic")
+    if args.synthetic:
+        policy = training.from_synthetic(args.interactions)
+    else:
+        policy = training.from_database(args.db, args.study, args.interactions, args.setting)
+    policy.save(args.out)
+    print(f"wrote {args.out}: {policy.meta['samples']} samples from {policy.meta['source']}")
     return 0
 
 
@@ -315,7 +382,12 @@ def build_parser() -> argparse.ArgumentParser:
     bots.add_argument("--study", required=True)
     bots.add_argument("--n", type=int, default=10)
     bots.add_argument("--concurrency", type=int, default=5)
-    bots.add_argument("--policy", default="random", help="always-yield, always-pass or random")
+    bots.add_argument(
+        "--policy",
+        default="random",
+        help="always-yield, always-pass, random, or a simulated human: stackelberg, memory, "
+        "belief, bc-first4, bc-last4",
+    )
     bots.add_argument("--seed", type=int, default=0)
     bots.add_argument(
         "--token", help="experimenter token, to read the right answers (or INFLUENCE_TOKEN)"
@@ -336,8 +408,37 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument(
         "--group", help="a column of the long export to analyse separately (e.g. a human type)"
     )
+    ana.add_argument(
+        "--subject",
+        default="participant",
+        help="the repeated-measures unit: participant, or interaction for a simulation run",
+    )
     ana.add_argument("--json", action="store_true", help="print results.json")
     ana.set_defaults(func=_cmd_analyze)
+
+    sim = sub.add_parser(
+        "simulate", help="the paper's simulation experiment: every robot with every human"
+    )
+    sim.add_argument("--robots", default="stackelberg,noise,state-entropy,belief-entropy")
+    sim.add_argument("--humans", default="bc-first4,bc-last4,stackelberg,memory,belief")
+    sim.add_argument("--interactions", type=int, default=100)
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--db", help="also store the run as a study in this database")
+    sim.add_argument("--study", help="the study's name (default simulation-seed<SEED>)")
+    sim.add_argument("--out", help="directory for results.json and figures (default out/<study>)")
+    sim.add_argument("--processes", type=int, help="worker processes (default: every core)")
+    sim.add_argument("--json", action="store_true", help="print results.json")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.set_defaults(func=_cmd_simulate)
+
+    bc = sub.add_parser("train-bc", help="fit a Behavior Cloning human on stored driving")
+    bc.add_argument("--db", default=DEFAULT_URL, help="database URL (with --study)")
+    bc.add_argument("--study", help="a study with stored trajectories (in-person or simulated)")
+    bc.add_argument("--synthetic", action="store_true", help="the shipped SYNTHETIC set instead")
+    bc.add_argument("--interactions", default="first:4", help="first:N or last:N per participant")
+    bc.add_argument("--setting", default="highway")
+    bc.add_argument("--out", required=True, help="model file to write (JSON)")
+    bc.set_defaults(func=_cmd_train_bc)
 
     rep = sub.add_parser("replay", help="re-simulate stored trials and report any that differ")
     rep.add_argument("--db", default=DEFAULT_URL, help="database URL")

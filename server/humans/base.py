@@ -61,9 +61,13 @@ class SimulatedHuman:
 
     # -- deciding -------------------------------------------------------------------
     def respond(
-        self, state: np.ndarray, memory: Memory, robot_plan: Prediction | None,
-        rng: np.random.Generator, t: int,
-    ) -> Response:  # fmt: skip
+        self,
+        state: np.ndarray,
+        memory: Memory,
+        robot_plan: Prediction | None,
+        rng: np.random.Generator,
+        t: int,
+    ) -> Response:
         """The human's response at joint state ``(2, 4)``, control step ``t`` of the interaction.
 
         ``robot_plan`` is the robot's plan made at this step (a Stackelberg
@@ -72,9 +76,13 @@ class SimulatedHuman:
         raise NotImplementedError
 
     def act(
-        self, state: np.ndarray, memory: Memory, robot_plan: Prediction | None,
-        rng: np.random.Generator, t: int,
-    ) -> tuple[np.ndarray, Memory]:  # fmt: skip
+        self,
+        state: np.ndarray,
+        memory: Memory,
+        robot_plan: Prediction | None,
+        rng: np.random.Generator,
+        t: int,
+    ) -> tuple[np.ndarray, Memory]:
         """The control ``(2,)`` at control step ``t``: replanned each planning step, then held."""
         if t % self.stride == 0 or memory.get("held") is None:
             r = self.respond(state, memory, robot_plan, rng, t)

@@ -27,9 +27,16 @@ from server.sim.fastmath import clip
 from server.sim.scenarios.base import Scenario
 
 FEATURES = (
-    "bias", "speed", "lateral", "heading_error", "robot_ahead", "robot_side", "closing_speed",
-    "blocking", "blocking_speed",
-)  # fmt: skip
+    "bias",
+    "speed",
+    "lateral",
+    "heading_error",
+    "robot_ahead",
+    "robot_side",
+    "closing_speed",
+    "blocking",
+    "blocking_speed",
+)
 MODELS = Path(__file__).with_name("models")
 
 
@@ -64,9 +71,19 @@ def features(scenario: Scenario, states: np.ndarray) -> np.ndarray:
     side = -s * d[:, 0] + c * d[:, 1]
     blocking = np.exp(-np.maximum(ahead, 0.0) / 15.0) * np.exp(-((side / 4.0) ** 2)) * (ahead > -4)
     return np.stack(
-        [np.ones(len(h)), h[:, 3], lateral, err, ahead, side, h[:, 3] - r[:, 3], blocking,
-         blocking * h[:, 3]], axis=1,
-    )  # fmt: skip
+        [
+            np.ones(len(h)),
+            h[:, 3],
+            lateral,
+            err,
+            ahead,
+            side,
+            h[:, 3] - r[:, 3],
+            blocking,
+            blocking * h[:, 3],
+        ],
+        axis=1,
+    )
 
 
 def fit(x: np.ndarray, u: np.ndarray, ridge: float = 1e-3) -> np.ndarray:
@@ -100,8 +117,11 @@ class ClonedPolicy:
         return clip(u, lo, hi)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"features": list(FEATURES), "weights": self.weights.round(8).tolist(),
-                "meta": self.meta}  # fmt: skip
+        return {
+            "features": list(FEATURES),
+            "weights": self.weights.round(8).tolist(),
+            "meta": self.meta,
+        }
 
     def save(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=1) + "\n", encoding="utf-8")
@@ -124,24 +144,34 @@ class ClonedHuman(SimulatedHuman):
     name = "bc"
 
     def __init__(
-        self, scenario: Scenario, config: PlannerConfig | None = None,
+        self,
+        scenario: Scenario,
+        config: PlannerConfig | None = None,
         policy: ClonedPolicy | None = None,
-    ) -> None:  # fmt: skip
+    ) -> None:
         super().__init__(scenario, config)
         if policy is None:
             raise ValueError("a cloned human needs a policy (ClonedPolicy.load(path))")
         self.policy = policy
 
     def act(
-        self, state: np.ndarray, memory: Memory, robot_plan: Prediction | None,
-        rng: np.random.Generator, t: int,
-    ) -> tuple[np.ndarray, Memory]:  # fmt: skip
+        self,
+        state: np.ndarray,
+        memory: Memory,
+        robot_plan: Prediction | None,
+        rng: np.random.Generator,
+        t: int,
+    ) -> tuple[np.ndarray, Memory]:
         return self.policy.control(self.scenario, state[None])[0], memory
 
     def respond(
-        self, state: np.ndarray, memory: Memory, robot_plan: Prediction | None,
-        rng: np.random.Generator, t: int,
-    ) -> Response:  # fmt: skip
+        self,
+        state: np.ndarray,
+        memory: Memory,
+        robot_plan: Prediction | None,
+        rng: np.random.Generator,
+        t: int,
+    ) -> Response:
         sc = self.scenario
         s = np.asarray(state, dtype=float)
         states, actions = [s], []

@@ -83,9 +83,16 @@ def run_pair(
         record = measure(sc, ep.states[None]).records()[0]
         states, controls = ep.states.round(4).tolist(), ep.controls.round(5).tolist()
         x = Interaction(
-            robot, human, i, trial_seed(seed, i), states, controls, record, _keep(p_mem),
+            robot,
+            human,
+            i,
+            trial_seed(seed, i),
+            states,
+            controls,
+            record,
+            _keep(p_mem),
             _keep(h_mem),
-        )  # fmt: skip
+        )
         out.append(x)
         if tick is not None:
             tick()
@@ -98,9 +105,13 @@ def _worker(args: tuple[str, str, int, int, Any]) -> list[Interaction]:
 
 
 def run_all(
-    robots: Sequence[str], human_types: Sequence[str], interactions: int, seed: int,
-    processes: int | None = None, progress: Callable[[int], None] | None = None,
-) -> list[Interaction]:  # fmt: skip
+    robots: Sequence[str],
+    human_types: Sequence[str],
+    interactions: int,
+    seed: int,
+    processes: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> list[Interaction]:
     """Every robot x human pair, in parallel over ``processes`` (default: every core).
 
     ``progress(n)`` is told each time ``n`` more interactions are done.
@@ -123,8 +134,9 @@ def run_all(
     else:
         with Manager() as manager, ProcessPoolExecutor(processes) as pool:
             ticks = manager.Queue()
-            futures = {pool.submit(_worker, (r, h, interactions, seed, ticks)): (r, h)
-                       for r, h in pairs}  # fmt: skip
+            futures = {
+                pool.submit(_worker, (r, h, interactions, seed, ticks)): (r, h) for r, h in pairs
+            }
             remaining = len(pairs) * interactions
             while remaining:
                 try:

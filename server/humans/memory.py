@@ -68,7 +68,11 @@ class MemoryHuman(SimulatedHuman):
         return predict(memory["history"], state[ROBOT], t, self.stride, self.horizon, self.car)
 
     def respond(
-        self, state: np.ndarray, memory: Memory, robot_plan: Prediction | None,
-        rng: np.random.Generator, t: int,
-    ) -> Response:  # fmt: skip
+        self,
+        state: np.ndarray,
+        memory: Memory,
+        robot_plan: Prediction | None,
+        rng: np.random.Generator,
+        t: int,
+    ) -> Response:
         return self.best_response(state, self.expected_robot(state, memory, t))

@@ -19,9 +19,13 @@ class StackelbergHuman(SimulatedHuman):
     name = "stackelberg"
 
     def respond(
-        self, state: np.ndarray, memory: Memory, robot_plan: Prediction | None,
-        rng: np.random.Generator, t: int,
-    ) -> Response:  # fmt: skip
+        self,
+        state: np.ndarray,
+        memory: Memory,
+        robot_plan: Prediction | None,
+        rng: np.random.Generator,
+        t: int,
+    ) -> Response:
         if robot_plan is None:
             planner = StackelbergPlanner(self.scenario, self.config)
             robot_plan = planner.plan(state, planner.initial_memory(), rng).prediction

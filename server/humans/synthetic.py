@@ -34,9 +34,13 @@ class ScriptedDriver(SimulatedHuman):
         self.yield_share, self.gain = yield_share, gain
 
     def act(
-        self, state: np.ndarray, memory: Memory, robot_plan: Prediction | None,
-        rng: np.random.Generator, t: int,
-    ) -> tuple[np.ndarray, Memory]:  # fmt: skip
+        self,
+        state: np.ndarray,
+        memory: Memory,
+        robot_plan: Prediction | None,
+        rng: np.random.Generator,
+        t: int,
+    ) -> tuple[np.ndarray, Memory]:
         if t == 0:
             choice = "yield" if rng.random() < self.yield_share else "pass"
             memory = {**memory, "choice": choice, "chosen_at": 0}
@@ -67,13 +71,25 @@ def generate(kind: str, drivers: int = 12, interactions: int = 4, seed: int = 0)
             ep = run(sc, start, planner, p_mem, rng, driver, h_mem, rng)
             p_mem, h_mem = ep.robot_memory, ep.human_memory
             s, u = ep.states[:-1], ep.controls[:, HUMAN]
-            rows.append(pd.DataFrame({
-                "driver": d, "interaction": i + 1, "step": np.arange(len(u)),
-                "robot_x": s[:, 0, 0], "robot_y": s[:, 0, 1], "robot_heading": s[:, 0, 2],
-                "robot_speed": s[:, 0, 3], "human_x": s[:, 1, 0], "human_y": s[:, 1, 1],
-                "human_heading": s[:, 1, 2], "human_speed": s[:, 1, 3],
-                "steer": u[:, 0], "accel": u[:, 1],
-            }))  # fmt: skip
+            rows.append(
+                pd.DataFrame(
+                    {
+                        "driver": d,
+                        "interaction": i + 1,
+                        "step": np.arange(len(u)),
+                        "robot_x": s[:, 0, 0],
+                        "robot_y": s[:, 0, 1],
+                        "robot_heading": s[:, 0, 2],
+                        "robot_speed": s[:, 0, 3],
+                        "human_x": s[:, 1, 0],
+                        "human_y": s[:, 1, 1],
+                        "human_heading": s[:, 1, 2],
+                        "human_speed": s[:, 1, 3],
+                        "steer": u[:, 0],
+                        "accel": u[:, 1],
+                    }
+                )
+            )
     return pd.concat(rows, ignore_index=True).round(6)
 
 

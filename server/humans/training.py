@@ -51,14 +51,23 @@ def from_database(db_url: str, study: str, window: str, setting: str = "highway"
             if session.scalar(select(Study.id).where(Study.name == study)) is None:
                 raise ValueError(f"no study named {study!r} in {db_url}")
             rows = session.execute(
-                select(Trial.participant_id, Trial.condition, Trial.interaction,
-                       Trajectory.states, Trajectory.controls)
+                select(
+                    Trial.participant_id,
+                    Trial.condition,
+                    Trial.interaction,
+                    Trajectory.states,
+                    Trajectory.controls,
+                )
                 .join(Trajectory, Trajectory.trial_id == Trial.id)
                 .join(Participant, Trial.participant_id == Participant.id)
                 .join(Study, Participant.study_id == Study.id)
-                .where(Study.name == study, Trial.setting == setting, Trajectory.complete,
-                       ~Participant.excluded)
-            ).all()  # fmt: skip
+                .where(
+                    Study.name == study,
+                    Trial.setting == setting,
+                    Trajectory.complete,
+                    ~Participant.excluded,
+                )
+            ).all()
     finally:
         engine.dispose()
     if not rows:
@@ -73,8 +82,14 @@ def from_database(db_url: str, study: str, window: str, setting: str = "highway"
     controls = [np.asarray(r[4], float)[:, HUMAN] for r, k in zip(rows, keep, strict=True) if k]
     x = features(sc, np.concatenate(states))
     u = np.concatenate(controls)
-    meta = {"source": f"study {study}", "interactions": window, "setting": setting,
-            "trajectories": int(keep.sum()), "samples": len(u), "synthetic": False}  # fmt: skip
+    meta = {
+        "source": f"study {study}",
+        "interactions": window,
+        "setting": setting,
+        "trajectories": int(keep.sum()),
+        "samples": len(u),
+        "synthetic": False,
+    }
     return ClonedPolicy(fit(x, u), meta)
 
 
@@ -91,7 +106,12 @@ def from_synthetic(window: str) -> ClonedPolicy:
         raise ValueError(f"no synthetic set {path.name}; shipped sets: first:4 and last:4")
     frame = pd.read_csv(path)
     states, u = synthetic.states_and_controls(frame)
-    meta = {"source": f"SYNTHETIC drivers ({path.name}), not people", "interactions": window,
-            "setting": "highway", "samples": len(u), "synthetic": True,
-            "yield_share": synthetic.YIELD_SHARE[kind]}  # fmt: skip
+    meta = {
+        "source": f"SYNTHETIC drivers ({path.name}), not people",
+        "interactions": window,
+        "setting": "highway",
+        "samples": len(u),
+        "synthetic": True,
+        "yield_share": synthetic.YIELD_SHARE[kind],
+    }
     return ClonedPolicy(fit(features(scenarios.get("highway"), states), u), meta)

@@ -167,15 +167,15 @@ class Trajectory(Base):
     __tablename__ = "trajectories"
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    trial_id: Mapped[int] = mapped_column(
-        ForeignKey("trials.id", ondelete="CASCADE"), unique=True
-    )
+    trial_id: Mapped[int] = mapped_column(ForeignKey("trials.id", ondelete="CASCADE"), unique=True)
     dt: Mapped[float] = mapped_column(Float)
     states: Mapped[list[Any]]
     controls: Mapped[list[Any]]
     tick_ms: Mapped[list[Any] | None] = mapped_column(JSON, nullable=True)
     late_ticks: Mapped[int] = mapped_column(Integer, default=0)
     complete: Mapped[bool] = mapped_column(default=True)
+
+    trial: Mapped[Trial] = relationship()
 
 
 class QuestionResponse(Base):

@@ -1,0 +1,279 @@
+"""The simulation experiment's results (section 5, Figure 4): tables, tests and figures.
+
+Per robot x human pair the mean and standard error of lane progress; per
+human type a repeated-measures ANOVA across the robots, blocked by
+interaction number (every pair's interaction ``i`` starts from the same
+state), with Holm-corrected paired t post hoc tests; and the long-term
+effect on adaptive humans: lane progress against the Stackelberg robot in
+the first vs the last 10 interactions (paired by position).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict
+from html import escape
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from analysis import stats
+from analysis.figures import bars, colors, legend, line_panel, trajectories
+
+ADAPTIVE = ("memory", "belief")
+BLOCK = 10
+
+
+def frame(records: list[Any]) -> pd.DataFrame:
+    """One row per interaction from ``server.humans.experiment.Interaction`` records."""
+    return pd.DataFrame(
+        [
+            {
+                "robot": x.robot,
+                "human": x.human,
+                "interaction": x.number,
+                "lane_progress_m": x.metrics["lane_progress_m"],
+                "lane_progress_px": x.metrics["lane_progress_px"],
+                "collision": int(x.metrics["collision"]),
+                "first": x.metrics["first"],
+            }
+            for x in records
+        ]
+    )
+
+
+def _se(values: pd.Series) -> float | None:
+    return float(values.std(ddof=1) / math.sqrt(len(values))) if len(values) > 1 else None
+
+
+def _fields(result: Any) -> dict[str, Any]:
+    out = asdict(result)
+    out.pop("dropped", None)
+    if "ci95" in out:
+        out["ci_low"], out["ci_high"] = out.pop("ci95")
+    out["apa"] = stats.apa(result)
+    return out
+
+
+def summarize(
+    data: pd.DataFrame,
+    robots: list[str],
+    humans: list[str],
+    seed: int,
+    interactions: int,
+    wall_s: float,
+) -> dict[str, Any]:
+    pairs, anova, posthoc, long_term, verdicts = [], [], [], [], []
+    for h in humans:
+        for r in robots:
+            own = data[(data.human == h) & (data.robot == r)]
+            pairs.append(
+                {
+                    "robot": r,
+                    "human": h,
+                    "n": len(own),
+                    "lane_progress_m_mean": float(own.lane_progress_m.mean()),
+                    "lane_progress_m_se": _se(own.lane_progress_m),
+                    "lane_progress_px_mean": float(own.lane_progress_px.mean()),
+                    "lane_progress_px_se": _se(own.lane_progress_px),
+                    "collisions": int(own.collision.sum()),
+                    "human_first_share": float((own["first"] == "human").mean()),
+                }
+            )
+        of_h = data[data.human == h]
+        if len(robots) < 2:
+            continue
+        try:
+            result = stats.rm_anova(of_h, "lane_progress_m", "robot", "interaction")
+        except ValueError as exc:
+            anova.append({"human": h, "note": str(exc)})
+            continue
+        anova.append({"human": h, **_fields(result), "note": None})
+        comparisons = stats.pairwise(of_h, "lane_progress_m", "robot", "interaction", "t", "holm")
+        posthoc += [{"human": h, **asdict(c)} for c in comparisons]
+        if "belief-entropy" in robots:
+            means = {p["robot"]: p["lane_progress_m_mean"] for p in pairs if p["human"] == h}
+            for other in ("stackelberg", "noise"):
+                if other not in robots:
+                    continue
+                c = next(c for c in comparisons if {c.a, c.b} == {"belief-entropy", other})
+                lower = means["belief-entropy"] < means[other]
+                verdicts.append(
+                    {
+                        "human": h,
+                        "than": other,
+                        "belief_entropy_lower": bool(lower),
+                        "p_adj": c.p_adj,
+                        "significantly_lower": bool(lower and c.p_adj < 0.05),
+                    }
+                )
+    k = min(BLOCK, interactions // 2)
+    for h in (h for h in humans if h in ADAPTIVE):
+        if "stackelberg" not in robots or k < 2:
+            break
+        own = data[(data.human == h) & (data.robot == "stackelberg")].sort_values("interaction")
+        first, last = own.lane_progress_m.to_numpy()[:k], own.lane_progress_m.to_numpy()[-k:]
+        row = {
+            "human": h,
+            "robot": "stackelberg",
+            "k": k,
+            "first_mean": float(first.mean()),
+            "last_mean": float(last.mean()),
+        }
+        try:
+            row.update(_fields(stats.paired_t(first, last)), note=None)
+        except ValueError as exc:
+            row["note"] = str(exc)
+        long_term.append(row)
+    block = data.assign(block=(data.interaction - 1) // BLOCK)
+    by_block = (
+        block.groupby(["human", "robot", "block"])["lane_progress_m"]
+        .agg(["count", "mean", "std"])
+        .reset_index()
+    )
+    curves = [
+        {
+            "human": r.human,
+            "condition": r.robot,
+            "interaction": int(r.block * BLOCK + 1),
+            "n": int(r["count"]),
+            "mean": float(r["mean"]),
+            "se": float(r["std"] / math.sqrt(r["count"])) if r["count"] > 1 else None,
+        }
+        for _, r in by_block.iterrows()
+    ]
+    return {
+        "pairs": pairs,
+        "anova": anova,
+        "posthoc": posthoc,
+        "belief_entropy": verdicts,
+        "long_term": long_term,
+        "progress_by_block": curves,
+        "robots": robots,
+        "humans": humans,
+        "seed": seed,
+        "interactions": interactions,
+        "wall_s": round(wall_s, 1),
+    }
+
+
+def _clean(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.generic):
+        return _clean(value.item())
+    return value
+
+
+def example_paths(records: list[Any], robots: list[str], humans: list[str]) -> list[dict]:
+    """The last interaction with one human type, for a Stackelberg and a Belief Entropy robot."""
+    from server.sim import scenarios
+
+    shown = [r for r in ("stackelberg", "belief-entropy") if r in robots] or robots[:2]
+    human = "bc-last4" if "bc-last4" in humans else humans[0]
+    last = max(x.number for x in records)
+    sc = scenarios.get("highway").to_dict()
+    return [
+        {
+            "condition": x.robot,
+            "label": f"with {human}, interaction {x.number}",
+            "scenario": sc,
+            "states": [[a[:2] for a in s] for s in x.states],
+        }
+        for x in records
+        if x.human == human and x.robot in shown and x.number == last
+    ]
+
+
+def figure4(results: dict[str, Any], examples: list[dict]) -> str:
+    palette = colors(results["robots"])
+    rows = [
+        {
+            "group": p["human"],
+            "condition": p["robot"],
+            "n": p["n"],
+            "mean": p["lane_progress_m_mean"],
+            "se": p["lane_progress_m_se"],
+        }
+        for p in results["pairs"]
+    ]
+    marks = [{"group": c["human"], **c} for c in results["posthoc"]]
+    return bars(rows, marks, palette), trajectories(examples, palette), legend(palette)
+
+
+def write(results: dict[str, Any], records: list[Any], out: Path) -> dict[str, Path]:
+    """results.json, figure4.svg, progress.svg parts in report.html, and CSV tables."""
+    out.mkdir(parents=True, exist_ok=True)
+    results = _clean(results)
+    paths = {
+        "results": out / "results.json",
+        "report": out / "report.html",
+        "figure4": out / "figure4.svg",
+    }
+    paths["results"].write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    bar_svg, paths_svg, key = figure4(
+        results, example_paths(records, results["robots"], results["humans"])
+    )
+    paths["figure4"].write_text(bar_svg, encoding="utf-8")
+    palette = colors(results["robots"])
+    panels = "".join(
+        line_panel(
+            [r for r in results["progress_by_block"] if r["human"] == h],
+            "mean",
+            "se",
+            h,
+            "lane progress (m)",
+            palette,
+            key=f"progress-{h}",
+        )
+        for h in results["humans"]
+    )
+    for name in ("pairs", "anova", "posthoc", "long_term", "belief_entropy"):
+        paths[name] = out / f"{name}.csv"
+        pd.DataFrame(results[name]).to_csv(paths[name], index=False)
+    frame(records).to_csv(out / "interactions.csv", index=False)
+    rows = "".join(
+        f"<tr><td>{escape(p['human'])}</td><td>{escape(p['robot'])}</td>"
+        f"<td class='num'>{p['lane_progress_m_mean']:.2f}</td>"
+        f"<td class='num'>{(p['lane_progress_m_se'] or 0):.2f}</td>"
+        f"<td class='num'>{p['lane_progress_px_mean']:.0f}</td></tr>"
+        for p in results["pairs"]
+    )
+    tests = "".join(
+        f"<li>{escape(a['human'])}: {escape(a.get('apa') or a['note'])}</li>"
+        for a in results["anova"]
+    )
+    paths["report"].write_text(
+        f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
+<title>Simulation: robots x simulated humans</title><style>
+body {{ font-family: system-ui, sans-serif; max-width: 1200px; margin: 2rem auto; padding: 0 1rem;
+       color: #1d232b; }}
+.row {{ display: grid; grid-template-columns: repeat(auto-fit, minmax(240px, 1fr)); gap: .75rem; }}
+.fig4 {{ display: grid; grid-template-columns: minmax(0, 1fr) minmax(0, 2fr); gap: 1rem; }}
+.examples {{ display: flex; gap: .5rem; }} .example {{ margin: 0; max-width: 160px; }}
+svg {{ width: 100%; height: auto; }} .bars {{ max-width: 760px; }}
+.swatch {{ display: inline-block; width: .9em; height: .9em; margin-right: .3em; }}
+.legend {{ display: flex; gap: 1rem; }} td.num {{ text-align: right; }}
+table {{ border-collapse: collapse; }} td, th {{ padding: .25rem .6rem;
+  border-bottom: 1px solid #d5d9de; }}
+</style></head><body>
+<h1>Robots x simulated humans, {results["interactions"]} interactions (seed {results["seed"]})</h1>
+<p>Highway; lane progress of the human car per interaction. Ran in {results["wall_s"]} s.</p>
+<h2>Figure 4 layout</h2>{key}
+<div class="fig4"><div class="examples">{paths_svg}</div><div>{bar_svg}</div></div>
+<p>Bars: mean ± 1 SE over the interactions; * Holm-corrected paired t-test p &lt; .05.</p>
+<h2>Lane progress by interaction (blocks of {BLOCK})</h2><div class="row">{panels}</div>
+<h2>Repeated-measures ANOVA across robots, per human type</h2><ul>{tests}</ul>
+<h2>Mean lane progress</h2><table><tr><th>human</th><th>robot</th><th>m</th><th>SE</th>
+<th>px</th></tr>{rows}</table></body></html>
+""",
+        encoding="utf-8",
+    )
+    return paths

@@ -1,0 +1,126 @@
+"""Storing a simulation run as a study: the simulated humans are its participants.
+
+Each simulated human type is one participant (external id ``sim:<type>``)
+who meets every robot (the study's within-subject conditions) for the run's
+interactions; every interaction is a trial with its trajectory. So
+``influence export``, ``influence analyze`` and ``influence train-bc`` read
+a run like any other study. The study is closed: nobody can join it.
+"""
+
+from __future__ import annotations
+
+import secrets
+from collections.abc import Sequence
+
+import numpy as np
+from sqlalchemy.orm import Session
+
+from server.humans.experiment import SETTING, Interaction
+from server.sim import scenarios
+from server.store.models import Event, Participant, Study, Trajectory, Trial
+from server.store.studies import create_study
+from server.study.config import ConditionConfig, StudyConfig
+from server.study.trial import digest, frames
+
+
+def run_config(name: str, robots: Sequence[str], interactions: int, seed: int) -> StudyConfig:
+    return StudyConfig(
+        name=name,
+        title=f"Simulated humans with {', '.join(robots)} robots (seed {seed})",
+        settings=[SETTING],
+        trials_per_setting=interactions,
+        conditions=[ConditionConfig(name=r, planner=r) for r in robots],
+        within=list(robots) if len(robots) > 1 else None,
+        seed=seed,
+        questions=[],
+        consent="Simulated participants: `influence simulate` ran this study; nobody took part.",
+    )
+
+
+def store_run(
+    session: Session,
+    name: str,
+    robots: Sequence[str],
+    human_types: Sequence[str],
+    interactions: int,
+    seed: int,
+    records: Sequence[Interaction],
+) -> Study:
+    """Write the run into a new, closed study named ``name``; returns it."""
+    study = create_study(session, run_config(name, robots, interactions, seed))
+    study.state = "closed"
+    sc = scenarios.get(SETTING)
+    conditions = {c.name: c for c in study.conditions_of(1)}
+    for arrival, human in enumerate(human_types):
+        own = [x for x in records if x.human == human]
+        schedule = [
+            {"setting": SETTING, "interaction": x.number, "condition": x.robot, "seed": x.seed}
+            for x in own
+        ]
+        p = Participant(
+            study_id=study.id,
+            token=secrets.token_urlsafe(24),
+            external_id=f"sim:{human}",
+            external={"simulated": human},
+            arrival=arrival,
+            condition_id=conditions[robots[0]].id,
+            study_version=1,
+            status="completed",
+            step={"kind": "done", "outcome": "completed"},
+            schedule=schedule,
+            memory={},
+            score=0.0,
+            preview=False,
+        )
+        session.add(p)
+        session.flush()
+        score = 0.0
+        for k, x in enumerate(own):
+            points = round(x.metrics["human_return"] * sc.dt, 1)
+            score = round(score + points, 1)
+            shown = frames(sc, np.asarray(x.states))
+            trial = Trial(
+                participant_id=p.id,
+                index=k,
+                setting=SETTING,
+                interaction=x.number,
+                condition=x.robot,
+                seed=x.seed,
+                initial_state=x.states[0],
+                memory_before={},
+                memory_after={"robot": x.robot_memory, "human": x.human_memory},
+                clip_hash=digest(shown[: sc.clip_steps + 1]),
+                outcome_hash=digest(shown),
+                choice="pass" if x.metrics["first"] == "human" else "yield",
+                reaction_ms=0.0,
+                outcome=x.metrics,
+                points=points,
+                running_score=score,
+                request_id=f"sim-{study.id}-{arrival}-{k}",
+            )
+            session.add(trial)
+            session.add(
+                Trajectory(
+                    trial=trial,
+                    dt=sc.dt,
+                    states=x.states,
+                    controls=x.controls,
+                    tick_ms=None,
+                    late_ticks=0,
+                    complete=True,
+                )
+            )
+        p.score = score
+    session.add(
+        Event(
+            study_id=study.id,
+            kind="simulated",
+            data={
+                "robots": list(robots),
+                "humans": list(human_types),
+                "interactions": interactions,
+                "seed": seed,
+            },
+        )
+    )
+    return study
