@@ -250,6 +250,12 @@ def write(results: dict[str, Any], records: list[Any], out: Path) -> dict[str, P
         f"<li>{escape(a['human'])}: {escape(a.get('apa') or a['note'])}</li>"
         for a in results["anova"]
     )
+    lasting = "".join(
+        f"<li>{escape(x['human'])} with the {escape(x['robot'])} robot: first {x['k']} "
+        f"{x['first_mean']:.1f} m, last {x['k']} {x['last_mean']:.1f} m; "
+        f"{escape(x.get('apa') or x['note'])}</li>"
+        for x in results["long_term"]
+    )
     paths["report"].write_text(
         f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
 <title>Simulation: robots x simulated humans</title><style>
@@ -271,6 +277,8 @@ table {{ border-collapse: collapse; }} td, th {{ padding: .25rem .6rem;
 <p>Bars: mean ± 1 SE over the interactions; * Holm-corrected paired t-test p &lt; .05.</p>
 <h2>Lane progress by interaction (blocks of {BLOCK})</h2><div class="row">{panels}</div>
 <h2>Repeated-measures ANOVA across robots, per human type</h2><ul>{tests}</ul>
+<h2>Long-term effect on adaptive humans (paired t, first vs last interactions)</h2>
+<ul>{lasting}</ul>
 <h2>Mean lane progress</h2><table><tr><th>human</th><th>robot</th><th>m</th><th>SE</th>
 <th>px</th></tr>{rows}</table></body></html>
 """,

@@ -16,8 +16,9 @@ import numpy as np
 
 from server.planners.candidates import Candidates, ManeuverTables, generate
 from server.planners.config import PlannerConfig
-from server.planners.stackelberg import Prediction
+from server.planners.stackelberg import Prediction, StackelbergPlanner
 from server.sim import dynamics
+from server.sim.agents import ROBOT
 from server.sim.outcome import measure
 from server.sim.rollout import score_pairs
 from server.sim.scenarios.base import Scenario
@@ -109,6 +110,22 @@ class SimulatedHuman:
         )
         m = int(pairs.human_return[0].argmax())
         return Response(human.controls[m], human.states[m], robot_states, human.labels[m])
+
+    def plan_seen(
+        self, state: np.ndarray, robot_plan: Prediction | None, rng: np.random.Generator
+    ) -> np.ndarray:
+        """The robot's planned states ``(H + 1, 4)`` the human reads.
+
+        Where no plan is handed over (the online study's choice), the plan a
+        Stackelberg robot would make from this state.
+        """
+        if robot_plan is None:
+            planner = StackelbergPlanner(self.scenario, self.config)
+            robot_plan = planner.plan(state, planner.initial_memory(), rng).prediction
+        robot = np.asarray(robot_plan.robot_states, dtype=float)
+        if robot.shape[0] != self.horizon + 1 or not np.allclose(robot[0], state[ROBOT]):
+            raise ValueError("the robot's plan must start at the current state, over the horizon")
+        return robot
 
     def constant_velocity(self, robot: np.ndarray) -> np.ndarray:
         """The robot's states ``(H + 1, 4)`` if it kept its speed and heading (no controls)."""

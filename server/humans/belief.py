@@ -19,8 +19,7 @@ import numpy as np
 
 from server.humans.base import Memory, Response, SimulatedHuman
 from server.planners.belief_entropy import BeliefEntropyPlanner, normalise_log
-from server.planners.stackelberg import Prediction, StackelbergPlanner
-from server.sim.agents import ROBOT
+from server.planners.stackelberg import Prediction
 from server.sim.rewards import COLLISION_HUMAN
 from server.sim.rollout import score_pairs
 from server.sim.scenarios.base import Scenario
@@ -63,12 +62,7 @@ class BeliefHuman(SimulatedHuman):
         rng: np.random.Generator,
         t: int,
     ) -> Response:
-        if robot_plan is None:
-            planner = StackelbergPlanner(self.scenario, self.config)
-            robot_plan = planner.plan(state, planner.initial_memory(), rng).prediction
-        robot = np.asarray(robot_plan.robot_states, dtype=float)
-        if robot.shape[0] != self.horizon + 1 or not np.allclose(robot[0], state[ROBOT]):
-            raise ValueError("the robot's plan must start at the current state, over the horizon")
+        robot = self.plan_seen(state, robot_plan, rng)
         _, human = self.candidates(state)
         pairs = score_pairs(
             self.model, robot[None], human.states, inflate=self.config.collision_margin
