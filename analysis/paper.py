@@ -162,7 +162,10 @@ def analyze(
     if subject not in ("participant", "interaction"):
         raise ValueError("--subject must be participant or interaction")
     excluded = trials.loc[trials["excluded"] == 1, "participant"].nunique()
+    incomplete = int((trials["complete"] == 0).sum()) if "complete" in trials else 0
     data = trials[trials["excluded"] != 1]
+    if "complete" in data:
+        data = data[data["complete"] != 0]
     within = bool(len(data)) and data.groupby("participant")["condition"].nunique().max() > 1
     pass_curves = pass_by_interaction(data, pooled=True)
     progress = by_interaction(data, "lane_progress_m", pooled=True)
@@ -172,6 +175,7 @@ def analyze(
             "trials": len(data),
             "participants": int(data["participant"].nunique()),
             "excluded_participants": int(excluded),
+            "incomplete_trials": incomplete,
             "conditions": sorted(map(str, data["condition"].unique())),
             "settings": sorted(map(str, data["setting"].unique())),
             "design": "within" if within else "between",
@@ -184,4 +188,58 @@ def analyze(
         "anova": anova,
         "posthoc": posthoc,
         "progress_by_condition": bars,
+        "drone": drone(data),
     }
+
+
+def drone(data: pd.DataFrame, first: int = 8) -> dict[str, list[dict[str, Any]]]:
+    """The drone crossing (section 6): the time the drone reversed, per participant.
+
+    ``robots``: each pair of robots the same participants met, paired t of
+    their mean reverse time (the paper: Stackelberg vs Belief Entropy).
+    ``first_last``: per robot, paired t of the mean over the first ``first``
+    interactions against the last ``first``.
+    """
+    rows = data[data["setting"] == "drone"]
+    out: dict[str, list[dict[str, Any]]] = {"robots": [], "first_last": []}
+    if rows.empty:
+        return out
+    means = rows.pivot_table(
+        index="participant", columns="condition", values="robot_reversed_s", aggfunc="mean"
+    )
+    names = sorted(map(str, means.columns))
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            pair = means[[a, b]].dropna()
+            fields, note = _safe(stats.paired_t, pair[a].to_numpy(), pair[b].to_numpy())
+            fields.pop("ci95", None)
+            out["robots"].append(
+                {
+                    "a": a,
+                    "b": b,
+                    "pairs": len(pair),
+                    "a_mean": float(pair[a].mean()) if len(pair) else None,
+                    "b_mean": float(pair[b].mean()) if len(pair) else None,
+                    **fields,
+                    "note": note,
+                }
+            )
+    for condition, own in rows.groupby("condition", sort=True):
+        last = own["interaction"].max()
+        early = own[own["interaction"] <= first].groupby("participant")["robot_reversed_s"].mean()
+        late = own[own["interaction"] > last - first].groupby("participant")["robot_reversed_s"]
+        pair = pd.concat([early, late.mean()], axis=1, keys=["first", "last"]).dropna()
+        fields, note = _safe(stats.paired_t, pair["first"].to_numpy(), pair["last"].to_numpy())
+        fields.pop("ci95", None)
+        out["first_last"].append(
+            {
+                "condition": str(condition),
+                "k": first,
+                "pairs": len(pair),
+                "first_mean": float(pair["first"].mean()) if len(pair) else None,
+                "last_mean": float(pair["last"].mean()) if len(pair) else None,
+                **fields,
+                "note": note,
+            }
+        )
+    return out

@@ -80,6 +80,35 @@ def _table(rows: list[dict[str, Any]], columns: list[tuple[str, str]], caption: 
     return f"<table><caption>{escape(caption)}</caption><tr>{head}</tr>{body}</table>"
 
 
+def _drone(results: dict[str, Any]) -> str:
+    d = results.get("drone") or {}
+    if not d.get("robots") and not d.get("first_last"):
+        return ""
+    robots = [
+        ("a", "robot a"),
+        ("b", "robot b"),
+        ("pairs", "participants"),
+        ("a_mean", "a (s)"),
+        ("b_mean", "b (s)"),
+        ("apa", "test"),
+        ("note", "note"),
+    ]
+    halves = [
+        ("condition", "robot"),
+        ("k", "interactions"),
+        ("pairs", "participants"),
+        ("first_mean", "first (s)"),
+        ("last_mean", "last (s)"),
+        ("apa", "test"),
+        ("note", "note"),
+    ]
+    return (
+        "<h2>Drone crossing: time the drone reversed</h2>"
+        + _table(d["robots"], robots, "Paired t-test of mean reverse time between robots")
+        + _table(d["first_last"], halves, "Paired t-test, first vs last interactions")
+    )
+
+
 def html(
     results: dict[str, Any],
     title: str,
@@ -93,18 +122,47 @@ def html(
         f"robot conditions: {', '.join(s['conditions'])} ({s['design']}-subject)",
         f"settings: {', '.join(s['settings'])}",
     ]
-    wil = [("condition", "condition"), ("setting", "setting"), ("pairs", "pairs"),
-           ("first_mean", "pass, first"), ("last_mean", "pass, last"), ("apa", "test"),
-           ("r", "r"), ("direction", "direction"), ("note", "note")]  # fmt: skip
-    tt = [("condition", "condition"), ("setting", "setting"), ("pairs", "pairs"),
-          ("first_mean", "first (m)"), ("last_mean", "last (m)"), ("apa", "test"),
-          ("ci_low", "95% CI low"), ("ci_high", "95% CI high"), ("dz", "d_z"),
-          ("note", "note")]  # fmt: skip
-    an = [("group", "group"), ("apa", "test"), ("partial_eta_sq", "partial η²"),
-          ("gg_epsilon", "GG ε"), ("p_gg", "p (GG)"), ("mauchly_p", "Mauchly p"), ("n", "n"),
-          ("note", "note")]  # fmt: skip
-    ph = [("group", "group"), ("a", "a"), ("b", "b"), ("statistic", "t"), ("p", "p"),
-          ("p_adj", "p (Holm)")]  # fmt: skip
+    wil = [
+        ("condition", "condition"),
+        ("setting", "setting"),
+        ("pairs", "pairs"),
+        ("first_mean", "pass, first"),
+        ("last_mean", "pass, last"),
+        ("apa", "test"),
+        ("r", "r"),
+        ("direction", "direction"),
+        ("note", "note"),
+    ]
+    tt = [
+        ("condition", "condition"),
+        ("setting", "setting"),
+        ("pairs", "pairs"),
+        ("first_mean", "first (m)"),
+        ("last_mean", "last (m)"),
+        ("apa", "test"),
+        ("ci_low", "95% CI low"),
+        ("ci_high", "95% CI high"),
+        ("dz", "d_z"),
+        ("note", "note"),
+    ]
+    an = [
+        ("group", "group"),
+        ("apa", "test"),
+        ("partial_eta_sq", "partial η²"),
+        ("gg_epsilon", "GG ε"),
+        ("p_gg", "p (GG)"),
+        ("mauchly_p", "Mauchly p"),
+        ("n", "n"),
+        ("note", "note"),
+    ]
+    ph = [
+        ("group", "group"),
+        ("a", "a"),
+        ("b", "b"),
+        ("statistic", "t"),
+        ("p", "p"),
+        ("p_adj", "p (Holm)"),
+    ]
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8">
 <meta name="viewport" content="width=device-width, initial-scale=1">
@@ -124,6 +182,7 @@ whose Holm-corrected paired t-test gives p &lt; .05.</p>
 <h2>First vs last interaction</h2>
 {_table(results["wilcoxon_first_last"], wil, "Wilcoxon signed-rank test of passing, first vs last")}
 {_table(results["paired_t_first_last"], tt, "Paired t-test of lane progress, first vs final")}
+{_drone(results)}
 <h2>Across robot conditions</h2>
 {_table(results["anova"], an, "Repeated-measures ANOVA of mean lane progress")}
 {_table(results["posthoc"], ph, "Post hoc paired t-tests")}
@@ -147,4 +206,9 @@ def write(
     for name in TABLES:
         paths[name] = out / f"{name}.csv"
         pd.DataFrame(results[name]).to_csv(paths[name], index=False)
+    for part in ("robots", "first_last"):
+        rows = results.get("drone", {}).get(part)
+        if rows:
+            paths[f"drone_{part}"] = out / f"drone_{part}.csv"
+            pd.DataFrame(rows).to_csv(paths[f"drone_{part}"], index=False)
     return paths

@@ -147,7 +147,7 @@ def test_analyze_writes_the_report_from_a_bot_run_study(bot_study, tmp_path, new
     results = json.loads(from_db.stdout)
     assert json.loads(from_csv.stdout) == results  # the database and its export agree
     assert results["summary"] == {
-        "trials": 6 * 12, "participants": 6, "excluded_participants": 0,
+        "trials": 6 * 12, "participants": 6, "excluded_participants": 0, "incomplete_trials": 0,
         "conditions": ["noise", "stackelberg"], "settings": ["highway", "intersection"],
         "design": "within", "group": None,
     }  # fmt: skip

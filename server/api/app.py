@@ -12,7 +12,7 @@ from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from server import __version__
-from server.api import bench, experimenter, pages, participant
+from server.api import bench, experimenter, pages, participant, realtime
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.errors import StoreError
@@ -85,6 +85,7 @@ def create_app(
     app.state.sessions = session_factory(app.state.engine)
     app.state.readers = reader_factory(app.state.engine)
     app.state.trials = TrialCache(processes=trial_processes)
+    app.state.live = {}  # token -> the LiveTrial running for it (real-time sessions)
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
     app.state.scenes = {
         name: {"scenario": app.state.geometry[name], "still": still(scenarios.get(name))}
@@ -127,6 +128,7 @@ def create_app(
     if os.environ.get("INFLUENCE_BENCH") == "1":
         app.include_router(bench.router)
     app.include_router(participant.router)
+    app.include_router(realtime.router)
     app.include_router(experimenter.router)
     app.include_router(pages.router)
     app.mount("/static", StaticFiles(directory=pages.WEB), name="static")

@@ -38,6 +38,14 @@ def _content(request: Request, config: StudyConfig, p: Participant) -> dict[str,
         t = p.schedule[step["index"]]
         sc = scenarios.get(t["setting"])
         return {"setting": t["setting"], "choices": sc.choices}
+    if kind in ("practice", "drive"):
+        rules = config.in_person
+        setting = p.schedule[step.get("index", 0)]["setting"]
+        return {
+            "setting": setting,
+            "practice_points": rules.practice_points,
+            "practice_runs": rules.practice_runs,
+        }
     if kind == "done":
         link = {"completed": config.completed, "screened-out": config.screened_out}.get(
             step["outcome"]
@@ -46,7 +54,8 @@ def _content(request: Request, config: StudyConfig, p: Participant) -> dict[str,
     return {}
 
 
-def _state(request: Request, p: Participant) -> State:
+def state_of(request: Request | Any, p: Participant) -> State:
+    """The participant's state for a page (``request`` may be a WebSocket: it has ``.app``)."""
     factory = request.app.state.readers
     with factory() as session:
         config = ops.config_of(session, p)
@@ -91,19 +100,19 @@ def study_link(study: str, request: Request) -> RedirectResponse:
 def start(study: str, body: StartBody, request: Request) -> State:
     p, _ = ops.start(request.app.state.sessions, study, body.params)
     _warm_first_trial(request, p)
-    return _state(request, p)
+    return state_of(request, p)
 
 
 @router.get("/api/p/{token}", response_model=State)
 def current(token: str, request: Request) -> State:
     with request.app.state.readers() as session:
         p = ops.load(session, token)
-    return _state(request, p)
+    return state_of(request, p)
 
 
 @router.post("/api/p/{token}/consent", response_model=State)
 def consent(token: str, body: ConsentBody, request: Request) -> State:
-    return _state(
+    return state_of(
         request, ops.consent(request.app.state.sessions, token, body.agree, body.request_id)
     )
 
@@ -111,7 +120,7 @@ def consent(token: str, body: ConsentBody, request: Request) -> State:
 @router.post("/api/p/{token}/instructions", response_model=State)
 def instructions(token: str, body: AckBody, request: Request) -> State:
     p = ops.acknowledge_instructions(request.app.state.sessions, token, body.request_id)
-    return _state(request, p)
+    return state_of(request, p)
 
 
 @router.post("/api/p/{token}/answer")
@@ -119,7 +128,7 @@ def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
     p, correct = ops.answer(
         request.app.state.sessions, token, body.question, body.answer, body.request_id
     )
-    return {"correct": correct, "state": _state(request, p).model_dump()}
+    return {"correct": correct, "state": state_of(request, p).model_dump()}
 
 
 @router.get("/api/p/{token}/trial")
@@ -202,4 +211,4 @@ def _outcome(trial: Any, outcome_frames: list[Any]) -> dict[str, Any]:
 
 @router.post("/api/p/{token}/next", response_model=State)
 def next_step(token: str, body: AckBody, request: Request) -> State:
-    return _state(request, ops.advance(request.app.state.sessions, token, body.request_id))
+    return state_of(request, ops.advance(request.app.state.sessions, token, body.request_id))

@@ -41,6 +41,7 @@ LONG = [
     ("first", "string", "who went first through the conflict zone: robot, human, tie or none"),
     ("min_distance_m", "number", "smallest gap between the two bodies, m"),
     ("robot_reversed_s", "number", "seconds the robot moved backwards (the drone's measure)"),
+    ("complete", "integer", "0 if a live drive was cut short (analyses leave it out), else 1"),
     ("points", "number", "points of the trial"),
     ("running_score", "number", "the participant's score after the trial"),
     ("seed", "integer", "seed that reproduces the trial (with memory_before)"),
@@ -114,6 +115,7 @@ def _long_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
             "lane_progress_m": o["lane_progress_m"], "lane_progress_px": o["lane_progress_px"],
             "collision": int(o["collision"]), "first": o["first"],
             "min_distance_m": o["min_distance_m"], "robot_reversed_s": o["robot_reversed_s"],
+            "complete": int(o.get("complete", True)),
             "points": t.points, "running_score": t.running_score, "seed": t.seed,
             "answered_at": t.answered_at,
         }  # fmt: skip

@@ -189,7 +189,7 @@ def _condition(session: Session, p: Participant, name: str) -> Condition:
     )
 
 
-def _touch(p: Participant) -> None:
+def touch(p: Participant) -> None:
     p.last_seen = utcnow()
     if p.status == "timed-out":
         p.status = "in-progress"  # they came back; the event log keeps the time-out
@@ -213,10 +213,19 @@ def _log(
     )
 
 
+def first_trial_step(config: StudyConfig) -> dict[str, Any]:
+    """Where the trials begin: a clip online; in person, practice (if any) then a drive."""
+    if config.mode == "online":
+        return {"kind": "trial", "index": 0, "phase": "clip"}
+    if config.in_person.practice_points is not None:
+        return {"kind": "practice", "run": 0}
+    return {"kind": "drive", "index": 0}
+
+
 def _first_question_or_trial(config: StudyConfig) -> dict[str, Any]:
     if config.questions:
         return {"kind": "question", "index": 0}
-    return {"kind": "trial", "index": 0, "phase": "clip"}
+    return first_trial_step(config)
 
 
 def consent(
@@ -227,7 +236,7 @@ def consent(
         if _seen(session, request_id):
             return p
         expect_step(p, "consent")
-        _touch(p)
+        touch(p)
         _log(session, p, "consent", {"agree": agree}, request_id)
         if agree:
             p.status, p.step = "consented", {"kind": "instructions"}
@@ -244,10 +253,10 @@ def acknowledge_instructions(
         if _seen(session, request_id):
             return p
         expect_step(p, "instructions")
-        _touch(p)
+        touch(p)
         _log(session, p, "instructions-read", {}, request_id)
         p.step = _first_question_or_trial(config_of(session, p))
-        if p.step["kind"] == "trial":
+        if p.step["kind"] != "question":
             p.status = "in-progress"
         return p
 
@@ -289,13 +298,13 @@ def answer(
                 request_id=request_id,
             )
         )
-        _touch(p)
+        touch(p)
         if correct:
             nxt = p.step["index"] + 1
             if nxt < len(config.questions):
                 p.step = {"kind": "question", "index": nxt}
             else:
-                p.step, p.status = {"kind": "trial", "index": 0, "phase": "clip"}, "in-progress"
+                p.step, p.status = first_trial_step(config), "in-progress"
         elif attempt >= q.attempts:
             p.step, p.status = {"kind": "done", "outcome": "screened-out"}, "screened-out"
             session.add(
@@ -389,7 +398,7 @@ def record_choice(
             )
             session.add(trial)
             p.step = {"kind": "trial", "index": index, "phase": "outcome"}
-            _touch(p)
+            touch(p)
             return p, trial
     except IntegrityError:
         with factory() as session:
@@ -406,7 +415,7 @@ def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Part
         if _seen(session, request_id):
             return p
         expect_step(p, "trial", phase="outcome")
-        _touch(p)
+        touch(p)
         nxt = p.step["index"] + 1
         _log(session, p, "next", {"from": p.step["index"]}, request_id)
         if nxt < len(p.schedule):

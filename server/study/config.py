@@ -64,6 +64,18 @@ class OutcomeLink(Strict):
     redirect_url: str | None = None
 
 
+class InPersonConfig(Strict):
+    """The in-person arm: the person drives (or walks) live beside the robot.
+
+    Before the study's trials, practice drives without the robot repeat until
+    one scores ``practice_points`` (or ``practice_runs`` are used up; None: no
+    practice), as the paper trained its drivers first.
+    """
+
+    practice_points: float | None = 40.0
+    practice_runs: int = Field(default=5, ge=1, le=50)
+
+
 class StudyConfig(Strict):
     """Everything a study is. The defaults are the paper's online study."""
 
@@ -75,6 +87,8 @@ class StudyConfig(Strict):
         default_factory=lambda: [ConditionConfig(name="stackelberg", planner="stackelberg")]
     )
     within: list[str] | None = None
+    mode: Literal["online", "in-person"] = "online"
+    in_person: InPersonConfig = Field(default_factory=InPersonConfig)
     seed: int = Field(default=0, ge=0)
     timeout_minutes: float = Field(default=60.0, gt=0)
     consent: str = (

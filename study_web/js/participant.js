@@ -3,17 +3,19 @@
 // current step, so a reload or a second device resumes where the person was.
 
 import { Api, ApiError, forgetRequestId, requestId } from "./api.js";
+import { Drive } from "./drive.js";
 import { Scene, play } from "./scene.js";
 
 const $ = (id) => document.getElementById(id);
 const token = decodeURIComponent(location.pathname.split("/")[2] || "");
 const base = `/api/p/${encodeURIComponent(token)}`;
 const api = new Api({ onConnection: (offline) => ($("notice").hidden = !offline) });
-const SECTIONS = ["consent", "instructions", "question", "trial", "done"];
+const SECTIONS = ["consent", "instructions", "question", "trial", "drive", "done"];
 const scenes = new Map(); // setting -> {scenario, still}, fetched once
 const stills = []; // instruction pictures, redrawn on resize
 
 let state = null;
+let drive = null; // the live drive (in-person studies), made when first needed
 let busy = false; // one write at a time: a double click or a held key submits once
 let current = null; // the trial on screen: {index, scenario, scene, clip, chosen, shownAt}
 
@@ -72,12 +74,13 @@ function render(next) {
   $("study-title").textContent = state.title;
   $("error").hidden = true;
   const { kind } = state.step;
-  if (kind === "trial" || kind === "done") setScore(state.score);
+  if (["trial", "drive", "practice", "done"].includes(kind)) setScore(state.score);
   if (kind === "consent") renderConsent();
   else if (kind === "instructions") renderInstructions();
   else if (kind === "question") renderQuestion();
   else if (kind === "trial" && state.step.phase === "clip") startTrial().catch(fail);
   else if (kind === "trial") resumeOutcome().catch(fail);
+  else if (kind === "practice" || kind === "drive") renderDrive();
   else renderDone();
 }
 
@@ -241,6 +244,22 @@ async function next() {
   $("next").disabled = true;
   const answer = await write(`next:${current.index}`, "next");
   if (answer) render(answer);
+}
+
+function renderDrive() {
+  drive ??= new Drive(
+    token,
+    (next) => (next ? afterDrive(next) : refresh().catch(fail)),
+    (offline) => ($("notice").hidden = !offline),
+  );
+  show("drive");
+  if (!drive.running) drive.show(state);
+}
+
+function afterDrive(next) {
+  state = next;
+  setScore(next.score);
+  if (next.step.kind === "done") render(next);
 }
 
 function renderDone() {

@@ -1,0 +1,148 @@
+"""The in-person participant's steps: practice drives, then live trials, one transaction each.
+
+A live trial is simulated outside any transaction (it takes the
+interaction's real duration) and stored when it ends, with its whole
+trajectory; a drive cut short (the page disconnected) is stored as
+incomplete and the session moves on, so nothing of what happened is lost.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from sqlalchemy.orm import Session, sessionmaker
+
+from server.sim import scenarios
+from server.store.db import transaction
+from server.store.errors import Conflict
+from server.store.models import Event, Participant, Trajectory, Trial
+from server.store.participants import (
+    config_of,
+    expect_step,
+    load,
+    memory_key,
+    touch,
+    trial_spec,
+)
+from server.study.trial import TrialSpec, digest, frames
+
+
+def practice_seed(p: Participant, run: int) -> int:
+    return int(p.schedule[0]["seed"]) ^ (0x5EED + run) if p.schedule else run
+
+
+def next_drive(session: Session, token: str) -> tuple[Participant, str, int, TrialSpec | None]:
+    """The drive to run now: ``(participant, setting, seed, spec)``; spec None for practice."""
+    p = load(session, token)
+    kind = p.step.get("kind")
+    if kind == "practice":
+        setting = p.schedule[0]["setting"]
+        return p, setting, practice_seed(p, p.step["run"]), None
+    if kind == "drive":
+        spec = trial_spec(session, p, p.step["index"])
+        return p, spec.setting, spec.seed, spec
+    raise Conflict(f"there is no drive at this step (the current step is {kind!r})")
+
+
+def record_practice(
+    factory: sessionmaker[Session], token: str, run: int, points: float, complete: bool
+) -> Participant:
+    """Log a practice drive; on to the trials once one scored enough, or the runs are used up."""
+    with transaction(factory) as session:
+        p = load(session, token, for_update=True)
+        expect_step(p, "practice", run=run)
+        rules = config_of(session, p).in_person
+        touch(p)
+        session.add(
+            Event(
+                study_id=p.study_id,
+                participant_id=p.id,
+                kind="practice",
+                data={"run": run, "points": points, "complete": complete},
+            )
+        )
+        passed = complete and points >= (rules.practice_points or 0.0)
+        if passed or run + 1 >= rules.practice_runs:
+            p.step = {"kind": "drive", "index": 0}
+        else:
+            p.step = {"kind": "practice", "run": run + 1}
+        return p
+
+
+def record_drive(
+    factory: sessionmaker[Session],
+    token: str,
+    index: int,
+    spec: TrialSpec,
+    result: dict[str, Any],
+    tick_ms: list[float],
+    late_ticks: int,
+    complete: bool,
+) -> tuple[Participant, Trial]:
+    """Store one live trial and its trajectory, then move to the next drive or the end."""
+    sc = scenarios.get(spec.setting)
+    with transaction(factory) as session:
+        p = load(session, token, for_update=True)
+        expect_step(p, "drive", index=index)
+        planned = p.schedule[index]
+        outcome = {**result["metrics"], "complete": complete}
+        points = result["points"] if complete else 0.0
+        p.score = round(p.score + points, 1)
+        if result["memory_after"]:
+            p.memory = {**p.memory, memory_key(planned): result["memory_after"]}
+        shown = frames(sc, np.asarray(result["states"]))
+        trial = Trial(
+            participant_id=p.id,
+            index=index,
+            setting=planned["setting"],
+            interaction=planned["interaction"],
+            condition=planned["condition"],
+            seed=spec.seed,
+            initial_state=result["states"][0],
+            memory_before=spec.memory or {},
+            memory_after=result["memory_after"],
+            clip_hash=digest(shown[: sc.clip_steps + 1]),
+            outcome_hash=digest(shown),
+            choice="pass" if result["metrics"]["first"] == "human" else "yield",
+            reaction_ms=0.0,
+            outcome=outcome,
+            points=points,
+            running_score=p.score,
+            request_id=f"live-{p.id}-{index}",
+        )
+        session.add(trial)
+        session.add(
+            Trajectory(
+                trial=trial,
+                dt=sc.dt,
+                states=result["states"],
+                controls=result["controls"],
+                tick_ms=tick_ms,
+                late_ticks=late_ticks,
+                complete=complete,
+            )
+        )
+        touch(p)
+        if not complete:
+            session.add(
+                Event(
+                    study_id=p.study_id,
+                    participant_id=p.id,
+                    kind="drive-incomplete",
+                    data={"trial": index, "steps": len(tick_ms)},
+                )
+            )
+        if index + 1 < len(p.schedule):
+            p.step = {"kind": "drive", "index": index + 1}
+        else:
+            p.step, p.status = {"kind": "done", "outcome": "completed"}, "completed"
+            session.add(
+                Event(
+                    study_id=p.study_id,
+                    participant_id=p.id,
+                    kind="completed",
+                    data={"score": p.score},
+                )
+            )
+        return p, trial

@@ -1,0 +1,283 @@
+// The in-person drive: a WebSocket to the server, which steps the world on its
+// own clock; this page sends the person's controls (keyboard, or a wheel /
+// gamepad through the Gamepad API) and draws the world at the display's
+// frame rate, interpolating between the server's states one step behind.
+
+import { Scene, interpolate } from "./scene.js";
+
+const $ = (id) => document.getElementById(id);
+const KEYS = {
+  up: ["ArrowUp", "w", "W"],
+  down: ["ArrowDown", "s", "S"],
+  left: ["ArrowLeft", "a", "A"],
+  right: ["ArrowRight", "d", "D"],
+};
+const SEND_MS = 50; // at most 20 control messages a second
+
+export class Drive {
+  /**
+   * @param {string} token the participant's token
+   * @param {(state: object) => void} onState called with the participant's state after a drive
+   * @param {(offline: boolean) => void} onConnection told when the connection drops and returns
+   */
+  constructor(token, onState, onConnection) {
+    this.token = token;
+    this.onState = onState;
+    this.onConnection = onConnection;
+    this.held = new Set();
+    this.frames = [];
+    this.running = false;
+    this.lastSent = 0;
+    this.lastControl = "";
+    this.pad = null;
+    this.bind();
+  }
+
+  show(state) {
+    this.state = state;
+    const { step, content } = state;
+    const practice = step.kind === "practice";
+    $("drive-heading").textContent = practice
+      ? `Practice drive ${step.run + 1} of up to ${content.practice_runs}`
+      : `Drive ${step.index + 1} of ${state.trials}`;
+    this.walking = content.setting === "drone";
+    $("drive-help").textContent = this.walking
+      ? "Arrow keys or WASD move you across the room (or the lab's tracker does)."
+      : "Arrow keys or WASD: ↑ accelerate, ↓ brake, ← → steer. A wheel or gamepad works too.";
+    $("drive-status").textContent = practice
+      ? `Practise without the autonomous car: score ${content.practice_points} points to begin.`
+      : "Press Start when you are ready.";
+    $("drive-start").disabled = false;
+    $("drive-start").textContent = "Start driving";
+    $("drive-start").focus();
+  }
+
+  connect() {
+    return new Promise((resolve, reject) => {
+      const scheme = location.protocol === "https:" ? "wss" : "ws";
+      const ws = new WebSocket(`${scheme}://${location.host}/ws/p/${encodeURIComponent(this.token)}`);
+      ws.onopen = () => resolve(ws);
+      ws.onerror = () => reject(new Error("could not connect"));
+      ws.onmessage = (event) => this.receive(JSON.parse(event.data));
+      ws.onclose = () => this.closed();
+    });
+  }
+
+  async begin() {
+    if (this.running) return;
+    $("drive-start").disabled = true;
+    $("drive-result").hidden = true;
+    try {
+      if (!this.ws || this.ws.readyState !== WebSocket.OPEN) this.ws = await this.connect();
+    } catch {
+      this.onConnection(true);
+      $("drive-start").disabled = false;
+      return;
+    }
+    this.onConnection(false);
+    this.ws.send(JSON.stringify({ type: "begin" }));
+  }
+
+  receive(msg) {
+    if (msg.type === "start") {
+      this.running = true;
+      this.dt = msg.dt;
+      this.frames = [msg.state];
+      this.firstAt = performance.now();
+      this.scene = new Scene($("road"), msg.scenario);
+      $("drive-status").textContent = msg.practice ? "Practice: drive!" : "Drive!";
+      this.lastControl = "";
+      this.sendControls(true);
+      requestAnimationFrame((t) => this.render(t));
+    } else if (msg.type === "tick") {
+      this.frames.push(msg.state);
+    } else if (msg.type === "end") {
+      this.running = false;
+      this.showResult(msg);
+    } else if (msg.type === "error") {
+      $("drive-status").textContent = msg.detail;
+    }
+  }
+
+  showResult(msg) {
+    $("drive-result").hidden = false;
+    const points = $("drive-points");
+    points.textContent = msg.points.toFixed(1);
+    points.className = `points ${msg.points >= 0 ? "gain" : "loss"}`;
+    $("drive-note").textContent = msg.outcome.collision ? "The cars collided." : "";
+    const next = msg.state;
+    if (next.step.kind === "practice" || next.step.kind === "drive") {
+      this.show(next);
+      $("drive-status").textContent = msg.practice
+        ? next.step.kind === "drive"
+          ? "Practice done. The drives with the autonomous car come next."
+          : `Not quite: ${msg.points.toFixed(1)} points. Practise once more.`
+        : "Stored. Press Start for the next drive.";
+      $("drive-start").textContent = "Start the next drive";
+    }
+    this.onState(next);
+  }
+
+  closed() {
+    this.ws = null;
+    if (this.running) {
+      // The server stores the cut-short drive as incomplete and moves on; show where we are.
+      this.running = false;
+      this.onConnection(true);
+      setTimeout(() => this.onState(null), 1000);
+    }
+  }
+
+  render(now) {
+    if (!this.scene) return;
+    const f = (now - this.firstAt) / (this.dt * 1000) - 1; // one step behind: always two to blend
+    const frame = interpolate(this.frames, Math.max(0, Math.min(f, this.frames.length - 1)));
+    this.scene.draw(frame);
+    const last = this.frames.length - 1;
+    if (last >= 1) {
+      const a = this.frames[last - 1][1];
+      const b = this.frames[last][1];
+      $("drive-speed").textContent = (Math.hypot(b[0] - a[0], b[1] - a[1]) / this.dt).toFixed(1);
+    }
+    this.pollPad();
+    this.sendControls(false);
+    if (this.running || f < last) requestAnimationFrame((t) => this.render(t));
+  }
+
+  controls() {
+    const on = (name) => KEYS[name].some((k) => this.held.has(k));
+    let c;
+    if (this.walking) {
+      c = { x: (on("right") ? 1 : 0) - (on("left") ? 1 : 0), y: (on("up") ? 1 : 0) - (on("down") ? 1 : 0) };
+    } else {
+      c = { steer: (on("left") ? 1 : 0) - (on("right") ? 1 : 0), throttle: on("up") ? 1 : 0, brake: on("down") ? 1 : 0 };
+    }
+    if (this.padInput) {
+      if (this.walking) {
+        c.x ||= this.padInput.steer * -1;
+        c.y ||= this.padInput.throttle - this.padInput.brake;
+      } else {
+        c.steer ||= this.padInput.steer;
+        c.throttle ||= this.padInput.throttle;
+        c.brake ||= this.padInput.brake;
+      }
+    }
+    return c;
+  }
+
+  sendControls(force) {
+    if (!this.running || !this.ws || this.ws.readyState !== WebSocket.OPEN) return;
+    const now = performance.now();
+    const c = this.controls();
+    const text = JSON.stringify(c);
+    if (!force && (text === this.lastControl || now - this.lastSent < SEND_MS)) return;
+    this.ws.send(JSON.stringify({ type: "control", ...c }));
+    this.lastControl = text;
+    this.lastSent = now;
+  }
+
+  // ---- wheel / gamepad ----
+
+  pollPad() {
+    const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
+    this.pad = pads[0] || null;
+    if (!this.pad) {
+      this.padInput = null;
+      return;
+    }
+    const cal = loadCalibration(this.pad.id);
+    const axis = (index, invert) => {
+      if (index === "" || index === undefined || index === null) return null;
+      const v = this.pad.axes[Number(index)] ?? 0;
+      return invert ? -v : v;
+    };
+    const dead = (v) => (Math.abs(v) < cal.deadzone ? 0 : v);
+    const pedal = (v) => (v === null ? 0 : cal.pedal_range === "full" ? (v + 1) / 2 : Math.max(0, v));
+    const steer = axis(cal.steer, cal.steer_invert);
+    this.padInput = {
+      steer: steer === null ? 0 : -dead(steer), // right on the wheel steers right (negative)
+      throttle: dead(pedal(axis(cal.throttle, cal.throttle_invert))),
+      brake: dead(pedal(axis(cal.brake, cal.brake_invert))),
+    };
+    $("drive-device").textContent = `Using ${this.pad.id}`;
+  }
+
+  openSetup() {
+    const dialog = $("setup");
+    const form = $("setup-form");
+    const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
+    const pad = pads[0];
+    $("setup-pad").textContent = pad ? `Device: ${pad.id}` : "No device yet: press a button on it, then open this again.";
+    const n = pad ? pad.axes.length : 4;
+    for (const name of ["steer", "throttle", "brake"]) {
+      const select = form.elements[name];
+      select.replaceChildren(new Option("none", ""), ...Array.from({ length: n }, (_, i) => new Option(`axis ${i}`, String(i))));
+    }
+    const cal = loadCalibration(pad?.id);
+    for (const [k, v] of Object.entries(cal)) {
+      const el = form.elements[k];
+      if (!el) continue;
+      if (el.type === "checkbox") el.checked = Boolean(v);
+      else el.value = v ?? "";
+    }
+    const live = () => {
+      const p = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean)[0] : null;
+      $("setup-axes").textContent = p ? `Axes now: ${p.axes.map((a, i) => `${i}: ${a.toFixed(2)}`).join(", ")}` : "";
+      if (dialog.open) requestAnimationFrame(live);
+    };
+    form.onsubmit = () => {
+      const f = form.elements;
+      saveCalibration(pad?.id, {
+        steer: f.steer.value, throttle: f.throttle.value, brake: f.brake.value,
+        steer_invert: f.steer_invert.checked, throttle_invert: f.throttle_invert.checked,
+        brake_invert: f.brake_invert.checked, pedal_range: f.pedal_range.value,
+        deadzone: Number(f.deadzone.value) || 0,
+      });
+    };
+    dialog.showModal();
+    live();
+  }
+
+  bind() {
+    document.addEventListener("keydown", (event) => {
+      if ($("drive").hidden || event.target.closest?.("input, select, textarea, dialog")) return;
+      if (event.key === "Enter" && !this.running && !$("drive-start").disabled) {
+        event.preventDefault();
+        this.begin();
+        return;
+      }
+      if (Object.values(KEYS).some((keys) => keys.includes(event.key))) {
+        event.preventDefault();
+        this.held.add(event.key);
+        this.sendControls(true);
+      }
+    });
+    document.addEventListener("keyup", (event) => {
+      if (this.held.delete(event.key)) this.sendControls(true);
+    });
+    window.addEventListener("blur", () => {
+      this.held.clear(); // a key released in another window must not stay pressed
+      this.sendControls(true);
+    });
+    $("drive-start").addEventListener("click", () => this.begin());
+    $("drive-setup").addEventListener("click", () => this.openSetup());
+    $("setup-cancel").addEventListener("click", () => $("setup").close());
+  }
+}
+
+const DEFAULT_CALIBRATION = {
+  steer: "0", throttle: "", brake: "", steer_invert: false, throttle_invert: false,
+  brake_invert: false, pedal_range: "full", deadzone: 0.05,
+};
+
+function loadCalibration(id) {
+  try {
+    return { ...DEFAULT_CALIBRATION, ...JSON.parse(localStorage.getItem(`influence-gamepad:${id}`) || "{}") };
+  } catch {
+    return { ...DEFAULT_CALIBRATION };
+  }
+}
+
+function saveCalibration(id, calibration) {
+  localStorage.setItem(`influence-gamepad:${id}`, JSON.stringify(calibration));
+}
