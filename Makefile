@@ -39,6 +39,7 @@ bench: venv
 	$(BIN)/influence bench sim --json
 	$(BIN)/influence bench planner --json
 	$(BIN)/influence bench server --json
+	$(BIN)/influence bench realtime --json
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info test-output

@@ -309,6 +309,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from bench.server import run as run_server
 
         result = run_server(db=args.db, watch=args.watch)
+    elif args.target == "realtime":
+        from bench.realtime import run as run_realtime
+
+        result = run_realtime()
     elif args.target == "planner":
         from bench.planner import run as run_planner
 
@@ -467,7 +471,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser(
         "bench", help="run a benchmark against its baseline, measured in the same run"
     )
-    bench.add_argument("target", choices=["sim", "planner", "server"], help="what to benchmark")
+    bench.add_argument(
+        "target", choices=["sim", "planner", "server", "realtime"], help="what to benchmark"
+    )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument(
         "--batch", type=int, default=8192, help="worlds stepped at once (default 8192)"
