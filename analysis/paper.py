@@ -192,28 +192,15 @@ def analyze(
     }
 
 
-def drone(data: pd.DataFrame, first: int = 8) -> dict[str, list[dict[str, Any]]]:
-    """The drone crossing (section 6): the time the drone reversed, per participant.
-
-    ``robots``: each pair of robots the same participants met, paired t of
-    their mean reverse time (the paper: Stackelberg vs Belief Entropy).
-    ``first_last``: per robot, paired t of the mean over the first ``first``
-    interactions against the last ``first``.
-    """
-    rows = data[data["setting"] == "drone"]
-    out: dict[str, list[dict[str, Any]]] = {"robots": [], "first_last": []}
-    if rows.empty:
-        return out
-    means = rows.pivot_table(
-        index="participant", columns="condition", values="robot_reversed_s", aggfunc="mean"
-    )
-    names = sorted(map(str, means.columns))
+def _pairs_of(table: pd.DataFrame, names: list[str]) -> list[dict[str, Any]]:
+    """Paired t of every two columns of ``table`` (rows with both present)."""
+    rows = []
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
-            pair = means[[a, b]].dropna()
+            pair = table[[a, b]].dropna()
             fields, note = _safe(stats.paired_t, pair[a].to_numpy(), pair[b].to_numpy())
             fields.pop("ci95", None)
-            out["robots"].append(
+            rows.append(
                 {
                     "a": a,
                     "b": b,
@@ -224,6 +211,39 @@ def drone(data: pd.DataFrame, first: int = 8) -> dict[str, list[dict[str, Any]]]
                     "note": note,
                 }
             )
+    return rows
+
+
+def drone(data: pd.DataFrame, first: int = 8) -> dict[str, list[dict[str, Any]]]:
+    """The drone crossing (section 6): the time the drone reversed, per participant.
+
+    ``robots``: each pair of robots the same participants met, paired t of
+    their mean reverse time (the paper: Stackelberg vs Belief Entropy).
+    ``robots_by_interaction``: the same pairs matched by participant and
+    interaction number, as the paper's t(327) pools them.
+    ``first_last``: per robot, paired t of the mean over the first ``first``
+    interactions against the last ``first``.
+    """
+    rows = data[data["setting"] == "drone"]
+    out: dict[str, list[dict[str, Any]]] = {
+        "robots": [],
+        "robots_by_interaction": [],
+        "first_last": [],
+    }
+    if rows.empty:
+        return out
+    means = rows.pivot_table(
+        index="participant", columns="condition", values="robot_reversed_s", aggfunc="mean"
+    )
+    matched = rows.pivot_table(
+        index=["participant", "interaction"],
+        columns="condition",
+        values="robot_reversed_s",
+        aggfunc="mean",
+    )
+    names = sorted(map(str, means.columns))
+    for key, table in (("robots", means), ("robots_by_interaction", matched)):
+        out[key] = _pairs_of(table, names)
     for condition, own in rows.groupby("condition", sort=True):
         last = own["interaction"].max()
         early = own[own["interaction"] <= first].groupby("participant")["robot_reversed_s"].mean()

@@ -105,6 +105,11 @@ def _drone(results: dict[str, Any]) -> str:
     return (
         "<h2>Drone crossing: time the drone reversed</h2>"
         + _table(d["robots"], robots, "Paired t-test of mean reverse time between robots")
+        + _table(
+            d.get("robots_by_interaction", []),
+            robots,
+            "The same, matched by participant and interaction (as the paper pools them)",
+        )
         + _table(d["first_last"], halves, "Paired t-test, first vs last interactions")
     )
 
@@ -206,7 +211,7 @@ def write(
     for name in TABLES:
         paths[name] = out / f"{name}.csv"
         pd.DataFrame(results[name]).to_csv(paths[name], index=False)
-    for part in ("robots", "first_last"):
+    for part in ("robots", "robots_by_interaction", "first_last"):
         rows = results.get("drone", {}).get(part)
         if rows:
             paths[f"drone_{part}"] = out / f"drone_{part}.csv"

@@ -55,6 +55,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     print(f"demo study participant link: {base}/s/demo")
     prolific = "PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}"
     print(f"  Prolific: {base}/s/demo?{prolific}")
+    print(f"in-person demos: {base}/s/demo-driving (drive live), {base}/s/demo-drone (a drone)")
+    print(f"experimenter pages: {base}/admin (accounts: influence admin create)")
     sys.stdout.flush()
     if args.workers == 1:
         app = create_app(args.db, trial_processes=True)

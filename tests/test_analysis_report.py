@@ -181,3 +181,52 @@ def test_analyze_refuses_bad_input_with_a_clear_message(tmp_path):
     r = _cli("analyze", "--db", db, "--study", "nope", "--out", str(tmp_path / "o"))
     assert r.returncode == 2 and "nope" in r.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_the_drone_analyses_match_scipy():
+    rng = np.random.default_rng(7)
+    rows = []
+    for p in range(1, 9):
+        for c, base in (("stackelberg", 2.0), ("belief-entropy", 1.2)):
+            for i in range(1, 26):
+                rows.append(
+                    {
+                        "participant": p,
+                        "condition": c,
+                        "setting": "drone",
+                        "interaction": i,
+                        "trial": len(rows),
+                        "excluded": 0,
+                        "complete": 1,
+                        "passed": 0,
+                        "choice": "yield",
+                        "lane_progress_m": 5.0,
+                        "robot_reversed_s": max(0.0, base - 0.03 * i + rng.normal(0, 0.4)),
+                    }
+                )
+    data = pd.DataFrame(rows)
+    results = paper.analyze(data)["drone"]
+    means = data.pivot_table(index="participant", columns="condition", values="robot_reversed_s")
+    (robots,) = results["robots"]
+    oracle = sps.ttest_rel(means["belief-entropy"], means["stackelberg"])
+    assert (robots["a"], robots["b"]) == ("belief-entropy", "stackelberg")
+    assert robots["t"] == pytest.approx(oracle.statistic) and robots["df"] == 7
+    (pooled,) = results["robots_by_interaction"]
+    wide = data.pivot_table(
+        index=["participant", "interaction"], columns="condition", values="robot_reversed_s"
+    )
+    assert pooled["df"] == 8 * 25 - 1
+    assert pooled["t"] == pytest.approx(
+        sps.ttest_rel(wide["belief-entropy"], wide["stackelberg"]).statistic
+    )
+    halves = {r["condition"]: r for r in results["first_last"]}
+    own = data[data.condition == "stackelberg"]
+    first = own[own.interaction <= 8].groupby("participant").robot_reversed_s.mean()
+    last = own[own.interaction > 17].groupby("participant").robot_reversed_s.mean()
+    assert halves["stackelberg"]["t"] == pytest.approx(sps.ttest_rel(first, last).statistic)
+    # An incomplete drive is left out of everything.
+    cut = data.copy()
+    cut.loc[0, "complete"] = 0
+    cut.loc[0, "robot_reversed_s"] = 1e6
+    assert paper.analyze(cut)["summary"]["incomplete_trials"] == 1
+    assert paper.analyze(cut)["drone"]["robots"][0]["b_mean"] < 10

@@ -69,7 +69,12 @@ def test_study_crud_versioning_and_states(admin, live):
     r = admin.post("/api/admin/studies", json=SMALL)
     assert r.status_code == 201 and r.json()["version"] == 1
     assert admin.post("/api/admin/studies", json=SMALL).status_code == 422  # exists already
-    assert {s["name"] for s in admin.get("/api/admin/studies").json()} == {"demo", "small"}
+    assert {s["name"] for s in admin.get("/api/admin/studies").json()} == {
+        "demo",
+        "demo-driving",
+        "demo-drone",
+        "small",
+    }
     # Before anyone starts, an update replaces version 1.
     r = admin.put("/api/admin/studies/small", json={**SMALL, "trials_per_setting": 2})
     assert r.json()["version"] == 1 and r.json()["config"]["trials_per_setting"] == 2

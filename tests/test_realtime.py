@@ -225,3 +225,53 @@ def test_bad_messages_get_an_error_and_the_drive_goes_on(live):
     with _ws(live.url, token) as ws:  # nothing left to drive
         ws.send(json.dumps({"type": "begin"}))
         assert _until("error", ws)["status"] == 409
+
+
+FAKE_WHEEL = """
+window.__pad = {id: "Test wheel (Vendor: 046d Product: c24f)", index: 0, connected: true,
+                mapping: "", timestamp: 0, buttons: [], axes: [0, 1, 1, 0]};
+navigator.getGamepads = () => [window.__pad];
+"""
+
+
+def test_a_wheel_is_calibrated_once_and_drives_the_car(site, new_page, shots):
+    """The Gamepad API stands in for a wheel and pedals (pedals at rest read +1)."""
+    _study(
+        site.db_url,
+        name="wheel",
+        settings=["highway"],
+        trials_per_setting=1,
+        in_person=InPersonConfig(practice_points=None),
+    )
+    page = new_page(width=1100, height=900)
+    page.add_init_script(FAKE_WHEEL)
+    page.goto(f"{site.url}/s/wheel")
+    page.get_by_role("button", name="I agree to take part").click()
+    page.get_by_role("button", name="I have read the instructions").click()
+    page.get_by_role("button", name="Set up a wheel or gamepad").click()
+    dialog = page.get_by_role("dialog", name="Wheel or gamepad")
+    expect(dialog).to_contain_text("Test wheel")
+    dialog.get_by_label("Steering axis").select_option("0")
+    dialog.get_by_label("Throttle axis").select_option("1")
+    dialog.get_by_label("Invert throttle").check()
+    dialog.get_by_label("Brake axis").select_option("2")
+    dialog.get_by_label("Invert brake").check()
+    page.screenshot(path=str(shots / "calibration.png"))
+    dialog.get_by_role("button", name="Save for this device").click()
+    saved = page.evaluate("localStorage.getItem('influence-gamepad:' + window.__pad.id)")
+    assert json.loads(saved)["throttle"] == "1" and json.loads(saved)["throttle_invert"] is True
+    token = page.url.rstrip("/").split("/")[-1]
+    page.get_by_role("button", name="Start driving").click()
+    expect(page.locator("#drive-device")).to_contain_text("Using Test wheel")
+    page.evaluate("window.__pad.axes[1] = -1")  # throttle pedal to the floor
+    page.wait_for_timeout(2500)
+    page.evaluate("window.__pad.axes[1] = 1; window.__pad.axes[0] = 0.5")  # off; wheel right
+    page.wait_for_timeout(1500)
+    page.evaluate("window.__pad.axes[0] = 0")
+    expect(page.locator("#done")).to_be_visible(timeout=20_000)
+    _, rows, _ = _rows(site.db_url, token)
+    u = np.asarray(rows[0][1].controls)[:, 1]
+    full = np.flatnonzero(u[:, 1] == HIGHWAY.human.max_accel)
+    right = np.flatnonzero(np.isclose(u[:, 0], -0.5 * HIGHWAY.human.max_steer))
+    assert 15 <= len(full) <= 30 and 8 <= len(right) <= 20
+    assert full.max() < right.min()

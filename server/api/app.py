@@ -17,11 +17,9 @@ from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.errors import StoreError
 from server.store.studies import ensure_study
-from server.study.config import StudyConfig
+from server.study import presets
 from server.study.precompute import TrialCache
 from server.study.trial import still
-
-DEMO = StudyConfig(name="demo", title="Driving with an autonomous car (demo)")
 
 # No inline script, nothing from another origin: pages load only this server's files.
 SECURITY_HEADERS = {
@@ -52,7 +50,8 @@ def prepare(db_url: str) -> None:
     engine = make_engine(db_url)
     try:
         with transaction(session_factory(engine)) as session:
-            ensure_study(session, DEMO)
+            for config in presets.DEMOS:
+                ensure_study(session, config)
     finally:
         engine.dispose()
 
@@ -68,7 +67,8 @@ def create_app(
             migrate(db_url)
         if demo:
             with transaction(app.state.sessions) as session:
-                ensure_study(session, DEMO)
+                for config in presets.DEMOS:
+                    ensure_study(session, config)
         yield
         app.state.trials.shutdown()
         app.state.engine.dispose()

@@ -145,6 +145,7 @@ function formConfig(form) {
   const config = {
     name: f.name.value.trim(),
     title: f.title.value.trim() || undefined,
+    mode: f.mode.value,
     settings: [...form.querySelectorAll("input[name=settings]:checked")].map((i) => i.value),
     trials_per_setting: number(f.trials_per_setting.value),
     conditions,

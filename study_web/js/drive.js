@@ -50,6 +50,13 @@ export class Drive {
     $("drive-start").disabled = false;
     $("drive-start").textContent = "Start driving";
     $("drive-start").focus();
+    // Until the drive starts, a still of the road it will be on.
+    fetch(`/api/scenarios/${encodeURIComponent(content.setting)}`)
+      .then((r) => (r.ok ? r.json() : null))
+      .then((scene) => {
+        if (scene && !this.running) new Scene($("road"), scene.scenario).draw(scene.still);
+      })
+      .catch(() => {});
   }
 
   connect() {
