@@ -33,7 +33,7 @@ def test_an_experimenter_runs_a_study_from_the_browser(site, new_page, shots):
     page.get_by_label("Username").fill("ada")
     page.get_by_label("Password").fill(PASSWORD)
     page.get_by_role("button", name="Sign in").click()
-    expect(page.get_by_role("link", name="demo")).to_be_visible()
+    expect(page.get_by_role("link", name="demo", exact=True)).to_be_visible()
 
     # A pasted configuration with errors: each error is named with its field.
     page.get_by_text("Or paste a whole configuration").click()
