@@ -37,18 +37,20 @@ export class Drive {
     this.state = state;
     const { step, content } = state;
     const practice = step.kind === "practice";
-    $("drive-heading").textContent = practice
-      ? `Practice drive ${step.run + 1} of up to ${content.practice_runs}`
-      : `Drive ${step.index + 1} of ${state.trials}`;
     this.walking = content.setting === "drone";
+    const noun = this.walking ? "crossing" : "drive";
+    $("drive-heading").textContent = practice
+      ? `Practice ${noun} ${step.run + 1} of up to ${content.practice_runs}`
+      : `${this.walking ? "Crossing" : "Drive"} ${step.index + 1} of ${state.trials}`;
     $("drive-help").textContent = this.walking
-      ? "Arrow keys or WASD move you across the room (or the lab's tracker does)."
+      ? "Arrow keys or WASD move you across the room (or the lab's tracker does). The orange disc is the drone."
       : "Arrow keys or WASD: ↑ accelerate, ↓ brake, ← → steer. A wheel or gamepad works too.";
     $("drive-status").textContent = practice
       ? `Practise without the autonomous car: score ${content.practice_points} points to begin.`
       : "Press Start when you are ready.";
+    $("drive-robot").textContent = this.walking ? "Drone" : "Autonomous car";
     $("drive-start").disabled = false;
-    $("drive-start").textContent = "Start driving";
+    $("drive-start").textContent = this.walking ? "Start crossing" : "Start driving";
     $("drive-start").focus();
     // Until the drive starts, a still of the road it will be on.
     fetch(`/api/scenarios/${encodeURIComponent(content.setting)}`)
@@ -120,7 +122,7 @@ export class Drive {
           ? "Practice done. The drives with the autonomous car come next."
           : `Not quite: ${msg.points.toFixed(1)} points. Practise once more.`
         : "Stored. Press Start for the next drive.";
-      $("drive-start").textContent = "Start the next drive";
+      $("drive-start").textContent = this.walking ? "Start the next crossing" : "Start the next drive";
     }
     this.onState(next);
   }
