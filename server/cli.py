@@ -273,7 +273,12 @@ def _cmd_train_bc(args: argparse.Namespace) -> int:
     if args.synthetic:
         policy = training.from_synthetic(args.interactions)
     else:
-        policy = training.from_database(args.db, args.study, args.interactions, args.setting)
+        from server.store.trajectories import complete_drives
+
+        with _sessions(args.db)() as session:
+            drives = complete_drives(session, args.study, args.setting)
+        source = f"study {args.study}"
+        policy = training.from_drives(drives, args.interactions, args.setting, source)
     policy.save(args.out)
     print(f"wrote {args.out}: {policy.meta['samples']} samples from {policy.meta['source']}")
     return 0

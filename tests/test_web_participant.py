@@ -6,8 +6,10 @@ import pytest
 from playwright.sync_api import Route, expect
 from sqlalchemy import func, select
 
-from server.store.db import make_engine, reader_factory
+from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Event, Participant, Trial
+from server.store.studies import create_study
+from server.study.config import OutcomeLink, StudyConfig
 from tests.participant_page import DEMO, FRAME_MS, WAIT, ParticipantPage
 
 
@@ -212,3 +214,35 @@ def test_phone_width_fits_and_everything_has_an_accessible_name(site, new_page, 
     page.locator("#choose-yield").tap()
     expect(page.locator("#outcome")).to_be_visible(timeout=WAIT)
     me.shot(shots, "phone-outcome")
+
+
+def test_the_debrief_redirects_to_the_recruiter_after_the_last_save(site, new_page, shots):
+    back = f"{site.url}/healthz?completed=1"
+    engine = make_engine(site.db_url)
+    with transaction(session_factory(engine)) as s:
+        create_study(
+            s,
+            StudyConfig(
+                name="redirected",
+                settings=["highway"],
+                trials_per_setting=1,
+                questions=[],
+                completed=OutcomeLink(redirect_url=back),
+            ),
+        )
+    engine.dispose()
+    page = new_page()
+    me = ParticipantPage(page, site.url)
+    me.open("redirected")
+    me.consent_and_read()
+    me.watch_clip(1, of=1)
+    me.choose("pass")
+    me.watch_outcome()
+    me.next()
+    expect(page.locator("#done-redirect")).to_be_visible(timeout=WAIT)
+    expect(page.get_by_role("link", name="Continue now")).to_have_attribute("href", back)
+    me.shot(shots, "redirecting")
+    _, trials = _stored(site.db_url, me.token)
+    assert len(trials) == 1  # stored before the page says goodbye
+    page.clock.run_for(5_000)
+    page.wait_for_url(back, timeout=WAIT)

@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
-from sqlalchemy import select
 
 from server.humans import synthetic
 from server.humans.cloning import ClonedPolicy, features, fit
 from server.sim import scenarios
 from server.sim.agents import HUMAN
-from server.store.db import make_engine, reader_factory
-from server.store.models import Participant, Study, Trajectory, Trial
 
 DATA = Path(__file__).with_name("data")
 
@@ -37,56 +35,33 @@ def _select(interactions: np.ndarray, keys: np.ndarray, side: str, count: int) -
     return keep
 
 
-def from_database(db_url: str, study: str, window: str, setting: str = "highway") -> ClonedPolicy:
-    """Fit on the human's controls in a study's stored trajectories of ``setting``.
+def from_drives(
+    drives: list[dict[str, Any]], window: str, setting: str, source: str
+) -> ClonedPolicy:
+    """Fit on the human's controls in stored drives (``server.store.trajectories``).
 
-    Trajectories are stored by in-person trials and by ``influence simulate``;
-    per participant, only the first / last N interactions are used.
+    Per participant and robot, only the first / last N interactions are used.
     """
     side, count = parse_window(window)
-    sc = scenarios.get(setting)
-    engine = make_engine(db_url)
-    try:
-        with reader_factory(engine)() as session:
-            if session.scalar(select(Study.id).where(Study.name == study)) is None:
-                raise ValueError(f"no study named {study!r} in {db_url}")
-            rows = session.execute(
-                select(
-                    Trial.participant_id,
-                    Trial.condition,
-                    Trial.interaction,
-                    Trajectory.states,
-                    Trajectory.controls,
-                )
-                .join(Trajectory, Trajectory.trial_id == Trial.id)
-                .join(Participant, Trial.participant_id == Participant.id)
-                .join(Study, Participant.study_id == Study.id)
-                .where(
-                    Study.name == study,
-                    Trial.setting == setting,
-                    Trajectory.complete,
-                    ~Participant.excluded,
-                )
-            ).all()
-    finally:
-        engine.dispose()
-    if not rows:
+    if not drives:
         raise ValueError(
-            f"study {study!r} has no complete stored {setting} trajectories to learn from "
+            f"{source} has no complete stored {setting} trajectories to learn from "
             "(in-person trials and `influence simulate` store them)"
         )
-    interactions = np.array([r[2] for r in rows])
-    keys = np.array([f"{r[0]}/{r[1]}" for r in rows])
+    interactions = np.array([d["interaction"] for d in drives])
+    keys = np.array([f"{d['participant']}/{d['condition']}" for d in drives])
     keep = _select(interactions, keys, side, count)
-    states = [np.asarray(r[3], float)[:-1] for r, k in zip(rows, keep, strict=True) if k]
-    controls = [np.asarray(r[4], float)[:, HUMAN] for r, k in zip(rows, keep, strict=True) if k]
-    x = features(sc, np.concatenate(states))
-    u = np.concatenate(controls)
+    chosen = [d for d, k in zip(drives, keep, strict=True) if k]
+    x = features(
+        scenarios.get(setting),
+        np.concatenate([np.asarray(d["states"], float)[:-1] for d in chosen]),
+    )
+    u = np.concatenate([np.asarray(d["controls"], float)[:, HUMAN] for d in chosen])
     meta = {
-        "source": f"study {study}",
+        "source": source,
         "interactions": window,
         "setting": setting,
-        "trajectories": int(keep.sum()),
+        "trajectories": len(chosen),
         "samples": len(u),
         "synthetic": False,
     }
