@@ -307,84 +307,113 @@ def bars(
     )
 
 
-def trajectories(examples: Sequence[dict[str, Any]], palette: dict[str, str]) -> str:
-    """Top-down example interactions: per example, the road and both agents' paths.
+def trajectory_svg(ex: dict[str, Any], palette: dict[str, str]) -> tuple[str, float, str]:
+    """One example's road and both agents' paths: (svg, width at height 300, label).
 
-    Each example: {"condition", "label", "scenario" (Scenario.to_dict), "states" [[x, y], ...]
+    ``ex``: {"condition", "label", "scenario" (Scenario.to_dict), "states" [[x, y], ...]
     per step and agent}. The robot's path is drawn in the condition's colour, the human's dark.
     """
-    panels = []
-    for ex in examples:
-        sc = ex["scenario"]
-        W, H = sc["world"]
-        # The road's bounding box, so a highway is not a sliver in a square of grass.
-        xs = [
-            p
-            for r in sc["drivable"]
-            if r["kind"] == "rect"
-            for p in (r["params"][0], r["params"][2])
-        ]
-        x0, x1 = (min(xs), max(xs)) if xs else (0.0, W)
-        pad = 4.0
-        x0, x1 = x0 - pad, x1 + pad
-        s = 300 / H
-        w = (x1 - x0) * s
-        parts = [_tag("rect", x=0, y=0, width=f"{w:.1f}", height=300, fill="#7aa65a")]
-        for r in sc["drivable"]:
-            p = r["params"]
-            if r["kind"] == "rect":
-                parts.append(
-                    _tag(
-                        "rect",
-                        x=f"{(p[0] - x0) * s:.1f}",
-                        y=f"{(H - p[3]) * s:.1f}",
-                        width=f"{(p[2] - p[0]) * s:.1f}",
-                        height=f"{(p[3] - p[1]) * s:.1f}",
-                        fill="#5b5f66",
-                    )
-                )
-        for mark in sc["lane_marks"]:
-            pts = " ".join(f"{(x - x0) * s:.1f},{(H - y) * s:.1f}" for x, y in mark["points"])
+    sc = ex["scenario"]
+    W, H = sc["world"]
+    # The road's bounding box, so a highway is not a sliver in a square of grass.
+    xs = [
+        p for r in sc["drivable"] if r["kind"] == "rect" for p in (r["params"][0], r["params"][2])
+    ]
+    x0, x1 = (min(xs), max(xs)) if xs else (0.0, W)
+    x0, x1 = x0 - 4.0, x1 + 4.0
+    s = 300 / H
+    w = (x1 - x0) * s
+    parts = [_tag("rect", x=0, y=0, width=f"{w:.1f}", height=300, fill="#7aa65a")]
+    for r in sc["drivable"]:
+        p = r["params"]
+        if r["kind"] == "rect":
             parts.append(
                 _tag(
-                    "polyline",
-                    points=pts,
-                    fill="none",
-                    stroke="#f4f4f4",
-                    stroke_width=1,
-                    stroke_dasharray="6 6" if mark["dashed"] else "none",
+                    "rect",
+                    x=f"{(p[0] - x0) * s:.1f}",
+                    y=f"{(H - p[3]) * s:.1f}",
+                    width=f"{(p[2] - p[0]) * s:.1f}",
+                    height=f"{(p[3] - p[1]) * s:.1f}",
+                    fill="#5b5f66",
                 )
             )
-        for agent, color in ((0, palette.get(ex["condition"], INK)), (1, "#1d232b")):
-            pts = " ".join(
-                f"{(st[agent][0] - x0) * s:.1f},{(H - st[agent][1]) * s:.1f}" for st in ex["states"]
+    for mark in sc["lane_marks"]:
+        pts = " ".join(f"{(x - x0) * s:.1f},{(H - y) * s:.1f}" for x, y in mark["points"])
+        parts.append(
+            _tag(
+                "polyline",
+                points=pts,
+                fill="none",
+                stroke="#f4f4f4",
+                stroke_width=1,
+                stroke_dasharray="6 6" if mark["dashed"] else "none",
             )
-            parts.append(
-                _tag(
-                    "polyline",
-                    points=pts,
-                    fill="none",
-                    stroke=color,
-                    stroke_width=2.5,
-                    class_="path",
-                    data_agent="robot" if agent == 0 else "human",
-                )
-            )
-        label = f"{ex['condition']}: {ex['label']}"
-        panels.append(
-            "<figure class='example'>"
-            + _tag(
-                "svg",
-                _tag("title", escape(label)) + "".join(parts),
-                viewBox=f"0 0 {w:.0f} 300",
-                role="img",
-                aria_label=label,
-                class_="trajectory",
-                data_condition=ex["condition"],
-            )
-            + f"<figcaption>{escape(label)}</figcaption></figure>"
         )
-    return "".join(panels)
+    for agent, color in ((0, palette.get(ex["condition"], INK)), (1, "#1d232b")):
+        pts = " ".join(
+            f"{(st[agent][0] - x0) * s:.1f},{(H - st[agent][1]) * s:.1f}" for st in ex["states"]
+        )
+        parts.append(
+            _tag(
+                "polyline",
+                points=pts,
+                fill="none",
+                stroke=color,
+                stroke_width=2.5,
+                class_="path",
+                data_agent="robot" if agent == 0 else "human",
+            )
+        )
+    label = f"{ex['condition']}: {ex['label']}"
+    svg = _tag(
+        "svg",
+        _tag("title", escape(label)) + "".join(parts),
+        viewBox=f"0 0 {w:.0f} 300",
+        role="img",
+        aria_label=label,
+        class_="trajectory",
+        data_condition=ex["condition"],
+    )
+    return svg, w, label
+
+
+def trajectories(examples: Sequence[dict[str, Any]], palette: dict[str, str]) -> str:
+    """Top-down example interactions as HTML figures with captions."""
+    out = []
+    for ex in examples:
+        svg, _, label = trajectory_svg(ex, palette)
+        out.append(
+            f"<figure class='example'>{svg}<figcaption>{escape(label)}</figcaption></figure>"
+        )
+    return "".join(out)
+
+
+def composed(
+    pieces: Sequence[tuple[str, float, float]],
+    captions: Sequence[str] = (),
+    palette: dict[str, str] | None = None,
+    title: str = "",
+) -> str:
+    """One standalone SVG: a title and colour key on top, ``(svg, width, height)`` pieces side
+    by side below it, each with its caption underneath."""
+    top = 40.0 if (title or palette) else 0.0
+    x, parts = 0.0, []
+    height = max((h for _, _, h in pieces), default=0.0)
+    if title:
+        parts.append(_text(2, 14, title, 13, font_weight=600))
+    kx = 2.0
+    for name, color in (palette or {}).items():
+        parts.append(_tag("rect", x=f"{kx:.1f}", y=24, width=10, height=10, fill=color))
+        parts.append(_text(kx + 14, 33, name, 11))
+        kx += 24 + 7 * len(name)
+    for i, (svg, w, h) in enumerate(pieces):
+        place = f'<svg x="{x:.1f}" y="{top:.1f}" width="{w:.1f}" height="{h:.1f}" '
+        parts.append(svg.replace("<svg ", place, 1))
+        if i < len(captions) and captions[i]:
+            parts.append(_text(x + w / 2, top + height + 14, captions[i], 10, "middle"))
+        x += w + 12
+    size = f"0 0 {x:.0f} {top + height + 22:.0f}"
+    return _tag("svg", "".join(parts), viewBox=size, role="img", aria_label=title or "figure")
 
 
 def figure4(results: dict[str, Any], examples: Sequence[dict[str, Any]] = ()) -> str:

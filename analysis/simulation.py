@@ -21,10 +21,18 @@ import numpy as np
 import pandas as pd
 
 from analysis import stats
-from analysis.figures import bars, colors, legend, line_panel, trajectories
+from analysis.figures import (
+    bars,
+    colors,
+    composed,
+    legend,
+    line_panel,
+    trajectories,
+    trajectory_svg,
+)
 
 ADAPTIVE = ("memory", "belief")
-BLOCK = 10
+BLOCK = 10  # first vs last BLOCK interactions; curves average blocks of interactions / BLOCK
 
 
 def frame(records: list[Any]) -> pd.DataFrame:
@@ -128,7 +136,8 @@ def summarize(
         except ValueError as exc:
             row["note"] = str(exc)
         long_term.append(row)
-    block = data.assign(block=(data.interaction - 1) // BLOCK)
+    size = max(1, round(interactions / BLOCK))
+    block = data.assign(block=(data.interaction - 1) // size)
     by_block = (
         block.groupby(["human", "robot", "block"])["lane_progress_m"]
         .agg(["count", "mean", "std"])
@@ -138,7 +147,7 @@ def summarize(
         {
             "human": r.human,
             "condition": r.robot,
-            "interaction": int(r.block * BLOCK + 1),
+            "interaction": int(r.block * size + 1),
             "n": int(r["count"]),
             "mean": float(r["mean"]),
             "se": float(r["std"] / math.sqrt(r["count"])) if r["count"] > 1 else None,
@@ -151,6 +160,7 @@ def summarize(
         "posthoc": posthoc,
         "belief_entropy": verdicts,
         "long_term": long_term,
+        "block": size,
         "progress_by_block": curves,
         "robots": robots,
         "humans": humans,
@@ -221,9 +231,22 @@ def write(results: dict[str, Any], records: list[Any], out: Path) -> dict[str, P
     bar_svg, paths_svg, key = figure4(
         results, example_paths(records, results["robots"], results["humans"])
     )
-    paths["figure4"].write_text(bar_svg, encoding="utf-8")
+    examples = example_paths(records, results["robots"], results["humans"])
+    drawn = [trajectory_svg(ex, colors(results["robots"])) for ex in examples]
+    bars_w, bars_h = (float(v) for v in bar_svg.split('viewBox="0 0 ', 1)[1].split('"')[0].split())
+    human = examples[0]["label"].split(",")[0].removeprefix("with ") if examples else ""
+    paths["figure4"].write_text(
+        composed(
+            [(svg, w, 300.0) for svg, w, _ in drawn] + [(bar_svg, bars_w, bars_h)],
+            [ex["condition"] for ex in examples] + ["average lane progress per human type"],
+            colors(results["robots"]),
+            f"Robots x simulated humans: example interactions (last, with {human}) and lane "
+            "progress (* Holm p < .05)",
+        ),
+        encoding="utf-8",
+    )
     palette = colors(results["robots"])
-    panels = "".join(
+    panel_list = [
         line_panel(
             [r for r in results["progress_by_block"] if r["human"] == h],
             "mean",
@@ -234,6 +257,17 @@ def write(results: dict[str, Any], records: list[Any], out: Path) -> dict[str, P
             key=f"progress-{h}",
         )
         for h in results["humans"]
+    ]
+    panels = "".join(panel_list)
+    paths["progress"] = out / "progress.svg"
+    paths["progress"].write_text(
+        composed(
+            [(svg, 300.0, 220.0) for svg in panel_list],
+            (),
+            palette,
+            f"Lane progress by interaction (blocks of {results['block']}, mean ±1 SE), per human",
+        ),
+        encoding="utf-8",
     )
     for name in ("pairs", "anova", "posthoc", "long_term", "belief_entropy"):
         paths[name] = out / f"{name}.csv"
@@ -275,7 +309,7 @@ table {{ border-collapse: collapse; }} td, th {{ padding: .25rem .6rem;
 <h2>Figure 4 layout</h2>{key}
 <div class="fig4"><div class="examples">{paths_svg}</div><div>{bar_svg}</div></div>
 <p>Bars: mean ± 1 SE over the interactions; * Holm-corrected paired t-test p &lt; .05.</p>
-<h2>Lane progress by interaction (blocks of {BLOCK})</h2><div class="row">{panels}</div>
+<h2>Lane progress by interaction (blocks of {results["block"]})</h2><div class="row">{panels}</div>
 <h2>Repeated-measures ANOVA across robots, per human type</h2><ul>{tests}</ul>
 <h2>Long-term effect on adaptive humans (paired t, first vs last interactions)</h2>
 <ul>{lasting}</ul>
