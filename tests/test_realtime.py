@@ -13,10 +13,12 @@ from playwright.sync_api import expect
 from sqlalchemy import select
 from websockets.sync.client import connect
 
+from server.humans import training
 from server.sim import scenarios
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Event, Participant, Trajectory, Trial
 from server.store.studies import create_study
+from server.store.trajectories import complete_drives
 from server.study.config import ConditionConfig, InPersonConfig, StudyConfig
 
 HIGHWAY = scenarios.get("highway")
@@ -145,6 +147,14 @@ def test_a_disconnect_mid_drive_stores_it_incomplete_and_loses_nothing_else(live
     p, rows, _ = _rows(live.db_url, token)
     assert [(t.index, j.complete) for t, j in rows] == [(0, False), (1, True)]
     assert p.status == "completed"
+    # Cloning learns from the live drives, the incomplete one left out.
+    engine = make_engine(live.db_url)
+    with reader_factory(engine)() as s:
+        drives = complete_drives(s, "cut", "highway")
+    engine.dispose()
+    assert [d["interaction"] for d in drives] == [2]
+    policy = training.from_drives(drives, "first:4", "highway", "study cut")
+    assert policy.meta["samples"] == HIGHWAY.steps and policy.meta["synthetic"] is False
 
 
 def _walk(tracker, start: list[float], dt: float, done: threading.Event) -> None:  # type: ignore[no-untyped-def]
