@@ -8,6 +8,7 @@ condition's curve or bar in the markup.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Iterable, Sequence
 from html import escape
 from typing import Any
@@ -227,20 +228,15 @@ def bars(
     width = max(360, m["l"] + m["r"] + gw * max(1, len(groups)))
     gap = (width - m["l"] - m["r"]) / max(1, len(groups)) - bw * len(conditions)
     gw = bw * len(conditions) + gap
-    height = 260 + 14 * max(per_group.values(), default=0)
+    brackets = 14 * max(per_group.values(), default=0)  # room above the bars for the marks
+    height = 260 + brackets
     top = max((r["mean"] + (r["se"] or 0) for r in rows), default=1.0) or 1.0
     ylim = (0.0, top * 1.08)
 
     def Y(v: float) -> float:
-        return (
-            m["t"]
-            + 14 * max(per_group.values(), default=0)
-            + (1 - v / ylim[1])
-            * (height - m["t"] - m["b"] - 14 * max(per_group.values(), default=0))
-        )
+        return m["t"] + brackets + (1 - v / ylim[1]) * (height - m["t"] - m["b"] - brackets)
 
-    parts = []
-    parts += _y_axis(ylim, Y, m, width, height, ylabel)
+    parts = _y_axis(ylim, Y, m, width, height, ylabel)
     centre: dict[tuple[str, str], tuple[float, float]] = {}
     for gi, g in enumerate(groups):
         gx = m["l"] + gap / 2 + gi * gw
@@ -307,8 +303,8 @@ def bars(
     )
 
 
-def trajectory_svg(ex: dict[str, Any], palette: dict[str, str]) -> tuple[str, float, str]:
-    """One example's road and both agents' paths: (svg, width at height 300, label).
+def trajectory_svg(ex: dict[str, Any], palette: dict[str, str]) -> tuple[str, str]:
+    """One example's road and both agents' paths, 300 high: (svg, label).
 
     ``ex``: {"condition", "label", "scenario" (Scenario.to_dict), "states" [[x, y], ...]
     per step and agent}. The robot's path is drawn in the condition's colour, the human's dark.
@@ -374,31 +370,40 @@ def trajectory_svg(ex: dict[str, Any], palette: dict[str, str]) -> tuple[str, fl
         class_="trajectory",
         data_condition=ex["condition"],
     )
-    return svg, w, label
+    return svg, label
 
 
 def trajectories(examples: Sequence[dict[str, Any]], palette: dict[str, str]) -> str:
     """Top-down example interactions as HTML figures with captions."""
     out = []
     for ex in examples:
-        svg, _, label = trajectory_svg(ex, palette)
+        svg, label = trajectory_svg(ex, palette)
         out.append(
             f"<figure class='example'>{svg}<figcaption>{escape(label)}</figcaption></figure>"
         )
     return "".join(out)
 
 
+def _size(svg: str) -> tuple[float, float]:
+    """Width and height of one of our SVGs, from its ``viewBox="0 0 W H"``."""
+    match = re.search(r'viewBox="0 0 ([0-9.]+) ([0-9.]+)"', svg)
+    if match is None:
+        raise ValueError("an SVG piece needs a viewBox starting at 0 0")
+    return float(match[1]), float(match[2])
+
+
 def composed(
-    pieces: Sequence[tuple[str, float, float]],
+    pieces: Sequence[str],
     captions: Sequence[str] = (),
     palette: dict[str, str] | None = None,
     title: str = "",
 ) -> str:
-    """One standalone SVG: a title and colour key on top, ``(svg, width, height)`` pieces side
-    by side below it, each with its caption underneath."""
+    """One standalone SVG: a title and colour key on top, the pieces side by side at their
+    own sizes below it, each with its caption underneath."""
     top = 40.0 if (title or palette) else 0.0
     x, parts = 0.0, []
-    height = max((h for _, _, h in pieces), default=0.0)
+    sizes = [_size(svg) for svg in pieces]
+    height = max((h for _, h in sizes), default=0.0)
     if title:
         parts.append(_text(2, 14, title, 13, font_weight=600))
     kx = 2.0
@@ -406,7 +411,7 @@ def composed(
         parts.append(_tag("rect", x=f"{kx:.1f}", y=24, width=10, height=10, fill=color))
         parts.append(_text(kx + 14, 33, name, 11))
         kx += 24 + 7 * len(name)
-    for i, (svg, w, h) in enumerate(pieces):
+    for i, (svg, (w, h)) in enumerate(zip(pieces, sizes, strict=True)):
         place = f'<svg x="{x:.1f}" y="{top:.1f}" width="{w:.1f}" height="{h:.1f}" '
         parts.append(svg.replace("<svg ", place, 1))
         if i < len(captions) and captions[i]:

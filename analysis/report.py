@@ -8,6 +8,7 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from analysis.figures import figure2, figure4
@@ -45,13 +46,16 @@ td.num { text-align: right; font-variant-numeric: tabular-nums; }
 """
 
 
-def _clean(value: Any) -> Any:
+def json_ready(value: Any) -> Any:
+    """Results as strict JSON: numpy scalars as Python numbers, NaN and infinities as null."""
+    if isinstance(value, np.generic):
+        value = value.item()
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
+        return {k: json_ready(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
+        return [json_ready(v) for v in value]
     return value
 
 
@@ -204,7 +208,7 @@ def write(
 ) -> dict[str, Path]:
     """Write report.html, results.json and one CSV per table into ``out``; returns the paths."""
     out.mkdir(parents=True, exist_ok=True)
-    results = _clean(results)
+    results = json_ready(results)
     paths = {"report": out / "report.html", "results": out / "results.json"}
     paths["report"].write_text(html(results, title, titles, examples), encoding="utf-8")
     paths["results"].write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")

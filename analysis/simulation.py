@@ -17,7 +17,6 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from analysis import stats
@@ -30,6 +29,7 @@ from analysis.figures import (
     trajectories,
     trajectory_svg,
 )
+from analysis.report import json_ready
 
 ADAPTIVE = ("memory", "belief")
 BLOCK = 10  # first vs last BLOCK interactions; curves average blocks of interactions / BLOCK
@@ -170,18 +170,6 @@ def summarize(
     }
 
 
-def _clean(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_clean(v) for v in value]
-    if isinstance(value, np.generic):
-        return _clean(value.item())
-    return value
-
-
 def example_paths(records: list[Any], robots: list[str], humans: list[str]) -> list[dict]:
     """The last interaction with one human type, for a Stackelberg and a Belief Entropy robot."""
     from server.sim import scenarios
@@ -202,7 +190,8 @@ def example_paths(records: list[Any], robots: list[str], humans: list[str]) -> l
     ]
 
 
-def figure4(results: dict[str, Any], examples: list[dict]) -> str:
+def _figure4_parts(results: dict[str, Any], examples: list[dict]) -> tuple[str, str, str]:
+    """The bars (SVG), the example paths (HTML figures) and the colour key (HTML)."""
     palette = colors(results["robots"])
     rows = [
         {
@@ -221,23 +210,20 @@ def figure4(results: dict[str, Any], examples: list[dict]) -> str:
 def write(results: dict[str, Any], records: list[Any], out: Path) -> dict[str, Path]:
     """results.json, figure4.svg, progress.svg parts in report.html, and CSV tables."""
     out.mkdir(parents=True, exist_ok=True)
-    results = _clean(results)
+    results = json_ready(results)
     paths = {
         "results": out / "results.json",
         "report": out / "report.html",
         "figure4": out / "figure4.svg",
     }
     paths["results"].write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
-    bar_svg, paths_svg, key = figure4(
-        results, example_paths(records, results["robots"], results["humans"])
-    )
     examples = example_paths(records, results["robots"], results["humans"])
-    drawn = [trajectory_svg(ex, colors(results["robots"])) for ex in examples]
-    bars_w, bars_h = (float(v) for v in bar_svg.split('viewBox="0 0 ', 1)[1].split('"')[0].split())
+    bar_svg, paths_svg, key = _figure4_parts(results, examples)
+    drawn = [trajectory_svg(ex, colors(results["robots"]))[0] for ex in examples]
     human = examples[0]["label"].split(",")[0].removeprefix("with ") if examples else ""
     paths["figure4"].write_text(
         composed(
-            [(svg, w, 300.0) for svg, w, _ in drawn] + [(bar_svg, bars_w, bars_h)],
+            [*drawn, bar_svg],
             [ex["condition"] for ex in examples] + ["average lane progress per human type"],
             colors(results["robots"]),
             f"Robots x simulated humans: example interactions (last, with {human}) and lane "
@@ -262,7 +248,7 @@ def write(results: dict[str, Any], records: list[Any], out: Path) -> dict[str, P
     paths["progress"] = out / "progress.svg"
     paths["progress"].write_text(
         composed(
-            [(svg, 300.0, 220.0) for svg in panel_list],
+            panel_list,
             (),
             palette,
             f"Lane progress by interaction (blocks of {results['block']}, mean ±1 SE), per human",

@@ -22,8 +22,7 @@ from typing import Any
 import numpy as np
 from sqlalchemy import select
 
-from bench.server import _free_port
-from server.bots import spawn_server, wait_until_up
+from server.bots import free_port, spawn_server, wait_until_up
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.models import Participant, Trajectory, Trial
@@ -59,7 +58,7 @@ def run(levels: tuple[int, ...] = (1, 10, 25), db: str | None = None) -> dict[st
             ),
         )
     period = 1e3 * scenarios.get("highway").dt
-    port = _free_port()
+    port = free_port()
     url = f"http://127.0.0.1:{port}"
     server = spawn_server(db, port)
     out = []

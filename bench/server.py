@@ -22,19 +22,11 @@ import httpx
 import numpy as np
 from sqlalchemy import func, select
 
-from server.bots import run_bots, spawn_server, wait_until_up
+from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.store.db import make_engine, migrate, session_factory, transaction
 from server.store.models import Event, Participant, Study, Trial
 from server.store.studies import create_study
 from server.study.config import StudyConfig
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _baseline(
@@ -84,7 +76,7 @@ def run(
     factory = session_factory(make_engine(db))
     with transaction(factory) as s:
         create_study(s, StudyConfig(name=study, trials_per_setting=1))
-    port = _free_port()
+    port = free_port()
     url = f"http://127.0.0.1:{port}"
     server = spawn_server(db, port, env={"INFLUENCE_BENCH": "1"})
     try:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import random
+import socket
 import subprocess
 import sys
 import threading
@@ -183,6 +184,13 @@ class Bot:
         self.tally.add(
             completed=int(outcome == "completed"), screened_out=int(outcome == "screened-out")
         )
+
+
+def free_port() -> int:
+    """A free TCP port on the loopback interface."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def spawn_server(

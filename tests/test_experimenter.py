@@ -12,11 +12,11 @@ import pandas as pd
 import pytest
 from sqlalchemy import func, select, update
 
-from server.bots import run_bots, spawn_server, wait_until_up
+from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Participant, Trial
-from tests.conftest import LiveServer, _free_port
+from tests.conftest import LiveServer
 from tests.participant_client import Walker
 
 PASSWORD = "correct horse battery"
@@ -316,7 +316,7 @@ def test_two_workers_on_postgresql_serve_one_participant_identically(db_url):
         )
         assert refused.returncode == 2 and "needs PostgreSQL" in refused.stderr
         return
-    port = _free_port()
+    port = free_port()
     server = spawn_server(db_url, port, workers=2)
     try:
         url = f"http://127.0.0.1:{port}"

@@ -13,7 +13,7 @@ from server.store import participants as ops
 from server.store.errors import NotFound
 from server.store.models import Participant
 from server.study.config import StudyConfig
-from server.study.trial import TrialSpec, digest, frames
+from server.study.trial import TrialSpec, frames, trial_hashes
 
 router = APIRouter()
 
@@ -173,10 +173,9 @@ def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
     result = cache.outcome(spec, picked)
     sc = scenarios.get(spec.setting)
     all_frames = frames(sc, result.states)
-    clip_frames = all_frames[: sc.clip_steps + 1]
     p, trial = ops.record_choice(
         factory, token, index, result.choice, body.reaction_ms, body.request_id, spec, result,
-        digest(clip_frames), digest(all_frames),
+        *trial_hashes(sc, all_frames),
     )  # fmt: skip
     if trial.index + 1 < len(p.schedule):
         with request.app.state.readers() as session:

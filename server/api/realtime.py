@@ -59,9 +59,14 @@ def _apply(live: LiveTrial, msg: Any) -> None:
 async def _drive(ws: WebSocket, token: str) -> bool:
     """Run the current drive; False if the page disconnected during it."""
     app = ws.app
-    with app.state.readers() as session:
-        p, setting, seed, spec = inperson.next_drive(session, token)
-        practice, index = spec is None, p.step.get("index", p.step.get("run"))
+
+    def current() -> tuple[Any, str, int, Any]:
+        with app.state.readers() as session:
+            return inperson.next_drive(session, token)
+
+    # Database work runs in threads: a blocked event loop would delay every session's ticks.
+    p, setting, seed, spec = await asyncio.to_thread(current)
+    practice, index = spec is None, p.step.get("index", p.step.get("run"))
     sc = scenarios.get(setting)
     live = LiveTrial(sc, seed, spec)
     app.state.live[token] = live
@@ -124,6 +129,7 @@ async def _drive(ws: WebSocket, token: str) -> bool:
             complete,
         )
     if complete:
+        after = await asyncio.to_thread(state_of, ws, p)
         await ws.send_json(
             {
                 "type": "end",
@@ -131,7 +137,7 @@ async def _drive(ws: WebSocket, token: str) -> bool:
                 "points": result["points"],
                 "outcome": result["metrics"],
                 "late_ticks": live.late,
-                "state": state_of(ws, p).model_dump(),
+                "state": after.model_dump(),
             }
         )
     return complete

@@ -43,7 +43,7 @@ class ScriptedDriver(SimulatedHuman):
     ) -> tuple[np.ndarray, Memory]:
         if t == 0:
             choice = "yield" if rng.random() < self.yield_share else "pass"
-            memory = {**memory, "choice": choice, "chosen_at": 0}
+            memory = {**memory, "choice": choice}
         route = human_route(self.scenario, memory["choice"], state)
         u = human_control(self.scenario, memory["choice"], state, route, t * self.scenario.dt)
         return u * [1.0, self.gain] + rng.normal(0.0, NOISE), memory

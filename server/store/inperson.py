@@ -20,12 +20,13 @@ from server.store.models import Event, Participant, Trajectory, Trial
 from server.store.participants import (
     config_of,
     expect_step,
+    finish,
     load,
     memory_key,
     touch,
     trial_spec,
 )
-from server.study.trial import TrialSpec, digest, frames
+from server.study.trial import TrialSpec, frames, trial_hashes
 
 
 def practice_seed(p: Participant, run: int) -> int:
@@ -91,7 +92,7 @@ def record_drive(
         p.score = round(p.score + points, 1)
         if result["memory_after"]:
             p.memory = {**p.memory, memory_key(planned): result["memory_after"]}
-        shown = frames(sc, np.asarray(result["states"]))
+        clip_hash, outcome_hash = trial_hashes(sc, frames(sc, np.asarray(result["states"])))
         trial = Trial(
             participant_id=p.id,
             index=index,
@@ -102,8 +103,8 @@ def record_drive(
             initial_state=result["states"][0],
             memory_before=spec.memory or {},
             memory_after=result["memory_after"],
-            clip_hash=digest(shown[: sc.clip_steps + 1]),
-            outcome_hash=digest(shown),
+            clip_hash=clip_hash,
+            outcome_hash=outcome_hash,
             choice="pass" if result["metrics"]["first"] == "human" else "yield",
             reaction_ms=0.0,
             outcome=outcome,
@@ -136,13 +137,5 @@ def record_drive(
         if index + 1 < len(p.schedule):
             p.step = {"kind": "drive", "index": index + 1}
         else:
-            p.step, p.status = {"kind": "done", "outcome": "completed"}, "completed"
-            session.add(
-                Event(
-                    study_id=p.study_id,
-                    participant_id=p.id,
-                    kind="completed",
-                    data={"score": p.score},
-                )
-            )
+            finish(session, p)
         return p, trial

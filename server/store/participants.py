@@ -421,16 +421,16 @@ def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Part
         if nxt < len(p.schedule):
             p.step = {"kind": "trial", "index": nxt, "phase": "clip"}
         else:
-            p.step, p.status = {"kind": "done", "outcome": "completed"}, "completed"
-            session.add(
-                Event(
-                    study_id=p.study_id,
-                    participant_id=p.id,
-                    kind="completed",
-                    data={"score": p.score},
-                )
-            )
+            finish(session, p)
         return p
+
+
+def finish(session: Session, p: Participant) -> None:
+    """The participant has done every trial: the debrief, and the event log says so."""
+    p.step, p.status = {"kind": "done", "outcome": "completed"}, "completed"
+    session.add(
+        Event(study_id=p.study_id, participant_id=p.id, kind="completed", data={"score": p.score})
+    )
 
 
 def trial_spec_before(session: Session, p: Participant, trial: Trial) -> TrialSpec:

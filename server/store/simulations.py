@@ -20,7 +20,7 @@ from server.sim import scenarios
 from server.store.models import Event, Participant, Study, Trajectory, Trial
 from server.store.studies import create_study
 from server.study.config import ConditionConfig, StudyConfig
-from server.study.trial import digest, frames
+from server.study.trial import frames, trial_hashes
 
 
 def run_config(name: str, robots: Sequence[str], interactions: int, seed: int) -> StudyConfig:
@@ -78,7 +78,7 @@ def store_run(
         for k, x in enumerate(own):
             points = round(x.metrics["human_return"] * sc.dt, 1)
             score = round(score + points, 1)
-            shown = frames(sc, np.asarray(x.states))
+            clip_hash, outcome_hash = trial_hashes(sc, frames(sc, np.asarray(x.states)))
             trial = Trial(
                 participant_id=p.id,
                 index=k,
@@ -89,8 +89,8 @@ def store_run(
                 initial_state=x.states[0],
                 memory_before={},
                 memory_after={"robot": x.robot_memory, "human": x.human_memory},
-                clip_hash=digest(shown[: sc.clip_steps + 1]),
-                outcome_hash=digest(shown),
+                clip_hash=clip_hash,
+                outcome_hash=outcome_hash,
                 choice="pass" if x.metrics["first"] == "human" else "yield",
                 reaction_ms=0.0,
                 outcome=x.metrics,

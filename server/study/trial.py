@@ -75,6 +75,11 @@ def digest(data: Any) -> str:
     return hashlib.sha256(json.dumps(data, separators=(",", ":")).encode()).hexdigest()
 
 
+def trial_hashes(sc: Scenario, shown: list[Any]) -> tuple[str, str]:
+    """(clip hash, outcome hash) of a whole interaction's frames: what a trial row stores."""
+    return digest(shown[: sc.clip_steps + 1]), digest(shown)
+
+
 def _robot_step(planner, state, memory, rng, t: int, held: np.ndarray | None):  # type: ignore[no-untyped-def]
     """The robot's control at step ``t``: it replans every planning step (every ``stride``
     control steps) and holds the plan's first action in between, as its plan assumes."""
