@@ -162,7 +162,7 @@ def test_cloning_recovers_a_known_linear_policy_from_data_it_generated():
         fit(x[:3], u[:3])
 
 
-def test_the_shipped_models_are_labelled_synthetic_and_drive_on_the_road(tmp_path):
+def test_the_shipped_models_are_labelled_synthetic_and_round_trip(tmp_path):
     for name in ("bc-first4", "bc-last4"):
         model = shipped(name)
         assert model.meta["synthetic"] is True and "SYNTHETIC" in model.meta["source"]
