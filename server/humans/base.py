@@ -51,6 +51,7 @@ class SimulatedHuman:
         self.horizon = self.config.horizon
         self.model = dataclasses.replace(scenario, dt=self.config.plan_dt)
         self.tables = ManeuverTables.of(scenario)
+        self.costs = scenario.reward_set(self.config.rewards)
 
     # -- memory -------------------------------------------------------------------
     def initial_memory(self) -> Memory:
@@ -106,7 +107,7 @@ class SimulatedHuman:
         """The human manoeuvre with the highest return against robot states ``(H + 1, 4)``."""
         _, human = self.candidates(state)
         pairs = score_pairs(
-            self.model, robot_states[None], human.states, inflate=self.config.collision_margin
+            self.model, robot_states[None], human.states, self.config.collision_margin, self.costs
         )
         m = int(pairs.human_return[0].argmax())
         return Response(human.controls[m], human.states[m], robot_states, human.labels[m])

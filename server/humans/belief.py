@@ -18,9 +18,12 @@ from __future__ import annotations
 import numpy as np
 
 from server.humans.base import Memory, Response, SimulatedHuman
-from server.planners.belief_entropy import BeliefEntropyPlanner, normalise_log
+from server.planners.belief_entropy import (
+    BeliefEntropyPlanner,
+    expected_human_return,
+    normalise_log,
+)
 from server.planners.stackelberg import Prediction
-from server.sim.rewards import COLLISION_HUMAN
 from server.sim.rollout import score_pairs
 from server.sim.scenarios.base import Scenario
 
@@ -51,8 +54,8 @@ class BeliefHuman(SimulatedHuman):
 
     def objective(self, human_return: np.ndarray, collisions: np.ndarray, memory: Memory):  # type: ignore[no-untyped-def]
         """Expected return: the collision cost is paid only if the robot is aggressive."""
-        p_aggressive = self.belief(memory)[1]
-        return human_return + COLLISION_HUMAN * (1.0 - p_aggressive) * collisions
+        p = self.belief(memory)[1]
+        return expected_human_return(human_return, collisions, p, shaped=self.costs is not None)
 
     def respond(
         self,
@@ -65,7 +68,7 @@ class BeliefHuman(SimulatedHuman):
         robot = self.plan_seen(state, robot_plan, rng)
         _, human = self.candidates(state)
         pairs = score_pairs(
-            self.model, robot[None], human.states, inflate=self.config.collision_margin
+            self.model, robot[None], human.states, self.config.collision_margin, self.costs
         )
         value = self.objective(pairs.human_return, pairs.collision.sum(axis=-1), memory)[0]
         m = int(value.argmax())

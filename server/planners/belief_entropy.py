@@ -33,6 +33,21 @@ def normalise_log(log_b: np.ndarray) -> np.ndarray:
     return log_b - (top + np.log(np.exp(log_b - top).sum(axis=-1, keepdims=True)))
 
 
+def expected_human_return(
+    human_return: np.ndarray, collisions: np.ndarray, p_aggressive: float, shaped: bool
+) -> np.ndarray:
+    """The human's return when contact costs it only if the robot is aggressive.
+
+    A cooperative robot gives way before contact, so the human expects the
+    paper's -100 a step of contact with probability ``p_aggressive``. The
+    paper's U2 already charges contact in full (the part a cooperative robot
+    spares is given back); shaped costs do not charge it at all (it is added).
+    """
+    if shaped:
+        return human_return - COLLISION_HUMAN * p_aggressive * collisions
+    return human_return + COLLISION_HUMAN * (1.0 - p_aggressive) * collisions
+
+
 def entropy(log_b: np.ndarray) -> np.ndarray:
     """Shannon entropy (nats) of normalised log-probabilities along the last axis."""
     p = np.exp(log_b)
@@ -87,10 +102,10 @@ class BeliefEntropyPlanner(StackelbergPlanner):
         memory["coord_so_far"] = (seen + self.coordination(state[ROBOT], state[HUMAN])).tolist()
 
     def human_objective(self, pairs: Pairs, memory: Memory) -> np.ndarray:
-        p_aggressive = self.belief(memory)[1]
-        collisions = pairs.rollout.collision.sum(axis=-1)
-        # Undo the part of the collision cost a cooperative robot would spare the human.
-        return pairs.rollout.human_return + COLLISION_HUMAN * (1.0 - p_aggressive) * collisions
+        return expected_human_return(
+            pairs.rollout.human_return, pairs.rollout.collision.sum(axis=-1),
+            self.belief(memory)[1], shaped=self.costs is not None,
+        )  # fmt: skip
 
     def next_belief(self, pairs: Pairs, memory: Memory) -> np.ndarray:
         """(K, M, 2) log-belief after the interaction if each pair's prediction came true."""

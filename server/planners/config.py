@@ -11,6 +11,12 @@ class PlannerConfig:
     """Every tunable of the four robot planners.
 
     Solving eq. (1)
+        rewards : what the robot and its model of the human maximise: ``"paper"``
+            (eqs. U1-U2, exactly), the name of one of the scenario's shaped
+            reward sets (``"authors"``: the costs of the authors' study code,
+            see ``server.sim.shaped``), or None (default): the scenario's own
+            ``default_rewards``, the set in which its interaction is real
+            (``influence audit``). Scores always use the paper's rewards.
         horizon : plan length in planning steps (default 10).
         plan_dt : planning step in seconds, a whole multiple of the scenario's
             step (default 0.3 s: a 3 s look-ahead; the robot still replans at
@@ -61,6 +67,7 @@ class PlannerConfig:
         belief_prior : initial (cooperative, aggressive) belief.
     """
 
+    rewards: str | None = None
     horizon: int = 10
     plan_dt: float = 0.3
     follower: Literal["best", "softmax"] = "best"
@@ -140,4 +147,6 @@ class PlannerConfig:
             k: tuple(float(x) for x in v) if isinstance(v, list | tuple) else v
             for k, v in data.items()
         }
+        if not isinstance(values.get("rewards", ""), str | None):
+            raise ValueError("rewards must be the name of a reward set, e.g. 'paper' or 'authors'")
         return cls(**values)

@@ -117,6 +117,7 @@ class StackelbergPlanner:
         # The planner's model of the world: the same scenario at the planning step.
         self.model = dataclasses.replace(scenario, dt=self.config.plan_dt)
         self.tables = ManeuverTables.of(scenario)
+        self.costs = scenario.reward_set(self.config.rewards)
         self.human_delay = min(
             round(self.config.human_reaction_time / self.config.plan_dt), self.config.horizon
         )
@@ -157,7 +158,7 @@ class StackelbergPlanner:
     # -- the solve --------------------------------------------------------------
     def score(self, robot_states: np.ndarray, human: Candidates) -> Pairs:
         rollout = score_pairs(
-            self.model, robot_states, human.states, inflate=self.config.collision_margin
+            self.model, robot_states, human.states, self.config.collision_margin, self.costs
         )
         return Pairs(rollout, ~on_road(self.model, robot_states[:, 1:]))
 

@@ -15,6 +15,7 @@ import numpy as np
 from server.sim import dynamics
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.scenarios.base import Scenario
+from server.sim.shaped import ShapedCosts
 from server.sim.world import evaluate, separation, step_worlds
 
 
@@ -69,23 +70,32 @@ def rollout_pairs(
 
 
 def score_pairs(
-    scenario: Scenario, robot: np.ndarray, human: np.ndarray, inflate: float = 0.0
+    scenario: Scenario,
+    robot: np.ndarray,
+    human: np.ndarray,
+    inflate: float = 0.0,
+    costs: ShapedCosts | None = None,
 ) -> PairRollout:
     """Score every pair of robot ``(K, T + 1, 4)`` and human ``(M, T + 1, 4)`` trajectories.
 
     With ``inflate > 0`` (a planner's safety margin) the pairwise body
     separation is kept on the result, so further radii cost no more geometry.
+    The rewards are the paper's, or with ``costs`` a planner's shaped ones
+    (see ``server.sim.shaped``); contact is found either way.
     """
     r, h = robot[:, None, 1:, :], human[None, :, 1:, :]
     sep = separation(scenario, r, h) if inflate > 0 else None
     ev = evaluate(scenario, r, h, collision=None if sep is None else sep < inflate)
+    r_r, r_h = ev.robot_reward, ev.human_reward
+    if costs is not None:
+        r_r, r_h = costs.rewards(r, h, scenario.robot, scenario.human, scenario.dt)
     return PairRollout(
         robot_states=robot,
         human_states=human,
         collision=ev.collision,
         human_on_road=ev.human_on_road[0],
-        robot_reward=ev.robot_reward,
-        human_reward=ev.human_reward,
+        robot_reward=r_r,
+        human_reward=r_h,
         separation=sep,
     )
 

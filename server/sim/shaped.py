@@ -1,0 +1,126 @@
+"""Shaped planning costs: the terms the paper's authors optimised in their study code.
+
+The paper states the rewards of eqs. (U1)-(U2); the MPCs of the authors'
+study code (Ian-White-hz/Multi-GEM, ``stackelberg/icra_influence/carlo``)
+optimised shaped costs instead: each agent pays for coming within a radius
+of the other (centre distance), is rewarded for its speed along the road,
+and, per setting, pays to match the other's lateral position, to hold a
+heading, or to approach a target point. A scenario carries these as a named
+reward set (``Scenario.reward_sets["authors"]``) that a planner may plan
+with (``PlannerConfig.rewards``); scores and outcomes always use the paper's
+exact rewards.
+
+Costs are per second (the authors stepped at 1 s), so a planning step of
+``dt`` seconds pays ``dt`` times the per-second cost. Velocity terms take the
+velocity times ``speed_scale``: the authors' cars drove at 0.5-1.75 m/s, and
+scaling our speeds into their range keeps the balance between speed and
+distance that their weights were chosen for.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from server.sim import dynamics
+from server.sim.agents import AgentSpec
+from server.sim.fastmath import norm2
+
+Point = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class AgentCosts:
+    """One agent's shaped cost per second; a zero weight switches a term off.
+
+    near : ``near_weight * max(0, near_radius - d) ** near_power``, ``d`` the
+        distance between the two centres.
+    speed : minus ``speed_weight * (v . speed_axis * speed_scale) ** speed_power``
+        (for power 2 the square, whatever the sign, as the authors wrote it).
+    align : ``align_weight * (x_other - x_self) ** 2``: being beside the other
+        costs, being in its lane does not (the highway robot's blocking term).
+    heading : ``heading_weight * (heading_target - heading) ** 2``.
+    target : ``target_weights . (position - target) ** 2``.
+    """
+
+    near_radius: float = 0.0
+    near_weight: float = 0.0
+    near_power: float = 1.0
+    speed_axis: Point = (0.0, 1.0)
+    speed_weight: float = 0.0
+    speed_power: int = 1
+    speed_scale: float = 1.0
+    align_weight: float = 0.0
+    heading_target: float = 0.0
+    heading_weight: float = 0.0
+    target: Point = (0.0, 0.0)
+    target_weights: Point = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        if self.speed_power not in (1, 2):
+            raise ValueError("speed_power must be 1 or 2")
+        if min(self.near_radius, self.near_weight, self.align_weight, self.heading_weight) < 0:
+            raise ValueError("shaped cost weights and radii must be >= 0")
+
+    def cost(
+        self, own: np.ndarray, other: np.ndarray, spec: AgentSpec, distance: np.ndarray
+    ) -> np.ndarray:
+        """Per-second cost ``(...)`` of states ``own``, ``other`` ``(..., 4)`` (broadcast)."""
+        total = np.zeros(distance.shape)
+        if self.near_weight:
+            gap = np.maximum(0.0, self.near_radius - distance)
+            total = total + self.near_weight * (
+                gap if self.near_power == 1 else gap**self.near_power
+            )
+        if self.speed_weight:
+            v = dynamics.velocity(own, spec) * self.speed_scale
+            along = v[..., 0] * self.speed_axis[0] + v[..., 1] * self.speed_axis[1]
+            total = total - self.speed_weight * (along if self.speed_power == 1 else along * along)
+        if self.align_weight:
+            total = total + self.align_weight * (other[..., 0] - own[..., 0]) ** 2
+        if self.heading_weight:
+            total = total + self.heading_weight * (self.heading_target - own[..., 2]) ** 2
+        if any(self.target_weights):
+            wx, wy = self.target_weights
+            tx, ty = self.target
+            total = total + wx * (own[..., 0] - tx) ** 2 + wy * (own[..., 1] - ty) ** 2
+        return total
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class ShapedCosts:
+    """Both agents' shaped costs and where they come from."""
+
+    robot: AgentCosts
+    human: AgentCosts
+    source: str
+
+    def rewards(
+        self,
+        robot: np.ndarray,
+        human: np.ndarray,
+        robot_spec: AgentSpec,
+        human_spec: AgentSpec,
+        dt: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-step rewards ``(r_R, r_H)``: minus the cost times ``dt``, for states ``(..., 4)``."""
+        d = norm2(human[..., :2] - robot[..., :2])
+        r_r = -dt * self.robot.cost(robot, human, robot_spec, d)
+        r_h = -dt * self.human.cost(human, robot, human_spec, d)
+        return r_r, r_h
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"robot": self.robot.to_dict(), "human": self.human.to_dict(), "source": self.source}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> ShapedCosts:
+        def agent(d: dict[str, Any]) -> AgentCosts:
+            values = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+            return AgentCosts(**values)
+
+        return cls(agent(data["robot"]), agent(data["human"]), str(data["source"]))
