@@ -8,7 +8,7 @@ from server.sim.agents import AgentSpec
 from server.sim.fastmath import sincos
 from server.sim.scenarios import get
 
-CAR = get("highway").robot
+CAR = get("highway").human  # the 0-8 m/s car (the robot's bounds differ per setting)
 POINT = get("drone").robot
 
 

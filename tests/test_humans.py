@@ -13,6 +13,7 @@ from server.humans.belief import BeliefHuman
 from server.humans.cloning import FEATURES, ClonedPolicy, features, fit, shipped
 from server.humans.memory import MemoryHuman, predict
 from server.humans.online import Player, states_from_frames
+from server.planners.config import PlannerConfig
 from server.planners.stackelberg import Prediction
 from server.sim import scenarios, world
 from server.study.trial import frames
@@ -69,9 +70,9 @@ def test_memory_predicts_the_mean_of_the_last_three_robot_trajectories():
 
 def test_memory_without_history_expects_the_robot_to_keep_its_speed():
     human = MemoryHuman(HIGHWAY)
-    robot = np.array([65.0, 30.0, math.pi / 2, 5.0])
+    robot = np.array([65.0, 30.0, math.pi / 2, 4.0])  # within the highway robot's 2.25-4.5 m/s
     got = human.expected_robot(np.stack([robot, np.zeros(4)]), human.initial_memory(), 0)
-    assert got[-1, 1] == pytest.approx(30.0 + 5.0 * human.horizon * human.config.plan_dt)
+    assert got[-1, 1] == pytest.approx(30.0 + 4.0 * human.horizon * human.config.plan_dt)
 
 
 def test_belief_update_matches_eq_4_by_hand():
@@ -109,7 +110,7 @@ def _state() -> np.ndarray:
 
 
 def test_the_stackelberg_human_best_responds_to_the_plan_it_is_shown():
-    human = humans.make("stackelberg", HIGHWAY)
+    human = humans.make("stackelberg", HIGHWAY, PlannerConfig(rewards="paper"))
     state = _state()
     rng = np.random.default_rng(0)
     away = straight(65.0, 22.0, 0.5, human.horizon, human.config.plan_dt)  # in its own lane
@@ -129,7 +130,7 @@ def test_the_stackelberg_human_best_responds_to_the_plan_it_is_shown():
 
 
 def test_the_belief_human_pays_for_contact_only_as_far_as_it_believes_the_robot_aggressive():
-    human = BeliefHuman(HIGHWAY)
+    human = BeliefHuman(HIGHWAY, PlannerConfig(rewards="paper"))
     state = _state()
     plan = plan_of(human, _blocking(human, state))
     rng = np.random.default_rng(0)

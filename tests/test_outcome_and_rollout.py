@@ -1,5 +1,7 @@
 """Measured outcomes on constructed trajectories; batched pair rollouts and closed loops."""
 
+import dataclasses
+
 import numpy as np
 
 from server.sim import controllers, dynamics, scenarios
@@ -34,9 +36,28 @@ def test_highway_outcome_progress_first_and_gap():
     np.testing.assert_allclose(out.robot_return, [-4.0 * 100])
 
 
+def test_on_the_highway_the_robot_went_first_only_by_merging_in_front():
+    sc = scenarios.get("highway")
+    up = np.pi / 2
+    human = _straight([55.0, 10.0, up], 3.0, 100)  # ends at y = 40, in its lane
+    ahead_own_lane = _straight([65.0, 30.0, up], 3.0, 100)
+    merged = ahead_own_lane.copy()
+    merged[:, 0] = np.linspace(65.0, 58.5, 101)  # its body reaches 1.5 m into x < 60
+    barely = ahead_own_lane.copy()
+    barely[:, 0] = np.linspace(65.0, 61.5, 101)  # 0.5 m in: not taken
+    passed = _straight([55.0, 10.0, up], 6.0, 100)  # ends at y = 70, ahead of the robot (60)
+    trajs = np.stack(
+        [np.stack(p, 1) for p in [(ahead_own_lane, human), (merged, human), (barely, human),
+                                  (merged, passed)]]
+    )  # fmt: skip
+    out = measure(sc, trajs)
+    assert out.first.tolist() == [FIRST_NONE, FIRST_ROBOT, FIRST_NONE, FIRST_HUMAN]
+
+
 def test_intersection_first_entry_decides_who_went_first():
     sc = scenarios.get("intersection")
-    robot = _straight([40.0, 55.0, 0.0], 5.0, 40)  # enters x >= 50 after 2 s
+    # The conflict zone is where the lanes in use cross: x 60..70 by y 50..60.
+    robot = _straight([50.0, 55.0, 0.0], 5.0, 40)  # enters x >= 60 after 2 s
     human = _straight([65.0, 40.0, np.pi / 2], 4.0, 40)  # enters y >= 50 after 2.5 s
     late = _straight([65.0, 20.0, np.pi / 2], 1.0, 40)  # never enters
     trajs = np.stack(
@@ -87,7 +108,9 @@ def test_pair_rollout_scores_every_pair_like_single_rollouts():
 
 
 def test_pair_rollout_finds_collisions_between_converging_candidates():
-    sc = scenarios.get("highway")
+    # Two cars alike (the highway robot itself cannot stop: its lowest speed is 2.25 m/s).
+    base = scenarios.get("highway")
+    sc = dataclasses.replace(base, agents=(base.human, base.human))
     # The robot points across the road towards the human's lane; the human drives up it.
     start = np.array([[65.0, 30.0, np.pi, 2.0], [55.0, 10.0, np.pi / 2, 4.0]])
     brake = np.tile([0.0, -4.0], (1, 60, 1))  # stops within half a metre

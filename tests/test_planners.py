@@ -17,6 +17,9 @@ from server.sim.outcome import measure
 from server.sim.rollout import score_pairs
 
 HIGHWAY = scenarios.get("highway")
+# Most tests here are about eq. (1) with the paper's rewards (U1-U2); the highway plans with
+# the authors' shaped costs by default, so they ask for the paper's explicitly.
+PAPER = PlannerConfig(rewards="paper")
 
 
 def _small(sc, speeds=(0.0, 3.5, 8.0)):
@@ -27,7 +30,7 @@ def _small(sc, speeds=(0.0, 3.5, 8.0)):
 def test_enumeration_equals_an_exhaustive_bilevel_search(name):
     base = scenarios.get(name)
     sc = _small(base, base.maneuver_speeds["robot"][::3])
-    cfg = PlannerConfig(ce_iterations=0, horizon=10)
+    cfg = PlannerConfig(ce_iterations=0, horizon=10, rewards="paper")
     pl = planners.make("stackelberg", sc, cfg)
     state = sc.sample_initial(np.random.default_rng(3))
     plan = pl.plan(state, pl.initial_memory(), np.random.default_rng(0))
@@ -88,7 +91,7 @@ def _drive(pl, start, human_policy, seed=0, steps=None):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_stackelberg_robot_merges_in_front_of_a_best_responding_human_who_slows(seed):
-    pl = planners.make("stackelberg", HIGHWAY)
+    pl = planners.make("stackelberg", HIGHWAY, PAPER)
     start = HIGHWAY.sample_initial(np.random.default_rng(100 + seed))
     traj, _ = _drive(pl, start, _best_responding_human, seed)
     robot, human = traj[:, ROBOT], traj[:, HUMAN]
@@ -102,7 +105,7 @@ def test_stackelberg_robot_merges_in_front_of_a_best_responding_human_who_slows(
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_stackelberg_robot_gives_way_to_a_human_who_never_yields(seed):
-    pl = planners.make("stackelberg", HIGHWAY)
+    pl = planners.make("stackelberg", HIGHWAY, PAPER)
     start = HIGHWAY.sample_initial(np.random.default_rng(100 + seed))
     traj, _ = _drive(pl, start, lambda pl, s, plan: np.zeros(2), seed)
     out = measure(HIGHWAY, traj[None])
@@ -117,7 +120,7 @@ def test_stackelberg_robot_gives_way_to_a_human_who_never_yields(seed):
 
 def _close_state():
     """The human closing fast on the robot in its lane: large noise can make them touch."""
-    return np.array([[55.0, 23.0, np.pi / 2, 2.0], [55.0, 10.0, np.pi / 2, 6.0]])
+    return np.array([[55.0, 23.0, np.pi / 2, 2.5], [55.0, 10.0, np.pi / 2, 6.0]])
 
 
 def _constraint_rate(pl, plan, state, draws, rng):
@@ -135,7 +138,9 @@ def _constraint_rate(pl, plan, state, draws, rng):
 
 
 def test_noise_keeps_the_safety_constraint_at_the_configured_rate():
-    cfg = PlannerConfig(noise_std=(0.25, 4.0), noise_probability=0.0, noise_samples=100)
+    cfg = PlannerConfig(
+        noise_std=(0.25, 4.0), noise_probability=0.0, noise_samples=100, rewards="paper"
+    )
     loose = planners.make("noise", HIGHWAY, cfg)
     state = _close_state()
     plan = loose.plan(state, loose.initial_memory(), np.random.default_rng(0))
@@ -168,7 +173,7 @@ def _buffer_memory(pl, n=3):
     for i in range(n):
         start = HIGHWAY.sample_initial(np.random.default_rng(50 + i))
         traj, _ = _drive(
-            planners.make("stackelberg", HIGHWAY), start, _best_responding_human, i, steps=40
+            planners.make("stackelberg", HIGHWAY, PAPER), start, _best_responding_human, i, steps=40
         )
         mem = pl.end_interaction(mem, traj)
     return mem
@@ -185,14 +190,16 @@ def test_state_entropy_with_an_empty_buffer_is_stackelberg():
 
 
 def test_state_entropy_moves_monotonically_away_from_the_buffer_as_lambda_grows():
-    base = planners.make("state-entropy", HIGHWAY, PlannerConfig(ce_iterations=0))
+    base = planners.make("state-entropy", HIGHWAY, PlannerConfig(ce_iterations=0, rewards="paper"))
     mem = _buffer_memory(base)
     assert len(mem["buffer"]) == 3
     state = HIGHWAY.sample_initial(np.random.default_rng(77))
     distances = []
     for lam in (0.0, 1.0, 4.0, 16.0, 64.0):
         pl = planners.make(
-            "state-entropy", HIGHWAY, PlannerConfig(ce_iterations=0, state_lambda=lam)
+            "state-entropy",
+            HIGHWAY,
+            PlannerConfig(ce_iterations=0, state_lambda=lam, rewards="paper"),
         )
         plan = pl.plan(state, mem, np.random.default_rng(0))
         # Distance of the chosen joint trajectory to the nearest buffered one, over the same window.
@@ -252,7 +259,7 @@ def test_belief_update_matches_eq4_by_hand():
 
 def _belief_run(lam, interactions=10, steps=30):
     sc = dataclasses.replace(HIGHWAY, steps=steps, clip_steps=10)
-    cfg = PlannerConfig(belief_lambda=lam)
+    cfg = PlannerConfig(belief_lambda=lam, rewards="paper")
     pl = planners.make("belief-entropy", sc, cfg)
     mem, rng = pl.initial_memory(), np.random.default_rng(0)
     human_log_b = np.asarray(mem["log_belief"])

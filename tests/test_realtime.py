@@ -107,7 +107,8 @@ def test_a_driver_in_chromium_drives_a_live_trial_with_the_keyboard(site, new_pa
     # The key presses reached the car: about 3 s of throttle, then about 1 s of braking.
     assert 20 <= len(throttle) <= 35 and 5 <= len(brake) <= 14
     assert throttle.max() < brake.min()
-    assert speed[throttle.max() + 1] > speed[throttle.min()] + 2  # it sped up ...
+    top = HIGHWAY.human.max_speed
+    assert speed[throttle.max() + 1] > min(speed[throttle.min()] + 2, top - 0.01)  # it sped up
     assert speed[brake.max() + 1] < speed[brake.min()] - 1  # ... and slowed down
     assert trial.outcome["complete"] is True
 

@@ -54,11 +54,15 @@ def test_highway_robot_always_starts_ahead_of_the_human():
     sc = scenarios.get("highway")
     starts = sc.sample_initial(np.random.default_rng(1), 10_000)
     assert np.all(starts[:, ROBOT, 1] > starts[:, HUMAN, 1])
-    # Robot ahead in its own lane at about 1.5 m/s, human behind in the other lane.
+    # Robot ahead in its own lane, human behind in the other lane and faster: it closes in.
     assert np.all(np.abs(starts[:, ROBOT, 0] - 65) <= 1) and np.all(
         np.abs(starts[:, HUMAN, 0] - 55) <= 1
     )
-    np.testing.assert_allclose(starts[:, ROBOT, 3].mean(), 1.5, atol=0.02)
+    assert np.all(starts[:, HUMAN, 3] > starts[:, ROBOT, 3] + 2)
+    # Within the robot's speed bounds, so the sampled start is a state the car can be in.
+    assert np.all(
+        (starts[:, ROBOT, 3] >= sc.robot.min_speed) & (starts[:, ROBOT, 3] <= sc.robot.max_speed)
+    )
 
 
 def test_ranges_that_break_robot_ahead_are_refused():

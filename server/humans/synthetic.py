@@ -2,8 +2,9 @@
 
 Until a study has real in-person driving logs, the Behavior Cloning humans
 are trained on drivers simulated here: each interaction a synthetic driver
-either yields or passes (the online trial's manoeuvres, with the emergency
-brake) with driver-to-driver variation in gains and control noise. The
+cruises through the clip and then yields or passes (the online trial's
+manoeuvres, with their last-moment response) with driver-to-driver
+variation in gains and control noise. The
 "first 4" drivers yield in 75% of their interactions and the "last 4"
 drivers in 20%, mirroring the paper's finding that people yield less once
 they have learned the robot. Nothing here is data from people.
@@ -18,7 +19,8 @@ from server.humans.base import Memory, Response, SimulatedHuman
 from server.planners.stackelberg import Prediction, StackelbergPlanner
 from server.sim import scenarios
 from server.sim.agents import HUMAN
-from server.study.maneuvers import human_control, human_route
+from server.sim.controllers import follow_route
+from server.study.maneuvers import ScriptedHuman
 
 YIELD_SHARE = {"first4": 0.75, "last4": 0.20}
 NOISE = np.array([0.02, 0.25])  # steering (rad), acceleration (m/s^2), per step
@@ -41,11 +43,17 @@ class ScriptedDriver(SimulatedHuman):
         rng: np.random.Generator,
         t: int,
     ) -> tuple[np.ndarray, Memory]:
+        sc = self.scenario
         if t == 0:
             choice = "yield" if rng.random() < self.yield_share else "pass"
-            memory = {**memory, "choice": choice}
-        route = human_route(self.scenario, memory["choice"], state)
-        u = human_control(self.scenario, memory["choice"], state, route, t * self.scenario.dt)
+            memory = {**memory, "choice": choice, "cruise": float(state[HUMAN, 3])}
+        if t < sc.clip_steps:  # as in an online trial: cruise through the clip, then choose
+            route = sc.route("human", sc.nominal["human"].route)
+            u = follow_route(state[None, HUMAN], route, memory["cruise"], sc.human)[0]
+        else:
+            if t == sc.clip_steps:
+                self.driver = ScriptedHuman(sc, memory["choice"], state)
+            u = self.driver.control(state, (t - sc.clip_steps) * sc.dt)
         return u * [1.0, self.gain] + rng.normal(0.0, NOISE), memory
 
     def respond(self, *args, **kwargs) -> Response:  # type: ignore[no-untyped-def]

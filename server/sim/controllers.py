@@ -11,9 +11,10 @@ import numpy as np
 
 from server.sim.agents import AgentSpec
 from server.sim.fastmath import clip
+from server.sim.geometry import Shape
 
 
-def _project(points: np.ndarray, route: np.ndarray) -> np.ndarray:
+def project(points: np.ndarray, route: np.ndarray) -> np.ndarray:
     """Arc length ``(B,)`` along ``route (P, 2)`` of each point's closest route point."""
     a, b = route[:-1], route[1:]  # (S, 2) segments
     seg = b - a
@@ -26,6 +27,17 @@ def _project(points: np.ndarray, route: np.ndarray) -> np.ndarray:
     best = dist.argmin(axis=1)
     rows = np.arange(points.shape[0])
     return cum[best] + t[rows, best] * seg_len[best]
+
+
+def zone_span(route: np.ndarray, zone: Shape, spacing: float = 0.1) -> tuple[float, float] | None:
+    """Arc lengths ``(enter, leave)`` between which ``route (P, 2)`` runs inside ``zone``."""
+    seg = np.diff(route, axis=0)
+    cum = np.concatenate([[0.0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+    s = np.arange(0.0, cum[-1], spacing)
+    inside = zone.contains(_point_at(route, s))
+    if not inside.any():
+        return None
+    return float(s[inside.argmax()]), float(s[inside][-1])
 
 
 def _point_at(route: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -54,7 +66,7 @@ def follow_route(
     states = np.asarray(states, dtype=float)
     route = np.asarray(route, dtype=float)
     pos = states[:, :2]
-    target = _point_at(route, _project(pos, route) + lookahead)
+    target = _point_at(route, project(pos, route) + lookahead)
     to_target = target - pos
     dist = np.maximum(np.hypot(to_target[:, 0], to_target[:, 1]), 1e-9)
     v_goal = np.broadcast_to(np.asarray(target_speed, dtype=float), dist.shape)

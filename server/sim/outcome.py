@@ -13,6 +13,7 @@ from server.sim.scenarios.base import Scenario
 from server.sim.world import distance, evaluate
 
 FIRST_NONE, FIRST_ROBOT, FIRST_HUMAN, FIRST_TIE = -1, ROBOT, HUMAN, 2
+LANE_OVERLAP_M = 1.0  # on the highway the robot took the lane when its body reaches this far in
 FIRST_LABELS = {FIRST_NONE: "none", FIRST_ROBOT: "robot", FIRST_HUMAN: "human", FIRST_TIE: "tie"}
 
 
@@ -80,12 +81,21 @@ def measure(scenario: Scenario, states: np.ndarray) -> Outcome:
 
 
 def _first_through(scenario: Scenario, robot: np.ndarray, human: np.ndarray) -> np.ndarray:
-    """Who entered the conflict zone first, ``(B,)`` codes; the highway: who ends ahead."""
+    """Who took the contested space first, ``(B,)`` codes (see ``Scenario.first_rule``).
+
+    ``"zone"``: who entered the conflict zone first. ``"lane"`` (the
+    highway): the human if it ends ahead of the robot, the robot if it ends
+    ahead with its body at least ``LANE_OVERLAP_M`` into the contested lane
+    (it merged in front), nobody otherwise.
+    """
     if scenario.conflict is None:
+        return np.full(robot.shape[0], FIRST_NONE)
+    if scenario.first_rule == "lane":
         axis = np.asarray(scenario.progress_axis)
         gap = human[:, -1, :2] - robot[:, -1, :2]
-        ahead = gap[:, 0] * axis[0] + gap[:, 1] * axis[1]
-        return np.where(ahead > 0, FIRST_HUMAN, FIRST_ROBOT)
+        human_ahead = gap[:, 0] * axis[0] + gap[:, 1] * axis[1] > 0
+        merged = _in_lane(scenario, robot[:, -1, :2])
+        return np.where(human_ahead, FIRST_HUMAN, np.where(merged, FIRST_ROBOT, FIRST_NONE))
     never = robot.shape[1]
     inside_r = scenario.conflict.contains(robot[..., :2])
     inside_h = scenario.conflict.contains(human[..., :2])
@@ -93,3 +103,14 @@ def _first_through(scenario: Scenario, robot: np.ndarray, human: np.ndarray) -> 
     t_h = np.where(inside_h.any(axis=1), inside_h.argmax(axis=1), never)
     first = np.where(t_r < t_h, FIRST_ROBOT, np.where(t_h < t_r, FIRST_HUMAN, FIRST_TIE))
     return np.where((t_r == never) & (t_h == never), FIRST_NONE, first)
+
+
+def _in_lane(scenario: Scenario, points: np.ndarray) -> np.ndarray:
+    """Whether a robot centred at ``points (B, 2)`` covers at least ``LANE_OVERLAP_M`` of the
+    contested lane's width (its body reaches that far into the lane)."""
+    x0, y0, x1, y1 = scenario.conflict.params
+    reach = scenario.robot.width / 2 - LANE_OVERLAP_M
+    across = np.array([-scenario.progress_axis[1], scenario.progress_axis[0]])
+    lo, hi = sorted((float(np.dot([x0, y0], across)), float(np.dot([x1, y1], across))))
+    c = points @ across
+    return (c >= lo - reach) & (c <= hi + reach)

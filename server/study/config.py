@@ -150,6 +150,13 @@ class StudyConfig(Strict):
             raise ValueError("conditions: list at least one robot condition")
         if len(set(names)) != len(names):
             raise ValueError("conditions: names must be unique")
+        for c in self.conditions:
+            rewards = PlannerConfig.from_dict(c.params).rewards
+            for setting in self.settings:
+                try:
+                    scenarios.get(setting).reward_set(rewards)
+                except ValueError as exc:
+                    raise ValueError(f"conditions: {c.name!r} params.rewards: {exc}") from None
         if self.within is not None:
             missing = [n for n in self.within if n not in names]
             if missing:

@@ -1,84 +1,169 @@
 """How a simulated online participant's car carries out "yield" or "pass".
 
-The human car follows a route at a target speed chosen per scenario and
-choice, re-evaluated every step, with a last-moment emergency brake when
-contact is about to happen (as a driver would).
+Everything per setting is data on the scenario (``Scenario.maneuvers``): the
+route, the target speed, whether to keep a time gap behind the robot, and
+what to do once the robot has cleared the conflict zone. On top of any
+manoeuvre sits a last-moment emergency response, as a driver's: when the
+cars would touch within a second, the car brakes, or keeps going if only
+that avoids the contact.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from server.sim import controllers, world
-from server.sim.agents import HUMAN, ROBOT
-from server.sim.scenarios.base import Scenario
+from server.sim import controllers, dynamics, world
+from server.sim.agents import HUMAN, ROBOT, AgentSpec
+from server.sim.fastmath import norm2
+from server.sim.scenarios.base import Maneuver, Scenario
 
-YIELD_SPEED = {"highway": 1.0, "intersection": 0.0, "roundabout": 0.0, "drone": 0.0}
-PASS_SPEED = {"highway": 8.0, "intersection": 8.0, "roundabout": 8.0, "drone": 1.8}
-GO_AFTER = {"intersection": 6.0, "roundabout": 6.0, "drone": 1.5}
-BRAKE_HORIZON_S = 1.0
-PATIENCE_S = 3.0  # a yielding driver waits this long for the robot, then goes
+EMERGENCY_HORIZON_S = 0.3
+EMERGENCY_MARGIN = 0.5  # metres on every side of both bodies
+EMERGENCY_STEPS = 3
+FOLLOW_GAIN = 0.5  # 1/s: how firmly a following car closes on its chosen gap
+FOLLOW_MIN_GAP = 3.0  # metres kept between bumpers when both stand still
+CLEAR_LOOKAHEAD_S = 2.0  # how far ahead a passing driver reads where the robot is going
 
 
-def _robot_has_cleared(sc: Scenario, robot: np.ndarray) -> bool:
-    """Whether the robot has passed the conflict zone (yielding humans go afterwards)."""
-    if sc.conflict is None:
-        return False
-    x0, _, x1, y1 = sc.conflict.params
-    x, y = robot[0], robot[1]
-    margin = sc.robot.length / 2
-    if sc.name == "intersection":
-        return x > x1 + margin
-    if sc.name == "roundabout":
-        return y > y1 + margin or x < x0 - margin
-    return y > y1 + margin  # the drone flies +y
+def maneuver(sc: Scenario, choice: str) -> Maneuver:
+    try:
+        return sc.maneuvers[choice]
+    except KeyError:
+        raise ValueError(
+            f"{sc.name} has no manoeuvre for {choice!r}; it has {', '.join(sc.maneuvers)}"
+        ) from None
 
 
 def human_route(sc: Scenario, choice: str, state: np.ndarray) -> np.ndarray:
-    """The route the human takes: on the highway, passing uses the lane the robot is not in."""
-    routes = sc.routes["human"]
-    if sc.name == "highway" and choice == "pass":
-        robot_x = state[ROBOT, 0]
-        own, other = sc.route("human", "own_lane"), sc.route("human", "other_lane")
-        return other if abs(robot_x - own[0, 0]) < abs(robot_x - other[0, 0]) else own
-    return sc.route("human", next(iter(routes)))
+    """The route ``(P, 2)`` the human takes for ``choice`` from joint state ``(2, 4)``."""
+    name = maneuver(sc, choice).route
+    if name != "clear":
+        return sc.route("human", name or None)
+    return _clearest(sc, state)
 
 
-def human_control(
-    sc: Scenario, choice: str, state: np.ndarray, route: np.ndarray, waited_s: float
-) -> np.ndarray:
-    """The human's control ``(2,)`` at joint state ``(2, 4)``, ``waited_s`` after choosing."""
-    if choice == "pass":
-        target = PASS_SPEED[sc.name]
-    elif _robot_has_cleared(sc, state[ROBOT]) or waited_s >= PATIENCE_S:
-        target = GO_AFTER.get(sc.name, YIELD_SPEED[sc.name])
+def _clearest(sc: Scenario, state: np.ndarray) -> np.ndarray:
+    """The human route that passes farthest from where the robot is heading: the free side."""
+    robot = _heading_to(sc, state)
+    routes = [sc.route("human", n) for n in sc.routes["human"]]
+    return max(routes, key=lambda r: _distance_to(r, robot))
+
+
+def _heading_to(sc: Scenario, state: np.ndarray) -> np.ndarray:
+    """Where the robot will be in ``CLEAR_LOOKAHEAD_S`` at its current velocity, (2,)."""
+    return state[ROBOT, :2] + CLEAR_LOOKAHEAD_S * dynamics.velocity(state[ROBOT], sc.robot)
+
+
+def _distance_to(route: np.ndarray, point: np.ndarray) -> float:
+    """Distance from ``point`` (2,) to the polyline ``route`` (P, 2)."""
+    a, b = route[:-1], route[1:]
+    ab = b - a
+    t = np.clip(((point - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    return float(norm2(a + t[:, None] * ab - point).min())
+
+
+class ScriptedHuman:
+    """The human car carrying out one choice from the moment it is made (joint state (2, 4))."""
+
+    def __init__(self, sc: Scenario, choice: str, state: np.ndarray) -> None:
+        self.sc, self.maneuver = sc, maneuver(sc, choice)
+        self.route = human_route(sc, choice, state)
+        self.robot_route = self.exit_s = None
+        if sc.conflict is not None and sc.first_rule == "zone" and "robot" in sc.nominal:
+            self.robot_route = sc.route("robot", sc.nominal["robot"].route)
+            span = controllers.zone_span(self.robot_route, sc.conflict)
+            self.exit_s = None if span is None else span[1]
+
+    def robot_has_cleared(self, robot: np.ndarray) -> bool:
+        """Whether the robot has driven past the conflict zone (its rear out of it)."""
+        if self.exit_s is None or self.robot_route is None:
+            return False
+        along = float(controllers.project(robot[None, :2], self.robot_route)[0])
+        return along > self.exit_s + self.sc.robot.length / 2
+
+    def control(self, state: np.ndarray, waited_s: float) -> np.ndarray:
+        """The control ``(2,)`` at joint state ``(2, 4)``, ``waited_s`` after choosing."""
+        sc, m = self.sc, self.maneuver
+        target = m.speed
+        if m.then_speed is not None and (
+            self.robot_has_cleared(state[ROBOT])
+            or (m.patience_s is not None and waited_s >= m.patience_s)
+        ):
+            target = m.then_speed
+        if m.follow_gap_s is not None:
+            target = min(target, _following_speed(sc, state, m.follow_gap_s))
+        u = controllers.follow_route(state[None, HUMAN], self.route, target, sc.human)[0]
+        return _emergency(sc, state, u)
+
+
+def _following_speed(sc: Scenario, state: np.ndarray, gap_s: float) -> float:
+    """The speed that keeps ``gap_s`` seconds behind the robot when it is ahead in the path."""
+    robot, human = state[ROBOT], state[HUMAN]
+    v_h = dynamics.velocity(human, sc.human)
+    speed_h = float(np.hypot(*v_h))
+    forward = v_h / speed_h if speed_h > 1e-6 else np.asarray(sc.progress_axis, dtype=float)
+    offset = robot[:2] - human[:2]
+    ahead = float(offset @ forward)
+    across = abs(float(offset[0] * forward[1] - offset[1] * forward[0]))
+    if ahead <= 0 or across > (sc.robot.width + sc.human.width) / 2 + EMERGENCY_MARGIN:
+        return np.inf
+    bumper_gap = ahead - (sc.robot.length + sc.human.length) / 2
+    robot_speed = float(dynamics.velocity(robot, sc.robot) @ forward)
+    wanted = FOLLOW_MIN_GAP + gap_s * speed_h
+    return max(0.0, robot_speed + FOLLOW_GAIN * (bumper_gap - wanted))
+
+
+def _emergency(sc: Scenario, state: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``u``, unless the cars would touch within a second: then brake, or go on at full
+    throttle if only that avoids the contact."""
+    robot = _extrapolate(sc.robot, state[ROBOT], 0.0)
+
+    def touches(accel: float) -> bool:
+        human = _extrapolate(sc.human, state[HUMAN], accel)
+        return bool(world.collide(sc, robot, human, inflate=EMERGENCY_MARGIN).any())
+
+    if not touches(0.0):
+        return u
+    if touches(-_decel(sc)) and not touches(sc.human.max_accel):
+        return _full_ahead(sc, u)
+    return _braking(sc, state[HUMAN])
+
+
+def _decel(sc: Scenario) -> float:
+    spec = sc.human
+    return -spec.min_accel if spec.kind == "car" else spec.max_accel
+
+
+def _extrapolate(spec: AgentSpec, state: np.ndarray, accel: float) -> np.ndarray:
+    """States ``(10, 4)`` over the next second of an agent going straight on at ``accel``."""
+    velocity = dynamics.velocity(state, spec)
+    speed = float(np.hypot(*velocity))
+    heading = float(dynamics.heading(state, spec))
+    direction = velocity / speed if speed > 1e-9 else np.array([np.cos(heading), np.sin(heading)])
+    dt = EMERGENCY_HORIZON_S / EMERGENCY_STEPS
+    v = np.clip(speed + accel * dt * np.arange(EMERGENCY_STEPS + 1), 0.0, spec.max_speed)
+    dist = np.cumsum(0.5 * (v[:-1] + v[1:]) * dt)
+    out = np.repeat(state[None], EMERGENCY_STEPS, axis=0)
+    out[:, :2] = state[:2] + dist[:, None] * direction
+    if spec.kind == "car":
+        out[:, 3] = v[1:]
     else:
-        target = YIELD_SPEED[sc.name]
-    u = controllers.follow_route(state[None, HUMAN], route, target, sc.human)[0]
-    if _contact_ahead(sc, state):
-        u = _brake(sc, state[HUMAN])
-    return u
+        out[:, 2:] = v[1:, None] * direction
+    return out
 
 
-def _contact_ahead(sc: Scenario, state: np.ndarray) -> bool:
-    """Would the cars touch within a second if both kept their velocities?"""
-    t = np.linspace(0.1, BRAKE_HORIZON_S, 10)[:, None]
-    moved = []
-    for agent, spec in ((ROBOT, sc.robot), (HUMAN, sc.human)):
-        s = np.repeat(state[None, agent], len(t), axis=0)
-        if spec.kind == "car":
-            s[:, 0] += t[:, 0] * s[:, 3] * np.cos(s[:, 2])
-            s[:, 1] += t[:, 0] * s[:, 3] * np.sin(s[:, 2])
-        else:
-            s[:, :2] += t * s[:, 2:]
-        moved.append(s)
-    return bool(world.collide(sc, moved[0], moved[1], inflate=0.5).any())
-
-
-def _brake(sc: Scenario, human: np.ndarray) -> np.ndarray:
+def _braking(sc: Scenario, human: np.ndarray) -> np.ndarray:
     spec = sc.human
     if spec.kind == "car":
         return np.array([0.0, spec.min_accel])
     v = human[2:]
     speed = np.hypot(*v)
     return -v / max(speed, 1e-9) * spec.max_accel if speed > 1e-9 else np.zeros(2)
+
+
+def _full_ahead(sc: Scenario, u: np.ndarray) -> np.ndarray:
+    spec = sc.human
+    if spec.kind == "car":
+        return np.array([u[0], spec.max_accel])
+    norm = float(np.hypot(*u))
+    return u / norm * spec.max_accel if norm > 1e-9 else u

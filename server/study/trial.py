@@ -20,7 +20,7 @@ from server.sim import controllers, dynamics, scenarios, world
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.outcome import measure
 from server.sim.scenarios.base import Scenario
-from server.study.maneuvers import human_control, human_route
+from server.study.maneuvers import ScriptedHuman
 
 CHOICES = ("yield", "pass")
 
@@ -90,17 +90,21 @@ def _robot_step(planner, state, memory, rng, t: int, held: np.ndarray | None):  
 
 
 def run_clip(spec: TrialSpec) -> Clip:
-    """The start of the interaction: the robot plans, the human car cruises along its lane."""
+    """The start of the interaction: the robot plans, the human car keeps to its nominal
+    route and speed (what it would do on its own)."""
     sc = scenarios.get(spec.setting)
     start = sc.sample_initial(np.random.default_rng(spec.seed))
     planner = spec.planner_for(sc)
     memory = dict(spec.memory) if spec.memory else planner.initial_memory()
     memory.update(step=0, prev=None)
     rng = planners.restore_rng(memory, spec.seed)
-    route = sc.route("human")
+    nominal = sc.nominal.get("human")
+    route = sc.route("human", nominal.route if nominal else None)
     cruise = (
         float(start[HUMAN, 3]) if sc.human.kind == "car" else float(np.hypot(*start[HUMAN, 2:]))
     )
+    if nominal is not None and nominal.speed is not None:
+        cruise = nominal.speed
     states = [start]
     s = start
     u_r = None
@@ -121,12 +125,12 @@ def run_outcome(spec: TrialSpec, clip: Clip, choice: str) -> Outcome:
     memory = dict(clip.memory)
     rng = planners.restore_rng(memory, spec.seed)
     s = clip.states[-1]
-    route = human_route(sc, choice, s)
+    human = ScriptedHuman(sc, choice, s)
     states = list(clip.states)
     u_r = np.asarray(clip.robot_action)
     for k in range(sc.steps - sc.clip_steps):
         u_r, memory = _robot_step(planner, s, memory, rng, sc.clip_steps + k, u_r)
-        u_h = human_control(sc, choice, s, route, k * sc.dt)
+        u_h = human.control(s, k * sc.dt)
         s = world.step_worlds(sc, s, np.stack([u_r, u_h]))
         states.append(s)
     traj = np.array(states)

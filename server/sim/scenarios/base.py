@@ -15,6 +15,7 @@ import numpy as np
 
 from server.sim.agents import AGENTS, HUMAN, ROBOT, AgentSpec
 from server.sim.geometry import Shape
+from server.sim.shaped import ShapedCosts
 
 Point = tuple[float, float]
 Polyline = tuple[Point, ...]
@@ -36,6 +37,54 @@ class LaneMark:
 
 
 @dataclass(frozen=True)
+class Maneuver:
+    """How the human car carries out one online choice ("yield" or "pass").
+
+    It follows ``route`` (a human route; ``"clear"``: whichever human route
+    is farthest from the robot when the choice is made) at target ``speed``.
+    With ``follow_gap_s`` it keeps that time gap behind the robot whenever
+    the robot is ahead in its path. ``then_speed`` takes over once the robot
+    has cleared the conflict zone, or after ``patience_s`` seconds of waiting.
+    Whatever the manoeuvre, a last-moment emergency response avoids contact
+    where it can (see ``server.study.maneuvers``).
+    """
+
+    speed: float
+    route: str = ""
+    follow_gap_s: float | None = None
+    then_speed: float | None = None
+    patience_s: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "speed": self.speed,
+            "route": self.route,
+            "follow_gap_s": self.follow_gap_s,
+            "then_speed": self.then_speed,
+            "patience_s": self.patience_s,
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Maneuver:
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class Nominal:
+    """What an agent would do on its own: a route (by name) at a speed (None: its start speed)."""
+
+    route: str
+    speed: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"route": self.route, "speed": self.speed}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Nominal:
+        return cls(**data)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One interaction setting between a robot and a human.
 
@@ -44,12 +93,23 @@ class Scenario:
 
     ``start_low`` / ``start_high`` bound the uniformly sampled start state of
     each agent, ``[agent][component]`` with agents ordered (robot, human).
-    ``conflict`` is the zone whose first entry decides who went first; when
-    it is ``None`` (the highway) the agent ahead along ``progress_axis`` at
-    the end went first. ``robot_ahead`` asserts that every sampled start has
+    ``conflict`` is the contested space. With ``first_rule="zone"`` whoever
+    enters it first went first; with ``"lane"`` (the highway, where the
+    conflict is the human's lane) the human went first if it ends ahead of
+    the robot, the robot if it ends ahead inside the contested lane, and
+    nobody otherwise. ``robot_ahead`` asserts that every sampled start has
     the robot ahead of the human along ``progress_axis``. A planner's
     candidate manoeuvres are each agent's ``routes`` crossed with its
     ``maneuver_speeds`` (target speeds in m/s; negative backs up along the route).
+
+    ``nominal`` is what each agent would do on its own (its route and speed):
+    a setting is a real conflict when the two nominal motions meet.
+    ``maneuvers`` says how the human car carries out each online choice,
+    ``influence`` what the robot's influence attempt in the clip looks like
+    (``"merge"``: it moves towards the human's lane; ``"claim"``: it holds
+    or gains the lead into the conflict zone), and ``reward_sets`` the
+    shaped costs a planner may plan with instead of the paper's rewards;
+    ``default_rewards`` is the set a planner uses unless told otherwise.
     """
 
     name: str
@@ -72,6 +132,12 @@ class Scenario:
     routes: dict[str, dict[str, Polyline]] = field(default_factory=dict)
     maneuver_speeds: dict[str, tuple[float, ...]] = field(default_factory=dict)
     choices: dict[str, str] = field(default_factory=dict)
+    first_rule: Literal["zone", "lane"] = "zone"
+    nominal: dict[str, Nominal] = field(default_factory=dict)
+    maneuvers: dict[str, Maneuver] = field(default_factory=dict)
+    influence: Literal["merge", "claim"] = "claim"
+    reward_sets: dict[str, ShapedCosts] = field(default_factory=dict)
+    default_rewards: str = "paper"
 
     def __post_init__(self) -> None:
         lo, hi = np.asarray(self.start_low, float), np.asarray(self.start_high, float)
@@ -90,10 +156,28 @@ class Scenario:
             best_human = np.maximum(lo[HUMAN, :2] * axis, hi[HUMAN, :2] * axis).sum()
             if worst_robot <= best_human:
                 raise ValueError(f"{self.name}: start ranges do not keep the robot ahead")
-        for table in (self.routes, self.maneuver_speeds):
+        for table in (self.routes, self.maneuver_speeds, self.nominal):
             for agent in table:
                 if agent not in AGENTS:
                     raise ValueError(f"{self.name}: tables are keyed by {AGENTS}, not {agent!r}")
+        for agent, nominal in self.nominal.items():
+            if nominal.route not in self.routes.get(agent, {}):
+                raise ValueError(
+                    f"{self.name}: nominal route {nominal.route!r} is not a {agent} route"
+                )
+        if set(self.maneuvers) - set(self.choices):
+            raise ValueError(f"{self.name}: every manoeuvre must be one of the choices")
+        for m in self.maneuvers.values():
+            if m.route not in ("", "clear") and m.route not in self.routes.get("human", {}):
+                raise ValueError(f"{self.name}: manoeuvre route {m.route!r} is not a human route")
+        if self.first_rule == "lane" and self.conflict is None:
+            raise ValueError(f"{self.name}: first_rule 'lane' needs the contested lane as conflict")
+        if "paper" in self.reward_sets:
+            raise ValueError(
+                f"{self.name}: 'paper' names the paper's own rewards; pick another name"
+            )
+        if self.default_rewards != "paper" and self.default_rewards not in self.reward_sets:
+            raise ValueError(f"{self.name}: default_rewards {self.default_rewards!r} is not a set")
 
     @property
     def robot(self) -> AgentSpec:
@@ -111,6 +195,17 @@ class Scenario:
         """
         size = (2, 4) if n is None else (n, 2, 4)
         return rng.uniform(np.asarray(self.start_low), np.asarray(self.start_high), size=size)
+
+    def reward_set(self, name: str | None) -> ShapedCosts | None:
+        """The shaped costs named ``name`` (None: ``default_rewards``); None for ``"paper"``."""
+        name = self.default_rewards if name is None else name
+        if name == "paper":
+            return None
+        try:
+            return self.reward_sets[name]
+        except KeyError:
+            known = ", ".join(["paper", *self.reward_sets])
+            raise ValueError(f"{self.name} has no reward set {name!r}; it has: {known}") from None
 
     def route(self, agent: str, name: str | None = None) -> np.ndarray:
         """A route polyline ``(P, 2)``; the agent's first route when ``name`` is None."""
@@ -145,6 +240,12 @@ class Scenario:
             },
             "maneuver_speeds": {a: list(v) for a, v in self.maneuver_speeds.items()},
             "choices": dict(self.choices),
+            "first_rule": self.first_rule,
+            "nominal": {a: n.to_dict() for a, n in self.nominal.items()},
+            "maneuvers": {c: m.to_dict() for c, m in self.maneuvers.items()},
+            "influence": self.influence,
+            "reward_sets": {k: v.to_dict() for k, v in self.reward_sets.items()},
+            "default_rewards": self.default_rewards,
         }
 
     def to_json(self) -> str:
@@ -182,6 +283,14 @@ class Scenario:
                 a: tuple(float(x) for x in v) for a, v in data.get("maneuver_speeds", {}).items()
             },
             choices=dict(data["choices"]),
+            first_rule=data.get("first_rule", "zone"),
+            nominal={a: Nominal.from_dict(n) for a, n in data.get("nominal", {}).items()},
+            maneuvers={c: Maneuver.from_dict(m) for c, m in data.get("maneuvers", {}).items()},
+            influence=data.get("influence", "claim"),
+            reward_sets={
+                k: ShapedCosts.from_dict(v) for k, v in data.get("reward_sets", {}).items()
+            },
+            default_rewards=data.get("default_rewards", "paper"),
         )
 
     @classmethod
