@@ -307,6 +307,34 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_audit(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from server import planners
+    from server.sim import scenarios
+    from server.study.audit import AIMS, audit
+
+    settings = [args.setting] if args.setting else scenarios.names()
+    names = planners.names() if args.planner == "all" else [args.planner]
+    for name in names:
+        if name not in planners.names():
+            raise ValueError(f"unknown planner {name!r}; choose from {', '.join(planners.names())}")
+    params = {} if args.rewards is None else {"rewards": args.rewards}
+    total = len(settings) * len(names) * args.seeds
+    with tqdm(total=total, unit="start", desc="auditing", disable=args.json or args.quiet) as bar:
+        rows = audit(settings, names, args.seeds, params, args.processes, bar.update)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    keys = list(AIMS)
+    print(f"{'setting':<13}{'planner':<15}" + "".join(f"{k:>20}" for k in keys))
+    for row in rows:
+        cells = "".join(f"{row[k]:>20.3f}" for k in keys)
+        print(f"{row['setting']:<13}{row['planner']:<15}{cells}")
+    print("aims: " + ", ".join(f"{k} {op} {v}" for k, (op, v) in AIMS.items()))
+    return 0
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.target == "sim":
         from bench.sim import run
@@ -475,6 +503,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
     scen.set_defaults(func=_cmd_scenarios)
 
+    aud = sub.add_parser(
+        "audit", help="is each setting a real interaction? conflict, reactions, who went first"
+    )
+    aud.add_argument("--setting", help="one setting (default: every registered one)")
+    aud.add_argument(
+        "--planner", default="stackelberg", help="a planner, or all (default stackelberg)"
+    )
+    aud.add_argument(
+        "--seeds", type=int, default=200, help="seeded starts per setting (default 200)"
+    )
+    aud.add_argument(
+        "--rewards", help="plan with this reward set: paper, authors (default: each setting's own)"
+    )
+    aud.add_argument("--processes", type=int, help="worker processes (default: every core)")
+    aud.add_argument("--json", action="store_true", help="print one JSON object per row")
+    aud.add_argument("--quiet", action="store_true", help="no progress bar")
+    aud.set_defaults(func=_cmd_audit)
+
     bench = sub.add_parser(
         "bench", help="run a benchmark against its baseline, measured in the same run"
     )
@@ -510,7 +556,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:
         from server.store.errors import StoreError
 
-        if isinstance(exc, StoreError | ValueError | FileNotFoundError):
+        if isinstance(exc, StoreError | ValueError | KeyError | FileNotFoundError):
             print(f"error: {exc}", file=sys.stderr)
             return 2
         raise
