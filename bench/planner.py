@@ -1,12 +1,18 @@
 """``influence bench planner``: our Stackelberg solve against the nested-SLSQP reference.
 
-Per scenario, both planners plan from the same sampled states in the same
-run. Times are per plan (ours: the median over repeats from a fresh memory).
-Plans are compared by one common evaluator: the robot's exact objective
-(eq. 1 with the paper's indicator rewards, plus the planners' shared
-off-road penalty) against the human's best response over a dense set of
-manoeuvres (routes x 17 target speeds, no reaction delay) and constant
-controls (a 5 x 5 grid of steering or lateral and longitudinal accelerations).
+Per scenario, both planners plan from the same states in the same run: the
+state at the end of a trial's clip (the choice point), where by design the
+conflict lies within the planning look-ahead; ``interacting`` is the share
+of those states in which the robot's plan changes the human's best response
+(from what it would do with the robot out of the way). Both plan with the
+paper's rewards. Times are per plan (ours: the median over repeats from a
+fresh memory).
+Plans are compared by one common evaluator in the model both planners solve:
+the robot's objective (eq. 1 with the paper's indicator rewards, contact
+with the planners' safety margin, plus their shared off-road penalty)
+against the human's best response, after the planners' reaction time, over
+a dense set of manoeuvres (routes x 17 target speeds) and constant controls
+(a 5 x 5 grid of steering or lateral and longitudinal accelerations).
 """
 
 from __future__ import annotations
@@ -19,12 +25,14 @@ from tqdm import tqdm
 
 from server import planners
 from server.planners.candidates import ManeuverTables, generate
+from server.planners.config import PlannerConfig
 from server.planners.reference import ReferencePlanner
 from server.planners.stackelberg import StackelbergPlanner, _control_bounds
 from server.sim import dynamics, scenarios
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.rollout import score_pairs
 from server.sim.world import on_road
+from server.study.trial import TrialSpec, run_clip
 
 
 class CommonEvaluator:
@@ -39,17 +47,30 @@ class CommonEvaluator:
         g0, g1 = np.linspace(lo[0], hi[0], 5), np.linspace(lo[1], hi[1], 5)
         self.constant = np.stack(np.meshgrid(g0, g1, indexing="ij"), -1).reshape(-1, 1, 2)
 
-    def __call__(self, state: np.ndarray, actions: np.ndarray) -> float:
+    def response(self, state: np.ndarray, actions: np.ndarray) -> tuple[int, Any, np.ndarray]:
+        """The human's best response (index, pair scores, robot states) to robot actions."""
         pl = self.planner
         h = pl.config.horizon
-        _, human = generate(pl.model, self.tables, state, h, 0)
-        human_u = np.concatenate([human.controls, np.repeat(self.constant, h, axis=1)])
+        _, human = generate(pl.model, self.tables, state, h, pl.human_delay)
+        constant = np.repeat(self.constant, h, axis=1)
+        constant[:, : pl.human_delay] = 0.0  # it keeps its course for its reaction time
+        human_u = np.concatenate([human.controls, constant])
         xr = dynamics.rollout(state[ROBOT], actions[None], pl.model.dt, pl.model.robot)
         xh = dynamics.rollout(state[HUMAN], human_u, pl.model.dt, pl.model.human)
-        pr = score_pairs(pl.model, xr, xh)
-        m = int(pr.human_return[0].argmax())
+        pr = score_pairs(pl.model, xr, xh, pl.config.collision_margin)
+        return int(pr.human_return[0].argmax()), pr, xr
+
+    def __call__(self, state: np.ndarray, actions: np.ndarray) -> float:
+        pl = self.planner
+        m, pr, xr = self.response(state, actions)
         off = (~on_road(pl.model, xr[0, 1:])).sum()
         return float(pr.robot_return[0, m]) - pl.config.robot_off_road_penalty * float(off)
+
+    def interacting(self, state: np.ndarray, actions: np.ndarray) -> bool:
+        """Whether the plan changes the human's best response from its response to no robot."""
+        away = np.array(state, dtype=float)
+        away[ROBOT, :2] = -1000.0  # the robot parked far off the map
+        return self.response(state, actions)[0] != self.response(away, actions)[0]
 
 
 def run(
@@ -58,11 +79,14 @@ def run(
     results = []
     for name in scenarios.names():
         sc = scenarios.get(name)
-        ours = planners.make("stackelberg", sc)
+        ours = planners.make("stackelberg", sc, PlannerConfig(rewards="paper"))
         reference = ReferencePlanner(ours)
         evaluate = CommonEvaluator(ours)
-        starts = sc.sample_initial(np.random.default_rng(seed), states)
-        ours_ms, ref_ms, wins, gaps = [], [], 0, []
+        starts = [
+            run_clip(TrialSpec(name, "stackelberg", {}, seed * 10_000 + i, None)).states[-1]
+            for i in range(states)
+        ]
+        ours_ms, ref_ms, wins, gaps, interacting = [], [], 0, [], 0
         for i in tqdm(range(states), desc=f"planner {name}", disable=not progress, leave=False):
             s = starts[i]
             times = []
@@ -78,11 +102,13 @@ def run(
             j_ours, j_ref = evaluate(s, plan.actions), evaluate(s, ref_actions)
             wins += j_ours >= j_ref
             gaps.append(j_ours - j_ref)
+            interacting += evaluate.interacting(s, plan.actions)
         om, rm = float(np.median(ours_ms)), float(np.median(ref_ms))
         results.append(
             {
                 "scenario": name,
                 "states": states,
+                "interacting": round(interacting / states, 3),
                 "ours_median_ms": round(om, 3),
                 "reference_median_ms": round(rm, 1),
                 "speedup": round(rm / om, 1),

@@ -7,9 +7,9 @@ finite-difference gradients, a cold start at zero controls, a horizon of a
 few decision steps and a few iterations. Gradient-based solvers need a
 smooth cost, so contact enters as a logistic function of the body separation
 (``smooth_width`` metres wide, centred on the planner's safety margin); the
-model, horizon and penalties are otherwise :class:`StackelbergPlanner`'s, so
-the two can be compared on time and, by one common evaluator, on the plans
-they find.
+model, horizon, penalties and the human's reaction time are otherwise
+:class:`StackelbergPlanner`'s, so the two can be compared on time and, by one
+common evaluator, on the plans they find.
 """
 
 from __future__ import annotations
@@ -78,16 +78,23 @@ class ReferencePlanner:
         off_r = float((~on_road(self.model, xr[0, 1:])).sum())
         return j_r - self.cfg.robot_off_road_penalty * off_r, j_h
 
+    def human_actions(self, z: np.ndarray) -> np.ndarray:
+        """The human's actions ``(H, 2)``: it keeps its course for the planner's reaction time
+        (``human_delay`` planning steps), then follows its decision vector."""
+        u = self.expand(z).copy()
+        u[: self.planner.human_delay] = 0.0
+        return u
+
     def best_response(self, state: np.ndarray, u_r: np.ndarray) -> np.ndarray:
         """The human's SLSQP best response ``(H, 2)`` to robot actions ``(H, 2)``."""
         res = minimize(
-            lambda z: -self._returns(state, u_r, self.expand(z))[1],
+            lambda z: -self._returns(state, u_r, self.human_actions(z))[1],
             np.zeros(2 * self.decisions),
             method="SLSQP",
             bounds=self._bounds_h,
             options={"maxiter": self.inner_iterations},
         )
-        return self.expand(res.x)
+        return self.human_actions(res.x)
 
     def plan(self, state: np.ndarray) -> np.ndarray:
         """Robot actions ``(H, 2)`` at the planner's step."""
