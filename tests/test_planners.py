@@ -15,6 +15,7 @@ from server.sim import dynamics, geometry, scenarios, world
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.outcome import measure
 from server.sim.rollout import score_pairs
+from server.sim.tracking import track
 
 HIGHWAY = scenarios.get("highway")
 # Most tests here are about eq. (1) with the paper's rewards (U1-U2); the highway plans with
@@ -362,3 +363,21 @@ def test_noisy_rational_follower_tends_to_the_best_response_as_beta_grows():
     )
     np.testing.assert_allclose(v_vague, j_r.mean(axis=1), rtol=1e-2, atol=1e-2)
     assert not np.allclose(v_vague, v_best)
+
+
+@pytest.mark.parametrize("name", ["highway", "intersection", "roundabout"])
+def test_both_cars_tracked_in_one_call_match_each_tracked_alone(name):
+    # The robot's speed limits differ from the human's: one call, bounds per manoeuvre.
+    sc = scenarios.get(name)
+    pl = planners.make("stackelberg", sc)
+    state = sc.sample_initial(np.random.default_rng(11))
+    robot, human = generate(pl.model, pl.tables, state, 10, pl.human_delay)
+    for agent, table, got in ((ROBOT, pl.tables.robot, robot), (HUMAN, pl.tables.human, human)):
+        speeds = np.repeat(table.speeds[:, None], 10, axis=1)
+        if agent == HUMAN:
+            speeds[:, : pl.human_delay] = state[HUMAN, 3]
+        u, x = track(
+            sc.agents[agent], state[agent], table.routes, table.route_idx, speeds, 10, pl.model.dt
+        )
+        np.testing.assert_array_equal(got.controls, u)
+        np.testing.assert_array_equal(got.states, x)

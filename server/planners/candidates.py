@@ -89,14 +89,25 @@ def generate(
     robot_speeds = np.repeat(robot_t.speeds[:, None], horizon, axis=1)
     human_speeds = np.repeat(human_t.speeds[:, None], horizon, axis=1)
     human_speeds[:, :human_delay] = _speed(state[HUMAN], model.human)
-    if model.robot == model.human:
+    joint = _joint_body(model.robot, model.human)
+    if joint is not None:
         routes, idx = tables.joint_routes, tables.joint_idx
         k = len(robot_t.route_idx)
         start = np.concatenate(
             [np.repeat(state[None, ROBOT], k, 0), np.repeat(state[None, HUMAN], len(idx) - k, 0)]
         )
         speeds = np.concatenate([robot_speeds, human_speeds])
-        u, x = track(model.robot, start, routes, idx, speeds, horizon, model.dt)
+        bounds = None
+        if model.robot != model.human:  # one body, two speed ranges: bounds per manoeuvre
+            n = len(idx) - k
+            lo = np.concatenate(
+                [np.full(k, model.robot.min_speed), np.full(n, model.human.min_speed)]
+            )
+            hi = np.concatenate(
+                [np.full(k, model.robot.max_speed), np.full(n, model.human.max_speed)]
+            )
+            bounds = (lo, hi)
+        u, x = track(joint, start, routes, idx, speeds, horizon, model.dt, speed_bounds=bounds)
         return Candidates(u[:k], x[:k], robot_t.labels), Candidates(u[k:], x[k:], human_t.labels)
     out = []
     for agent, table, speeds in ((ROBOT, robot_t, robot_speeds), (HUMAN, human_t, human_speeds)):
@@ -106,6 +117,24 @@ def generate(
         )  # fmt: skip
         out.append(Candidates(u, x, table.labels))
     return out[0], out[1]
+
+
+def _joint_body(robot: AgentSpec, human: AgentSpec) -> AgentSpec | None:
+    """A spec both agents can be tracked under in one call (cars alike but for their speed
+    limits, which then go per manoeuvre), or None."""
+    if robot == human:
+        return robot
+    if (
+        robot.kind == human.kind == "car"
+        and dataclasses.replace(robot, min_speed=human.min_speed, max_speed=human.max_speed)
+        == human
+    ):
+        return dataclasses.replace(
+            human,
+            min_speed=min(robot.min_speed, human.min_speed),
+            max_speed=max(robot.max_speed, human.max_speed),
+        )
+    return None
 
 
 def _speed(state: np.ndarray, spec: AgentSpec) -> float:

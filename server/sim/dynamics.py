@@ -36,7 +36,13 @@ def _clip_norm(vec: np.ndarray, limit: float) -> np.ndarray:
     return vec * scale[..., None]
 
 
-def bicycle_step(state: np.ndarray, control: np.ndarray, dt: float, spec: AgentSpec) -> np.ndarray:
+def bicycle_step(
+    state: np.ndarray,
+    control: np.ndarray,
+    dt: float,
+    spec: AgentSpec,
+    speed_bounds: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """One step of the kinematic bicycle model (CARLO's, centre of mass mid-body).
 
     Parameters
@@ -44,6 +50,9 @@ def bicycle_step(state: np.ndarray, control: np.ndarray, dt: float, spec: AgentS
     state : (..., 4) array of ``(x, y, heading, speed)``.
     control : (..., 2) array of ``(steering angle, acceleration)``; clipped.
     dt : step length in seconds.
+    speed_bounds : per-state ``(min, max)`` speeds ``(...)`` instead of the spec's, so that
+        cars of one body but different speed limits step in one call (each within
+        ``spec``'s range).
 
     Returns
     -------
@@ -65,7 +74,8 @@ def bicycle_step(state: np.ndarray, control: np.ndarray, dt: float, spec: AgentS
     tan_beta = 0.5 * np.tan(steer)
     beta = np.arctan(tan_beta)
     sin_beta = tan_beta / np.sqrt(1.0 + tan_beta * tan_beta)
-    new_speed = clip(speed + accel * dt, spec.min_speed, spec.max_speed)
+    lo, hi = (spec.min_speed, spec.max_speed) if speed_bounds is None else speed_bounds
+    new_speed = clip(speed + accel * dt, lo, hi)
     dist = (speed + new_speed) * (0.5 * dt)
     dpsi = dist * sin_beta * (1.0 / lr)
     half = 0.5 * dpsi

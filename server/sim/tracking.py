@@ -90,6 +90,7 @@ def track(
     dt: float,
     lookahead: float = 8.0,
     speed_gain: float = 2.0,
+    speed_bounds: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Roll out ``K`` route-tracking manoeuvres of one agent from one start state.
 
@@ -98,6 +99,9 @@ def track(
     start : (4,) the agent's current state, or (K, 4) one per manoeuvre.
     route_idx : (K,) route of each manoeuvre (index into ``routes``).
     speeds : (K,) target speed of each manoeuvre, or (K, horizon) speed profiles.
+    speed_bounds : (K,) minimum and maximum speeds of each manoeuvre's car, when cars of
+        one body but different speed limits are tracked together (see
+        ``dynamics.bicycle_step``).
 
     Returns
     -------
@@ -126,5 +130,8 @@ def track(
         else:
             desired = to / dist[:, None] * speeds[:, t, None]
             controls[:, t] = speed_gain * (desired - s[:, 2:])
-        states[:, t + 1] = dynamics.step(s, controls[:, t], dt, spec)
+        if speed_bounds is None:
+            states[:, t + 1] = dynamics.step(s, controls[:, t], dt, spec)
+        else:
+            states[:, t + 1] = dynamics.bicycle_step(s, controls[:, t], dt, spec, speed_bounds)
     return controls, states
