@@ -41,7 +41,7 @@ def test_each_shaped_term_by_hand():
     assert target.cost(own, other, spec, np.float64(d)) == pytest.approx(2.5 * 100 + 100**2)
 
 
-def test_pair_scores_use_the_shaped_costs_per_second_of_planning_step():
+def test_pair_scores_are_minus_the_shaped_costs_per_second_like_the_papers_rewards():
     costs = ShapedCosts(
         robot=AgentCosts(near_radius=10.0, near_weight=100.0),
         human=AgentCosts(near_radius=30.0, near_weight=1.0),
@@ -49,10 +49,10 @@ def test_pair_scores_use_the_shaped_costs_per_second_of_planning_step():
     )
     robot = np.array([[[55.0, 30.0, UP, 0.0]] * 3])  # (1, 3, 4): standing still
     human = np.array([[[55.0, 16.0, UP, 0.0], [55.0, 18.0, UP, 0.0], [55.0, 23.0, UP, 0.0]]])
-    pr = score_pairs(HIGHWAY, robot, human, costs=costs)  # dt 0.1
+    pr = score_pairs(HIGHWAY, robot, human, costs=costs)
     # Centre distances after each step: 12 m (outside the robot's 10 m), then 7 m (touching).
-    np.testing.assert_allclose(pr.robot_reward[0, 0], [0.0, -0.1 * 100 * 3])
-    np.testing.assert_allclose(pr.human_reward[0, 0], [-0.1 * 18, -0.1 * 23])
+    np.testing.assert_allclose(pr.robot_reward[0, 0], [0.0, -100 * 3])
+    np.testing.assert_allclose(pr.human_reward[0, 0], [-18.0, -23.0])
     assert pr.collision[0, 0].tolist() == [False, True]  # contact is found whatever the rewards
     paper = score_pairs(HIGHWAY, robot, human)
     np.testing.assert_allclose(paper.human_reward[0, 0], [0.0, -100.0])  # U2: still, then contact

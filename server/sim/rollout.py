@@ -88,7 +88,7 @@ def score_pairs(
     ev = evaluate(scenario, r, h, collision=None if sep is None else sep < inflate)
     r_r, r_h = ev.robot_reward, ev.human_reward
     if costs is not None:
-        r_r, r_h = costs.rewards(r, h, scenario.robot, scenario.human, scenario.dt)
+        r_r, r_h = costs.rewards(r, h, scenario.robot, scenario.human)
     return PairRollout(
         robot_states=robot,
         human_states=human,

@@ -10,8 +10,11 @@ reward set (``Scenario.reward_sets["authors"]``) that a planner may plan
 with (``PlannerConfig.rewards``); scores and outcomes always use the paper's
 exact rewards.
 
-Costs are per second (the authors stepped at 1 s), so a planning step of
-``dt`` seconds pays ``dt`` times the per-second cost. Velocity terms take the
+Costs are per second (the authors stepped at 1 s). Like the paper's rewards
+they enter a planner's objective as per-second rates summed over its
+planning steps, so both sets, and the planner's own penalties, share one
+scale. The near term is the agent's coordination (what a robot that
+coordinates pays for coming close); the rest is its task. Velocity terms take the
 velocity times ``speed_scale``: the authors' cars drove at 0.5-1.75 m/s, and
 scaling our speeds into their range keeps the balance between speed and
 distance that their weights were chosen for.
@@ -65,11 +68,17 @@ class AgentCosts:
             raise ValueError("shaped cost weights and radii must be >= 0")
 
     def cost(
-        self, own: np.ndarray, other: np.ndarray, spec: AgentSpec, distance: np.ndarray
+        self,
+        own: np.ndarray,
+        other: np.ndarray,
+        spec: AgentSpec,
+        distance: np.ndarray,
+        near: bool = True,
     ) -> np.ndarray:
-        """Per-second cost ``(...)`` of states ``own``, ``other`` ``(..., 4)`` (broadcast)."""
+        """Per-second cost ``(...)`` of states ``own``, ``other`` ``(..., 4)`` (broadcast);
+        ``near=False`` leaves out the near term (the task alone)."""
         total = np.zeros(distance.shape)
-        if self.near_weight:
+        if self.near_weight and near:
             gap = np.maximum(0.0, self.near_radius - distance)
             total = total + self.near_weight * (
                 gap if self.near_power == 1 else gap**self.near_power
@@ -101,18 +110,18 @@ class ShapedCosts:
     source: str
 
     def rewards(
-        self,
-        robot: np.ndarray,
-        human: np.ndarray,
-        robot_spec: AgentSpec,
-        human_spec: AgentSpec,
-        dt: float,
+        self, robot: np.ndarray, human: np.ndarray, robot_spec: AgentSpec, human_spec: AgentSpec
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Per-step rewards ``(r_R, r_H)``: minus the cost times ``dt``, for states ``(..., 4)``."""
+        """Per-step rewards ``(r_R, r_H)`` (minus the per-second costs) of states ``(..., 4)``."""
         d = norm2(human[..., :2] - robot[..., :2])
-        r_r = -dt * self.robot.cost(robot, human, robot_spec, d)
-        r_h = -dt * self.human.cost(human, robot, human_spec, d)
+        r_r = -self.robot.cost(robot, human, robot_spec, d)
+        r_h = -self.human.cost(human, robot, human_spec, d)
         return r_r, r_h
+
+    def robot_task(self, robot: np.ndarray, human: np.ndarray, robot_spec: AgentSpec) -> np.ndarray:
+        """The robot's per-step reward without its coordination (near) term, ``(...)``."""
+        d = norm2(human[..., :2] - robot[..., :2])
+        return -self.robot.cost(robot, human, robot_spec, d, near=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {"robot": self.robot.to_dict(), "human": self.human.to_dict(), "source": self.source}
