@@ -202,7 +202,10 @@ def rm_anova(
     centre = np.eye(k) - 1.0 / k
     dc = centre @ cov @ centre
     gg = float(np.trace(dc) ** 2 / ((k - 1) * np.trace(dc @ dc)))
-    hf = min(1.0, (n * (k - 1) * gg - 2) / ((k - 1) * (n - 1 - (k - 1) * gg)))
+    denominator = (k - 1) * (n - 1 - (k - 1) * gg)
+    # Huynh-Feldt is undefined with so few subjects that its denominator vanishes (two
+    # subjects, two levels); it is capped at 1 anyway, so 1 it is.
+    hf = 1.0 if denominator <= 0 else min(1.0, (n * (k - 1) * gg - 2) / denominator)
     # Mauchly's test on orthonormal contrasts (normalised Helmert).
     helmert = np.zeros((k, k - 1))
     for j in range(1, k):

@@ -130,3 +130,10 @@ def test_apa_strings_and_adjustment():
     assert apa(rm_anova(_dataset(3, 100, 4), "dv", "robot", "subject")).startswith("F(3, 297) = ")
     np.testing.assert_allclose(adjust([0.01, 0.04, 0.03], "holm"), [0.03, 0.06, 0.06])
     np.testing.assert_allclose(adjust([0.01, 0.5], "bonferroni"), [0.02, 1.0])
+
+
+def test_rm_anova_with_two_subjects_and_two_levels_has_huynh_feldt_one():
+    df = pd.DataFrame({"s": [1, 1, 2, 2], "c": ["a", "b", "a", "b"], "y": [1.0, 3.0, 2.0, 3.5]})
+    res = rm_anova(df, "y", "c", "s")
+    assert res.hf_epsilon == 1.0 and res.gg_epsilon == pytest.approx(1.0)
+    assert res.p_hf == pytest.approx(res.p)
