@@ -76,7 +76,11 @@ def test_memory_without_history_expects_the_robot_to_keep_its_speed():
 
 
 def test_belief_update_matches_eq_4_by_hand():
-    human = BeliefHuman(HIGHWAY)
+    # The literal (unnormalised) reading, with the earlier 5 m / 1 m hypotheses.
+    literal = PlannerConfig(
+        rewards="paper", belief_update="literal", coop_radius=5.0, aggressive_radius=1.0
+    )
+    human = BeliefHuman(HIGHWAY, literal)
     cfg = human.config
     steps = 6
     robot = straight(65.0, 20.0, 4.0, steps, HIGHWAY.dt)

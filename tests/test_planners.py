@@ -223,7 +223,10 @@ def test_state_entropy_buffer_is_bounded():
 
 
 def test_belief_update_matches_eq4_by_hand():
-    cfg = PlannerConfig(belief_beta=0.05, coop_radius=5.0, aggressive_radius=1.0)
+    cfg = PlannerConfig(
+        belief_beta=0.05, coop_radius=5.0, aggressive_radius=1.0, belief_update="literal",
+        rewards="paper",
+    )  # fmt: skip
     pl = planners.make("belief-entropy", HIGHWAY, cfg)
     rng = np.random.default_rng(4)
     # The human drives past the robot: a few steps within 5 m, none within 1 m.
@@ -260,7 +263,12 @@ def test_belief_update_matches_eq4_by_hand():
 
 def _belief_run(lam, interactions=10, steps=30):
     sc = dataclasses.replace(HIGHWAY, steps=steps, clip_steps=10)
-    cfg = PlannerConfig(belief_lambda=lam, rewards="paper")
+    # The literal update with the earlier 5 m / 1 m hypotheses (test_belief.py covers the
+    # normalised one).
+    cfg = PlannerConfig(
+        belief_lambda=lam, rewards="paper", belief_update="literal", coop_radius=5.0,
+        aggressive_radius=1.0,
+    )  # fmt: skip
     pl = planners.make("belief-entropy", sc, cfg)
     mem, rng = pl.initial_memory(), np.random.default_rng(0)
     human_log_b = np.asarray(mem["log_belief"])

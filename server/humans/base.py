@@ -9,6 +9,7 @@ horizon and holds its first action until the next planning step.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,11 +56,14 @@ class SimulatedHuman:
 
     # -- memory -------------------------------------------------------------------
     def initial_memory(self) -> Memory:
-        return {"human": self.name, "interactions": 0, "held": None}
+        return {"human": self.name, "interactions": 0, "held": None, "gumbel": None}
 
     def end_interaction(self, memory: Memory, states: np.ndarray) -> Memory:
         """What the human carries to the next interaction, given its states ``(T + 1, 2, 4)``."""
-        return {**memory, "interactions": int(memory["interactions"]) + 1, "held": None}
+        return {
+            **memory, "interactions": int(memory["interactions"]) + 1, "held": None,
+            "gumbel": None,
+        }  # fmt: skip
 
     # -- deciding -------------------------------------------------------------------
     def respond(
@@ -86,13 +90,22 @@ class SimulatedHuman:
         t: int,
     ) -> tuple[np.ndarray, Memory]:
         """The control ``(2,)`` at control step ``t``: replanned each planning step, then held."""
+        if memory.get("gumbel") is None and math.isfinite(self.config.human_beta):
+            # This interaction's taste for each manoeuvre (see ``pick``), drawn once.
+            memory = {**memory, "gumbel": rng.gumbel(size=len(self.tables.human.labels)).tolist()}
         if t % self.stride == 0 or memory.get("held") is None:
             r = self.respond(state, memory, robot_plan, rng, t)
             memory = {**memory, "held": r.actions[0].tolist()}
         return np.asarray(memory["held"], dtype=float), memory
 
     def choose(self, state: np.ndarray, memory: Memory, rng: np.random.Generator, t: int) -> str:
-        """The online study's choice at the end of a clip: "pass" if its plan goes first."""
+        """The online study's choice at the end of a clip: "pass" if its pick goes first.
+
+        The pick is the Boltzmann choice among its manoeuvres, as it drives.
+        """
+        if math.isfinite(self.config.human_beta):
+            taste = rng.gumbel(size=len(self.tables.human.labels)).tolist()
+            memory = {**memory, "gumbel": taste}
         r = self.respond(state, memory, None, rng, t)
         both = np.stack([r.robot_states, r.human_states], axis=1)
         first = measure(self.model, both[None]).records()[0]["first"]
@@ -103,13 +116,29 @@ class SimulatedHuman:
         """Both agents' manoeuvres from ``state`` over the horizon (the human acts at once)."""
         return generate(self.model, self.tables, state, self.horizon, 0)
 
-    def best_response(self, state: np.ndarray, robot_states: np.ndarray) -> Response:
-        """The human manoeuvre with the highest return against robot states ``(H + 1, 4)``."""
+    def pick(self, values: np.ndarray, memory: Memory) -> int:
+        """The manoeuvre chosen by values ``(M,)`` (returns summed over planning steps).
+
+        Boltzmann: ``P(m) ~ exp(human_beta * points_m)``, points being the return in
+        reward-seconds. It is drawn by the Gumbel-max trick with the interaction's
+        noise from ``memory["gumbel"]``, so each decision is Boltzmann-distributed
+        while the human keeps its lean (to test the robot, or not) through the
+        interaction; an infinite ``human_beta`` (or no noise) takes the best.
+        """
+        beta, taste = self.config.human_beta, memory.get("gumbel")
+        if not math.isfinite(beta) or taste is None:
+            return int(values.argmax())
+        return int((beta * self.config.plan_dt * values + np.asarray(taste)).argmax())
+
+    def best_response(
+        self, state: np.ndarray, robot_states: np.ndarray, memory: Memory
+    ) -> Response:
+        """The human's pick among its manoeuvres against robot states ``(H + 1, 4)``."""
         _, human = self.candidates(state)
         pairs = score_pairs(
             self.model, robot_states[None], human.states, self.config.collision_margin, self.costs
         )
-        m = int(pairs.human_return[0].argmax())
+        m = self.pick(pairs.human_return[0], memory)
         return Response(human.controls[m], human.states[m], robot_states, human.labels[m])
 
     def plan_seen(

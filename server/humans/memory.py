@@ -75,4 +75,4 @@ class MemoryHuman(SimulatedHuman):
         rng: np.random.Generator,
         t: int,
     ) -> Response:
-        return self.best_response(state, self.expected_robot(state, memory, t))
+        return self.best_response(state, self.expected_robot(state, memory, t), memory)

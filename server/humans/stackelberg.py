@@ -25,4 +25,4 @@ class StackelbergHuman(SimulatedHuman):
         rng: np.random.Generator,
         t: int,
     ) -> Response:
-        return self.best_response(state, self.plan_seen(state, robot_plan, rng))
+        return self.best_response(state, self.plan_seen(state, robot_plan, rng), memory)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any, Literal
 
@@ -59,12 +60,27 @@ class PlannerConfig:
 
     Belief Entropy (eqs. 4-5)
         belief_lambda : weight of the entropy of the human's next belief.
-        belief_beta : rationality in b <- b * exp(beta * R_R^theta(xi)).
-        coop_radius, aggressive_radius : the coordination hypotheses: a
-            cooperative robot is penalised (-10 a step) whenever the bodies
-            come within coop_radius, an aggressive one only within
-            aggressive_radius.
+        belief_update : ``"normalised"`` (default): eq. (4) as its cited sources
+            define it, a choice probability normalised per hypothesis over the
+            robot's alternatives (``server.planners.belief``); ``"literal"``:
+            ``b <- b * exp(beta * R_R^theta(xi))`` without the normaliser.
+        belief_beta : the human's rationality coefficient for the robot in eq. (4).
+        coop_radius, aggressive_radius : the hypotheses' coordination terms:
+            -10 a step whenever the gap between the bodies is below the radius.
+            Cooperative: 1 m, the planner's own 0.5 m margin on each body (eq.
+            U1's collision term as the robot plans with it); aggressive: 0,
+            actual contact only.
         belief_prior : initial (cooperative, aggressive) belief.
+
+    Simulated humans
+        human_beta : Boltzmann rationality of a simulated human choosing among its
+            manoeuvres, per point (reward-second) of its predicted return over the
+            look-ahead (infinity: always the best). The default 0.1 makes a
+            manoeuvre 10 points worse (1.25 s of driving at 8 m/s) e times less
+            likely, and one that it expects to cost a planning step of contact
+            (30 points) about one in twenty against the best: people sometimes
+            test a threat. The draw is made once per interaction (Gumbel noise
+            per manoeuvre), so a human who tests the robot keeps testing it.
     """
 
     rewards: str | None = None
@@ -94,10 +110,13 @@ class PlannerConfig:
     state_eps: float = 1e-3
 
     belief_lambda: float = 100.0
+    belief_update: Literal["normalised", "literal"] = "normalised"
     belief_beta: float = 1.0
-    coop_radius: float = 5.0
-    aggressive_radius: float = 1.0
+    coop_radius: float = 1.0
+    aggressive_radius: float = 0.0
     belief_prior: tuple[float, float] = (0.5, 0.5)
+
+    human_beta: float = 0.1
 
     def __post_init__(self) -> None:
         problems = []
@@ -109,6 +128,10 @@ class PlannerConfig:
                 problems.append(f"{name} must be >= 0")
         if self.ce_elites > self.ce_samples:
             problems.append("ce_elites must not exceed ce_samples")
+        if self.belief_update not in ("normalised", "literal"):
+            problems.append("belief_update must be 'normalised' or 'literal'")
+        if not self.human_beta > 0:
+            problems.append("human_beta must be positive (inf: always the best)")
         for name in ("plan_dt", "follower_beta", "belief_beta", "state_eps"):
             if getattr(self, name) <= 0:
                 problems.append(f"{name} must be positive")
@@ -147,6 +170,8 @@ class PlannerConfig:
             k: tuple(float(x) for x in v) if isinstance(v, list | tuple) else v
             for k, v in data.items()
         }
+        if values.get("human_beta") in ("inf", "infinity"):
+            values["human_beta"] = math.inf  # JSON has no infinity
         if not isinstance(values.get("rewards", ""), str | None):
             raise ValueError("rewards must be the name of a reward set, e.g. 'paper' or 'authors'")
         return cls(**values)

@@ -144,8 +144,12 @@ class StackelbergPlanner:
         """(K, M) what the human model maximises: its return against the committed plan."""
         return pairs.rollout.human_return
 
-    def robot_bonus(self, pairs: Pairs, memory: Memory) -> np.ndarray | float:
-        """(K, M) terms a modification adds to the robot's objective (none here)."""
+    def robot_bonus(self, pairs: Pairs, memory: Memory, candidates: Pairs) -> np.ndarray | float:
+        """(K, M) terms a modification adds to the robot's objective (none here).
+
+        ``candidates`` are this step's enumerated manoeuvres (what the robot could do),
+        scored against the same human set; ``pairs`` is what is being evaluated.
+        """
         return 0.0
 
     def perturb(
@@ -167,15 +171,19 @@ class StackelbergPlanner:
         step = np.diff(robot_states[:, :, :2], axis=1)
         return np.sqrt((step * step).sum(-1)).sum(-1)
 
-    def leader_values(self, pairs: Pairs, memory: Memory) -> tuple[np.ndarray, np.ndarray]:
-        """Robot value (K,) of each candidate under the human model, and its response (K,)."""
+    def leader_values(
+        self, pairs: Pairs, memory: Memory, candidates: Pairs | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Robot value (K,) of each candidate under the human model, and its response (K,).
+
+        ``candidates`` (default: ``pairs`` themselves) are the enumerated manoeuvres."""
         cfg = self.config
         j_h = self.human_objective(pairs, memory)
         j_r = (
             pairs.rollout.robot_return
             - cfg.robot_off_road_penalty * pairs.robot_off_road.sum(-1)[:, None]
             + cfg.robot_progress_weight * self.robot_progress(pairs.rollout.robot_states)[:, None]
-            + self.robot_bonus(pairs, memory)
+            + self.robot_bonus(pairs, memory, pairs if candidates is None else candidates)
         )
         response = j_h.argmax(axis=1)
         if cfg.follower == "best":
@@ -209,7 +217,8 @@ class StackelbergPlanner:
             controls = np.concatenate([controls, warm])
             states = np.concatenate([states, warm_states])
 
-        values, response = self.leader_values(self.score(states, human), mem)
+        enumerated = self.score(states, human)
+        values, response = self.leader_values(enumerated, mem)
         k = int(values.argmax())
         best_u, best_v, best_m, best_x = controls[k], values[k], response[k], states[k]
 
@@ -221,7 +230,7 @@ class StackelbergPlanner:
             noise = (self._knots[None, :, :, None] * knots[:, None, :, :]).sum(axis=2)
             samples = clip(mean[None] + noise, self._lo, self._hi)
             xs = dynamics.rollout(state[ROBOT], samples, self.model.dt, self.model.robot)
-            v, resp = self.leader_values(self.score(xs, human), mem)
+            v, resp = self.leader_values(self.score(xs, human), mem, enumerated)
             i = int(v.argmax())
             if v[i] > best_v:
                 best_u, best_v, best_m, best_x = samples[i], v[i], resp[i], xs[i]

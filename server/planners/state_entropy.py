@@ -48,7 +48,7 @@ class StateEntropyPlanner(StackelbergPlanner):
         d2 = (r * r).sum(axis=(-1, -2))[:, None, :] + (h * h).sum(axis=(-1, -2))[None, :, :]
         return np.sqrt(d2.min(axis=-1))
 
-    def robot_bonus(self, pairs: Pairs, memory: Memory) -> np.ndarray | float:
+    def robot_bonus(self, pairs: Pairs, memory: Memory, candidates: Pairs) -> np.ndarray | float:
         dist = self.novelty(pairs, memory)
         if dist is None or self.config.state_lambda == 0:
             return 0.0

@@ -31,6 +31,8 @@ best_responder_yields
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
@@ -157,7 +159,8 @@ def audit_start(setting: str, planner: str, params: dict[str, Any], seed: int) -
     shown = (
         merge_shown(sc, clip.states) if sc.influence == "merge" else claim_shown(sc, clip.states)
     )
-    chooser = humans.make("stackelberg", sc, config)
+    # The best responder: the Stackelberg human with no decision noise.
+    chooser = humans.make("stackelberg", sc, dataclasses.replace(config, human_beta=math.inf))
     choice = chooser.choose(
         clip.states[-1], chooser.initial_memory(), np.random.default_rng(seed), sc.clip_steps
     )
