@@ -432,3 +432,67 @@ def figure4(results: dict[str, Any], examples: Sequence[dict[str, Any]] = ()) ->
     )
     right = bars(results["progress_by_condition"], results["posthoc"], palette)
     return legend(palette) + f'<div class="row fig4">{left}<div>{right}</div></div>'
+
+
+def heatmap(
+    cells: Sequence[dict[str, Any]], x_key: str, y_key: str | None, value: str, title: str
+) -> str:
+    """A grid of parameter cells shaded by ``value`` (a share, 0..1), each labelled with it.
+
+    ``cells`` carry the parameters and the value; ``y_key`` None draws one row.
+    """
+    xs = sorted({c[x_key] for c in cells}, key=_order)
+    ys = sorted({c[y_key] for c in cells}, key=_order) if y_key else [None]
+    cw, ch, left, top = 64, 34, 90, 44
+    width, height = left + cw * len(xs) + 16, top + ch * len(ys) + 44
+    parts = [_text(left, 20, title, 13, weight="bold")]
+    for i, x in enumerate(xs):
+        parts.append(
+            _text(left + cw * i + cw / 2, top + ch * len(ys) + 16, f"{x}", anchor="middle")
+        )
+    parts.append(_text(left + cw * len(xs) / 2, height - 6, x_key, anchor="middle", fill=MUTED))
+    for j, y in enumerate(ys):
+        if y_key:
+            parts.append(_text(left - 8, top + ch * j + ch / 2 + 4, f"{y}", anchor="end"))
+    if y_key:
+        parts.append(_text(8, top - 8, y_key, fill=MUTED))
+    for c in cells:
+        i, j = xs.index(c[x_key]), ys.index(c[y_key] if y_key else None)
+        v = c[value]
+        shade = GRID if v is None else _blend(float(v))
+        label = "n/a" if v is None else f"{float(v):.2f}"
+        parts.append(
+            _tag(
+                "rect",
+                x=left + cw * i,
+                y=top + ch * j,
+                width=cw - 2,
+                height=ch - 2,
+                fill=shade,
+                class_="cell",
+                data_value=label,
+            )
+        )
+        ink = "#ffffff" if v is not None and float(v) > 0.6 else INK
+        parts.append(_text(left + cw * i + cw / 2 - 1, top + ch * j + ch / 2 + 4, label,
+                           anchor="middle", fill=ink))  # fmt: skip
+    body = "".join(parts)
+    return (
+        f'<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 {width} {height}" '
+        f'class="heatmap" role="img" aria-label="{escape(title)}">{body}</svg>'
+    )
+
+
+def _order(v: Any) -> tuple[int, float | str]:
+    """Numbers in order, infinity last, anything else after."""
+    try:
+        return (0, float(v))
+    except (TypeError, ValueError):
+        return (1, str(v))
+
+
+def _blend(v: float) -> str:
+    """White (0) to the paper's purple (1)."""
+    lo, hi = (255, 255, 255), (0x8E, 0x44, 0xAD)
+    r, g, b = (round(a + (b_ - a) * min(max(v, 0.0), 1.0)) for a, b_ in zip(lo, hi, strict=True))
+    return f"#{r:02x}{g:02x}{b:02x}"

@@ -40,17 +40,70 @@ def frame(records: list[Any]) -> pd.DataFrame:
     return pd.DataFrame(
         [
             {
+                "setting": x.setting,
                 "robot": x.robot,
                 "human": x.human,
                 "interaction": x.number,
                 "lane_progress_m": x.metrics["lane_progress_m"],
                 "lane_progress_px": x.metrics["lane_progress_px"],
+                "robot_reversed_s": x.metrics["robot_reversed_s"],
                 "collision": int(x.metrics["collision"]),
                 "first": x.metrics["first"],
             }
             for x in records
         ]
     )
+
+
+def _paired(first: Any, last: Any) -> dict[str, Any]:
+    """A paired t-test's fields, or the reason it cannot be run."""
+    try:
+        return {**_fields(stats.paired_t(first, last)), "note": None}
+    except ValueError as exc:
+        return {"note": str(exc)}
+
+
+def long_term(data: pd.DataFrame, interactions: int) -> list[dict[str, Any]]:
+    """Lane progress over the first vs the last ``k`` interactions of every pair (paired t).
+
+    Learning to pass the robot raises it: ``last_mean > first_mean`` is decay of influence.
+    """
+    k = min(BLOCK, interactions // 2)
+    if k < 2:
+        return []
+    rows = []
+    for (h, r), own in data.groupby(["human", "robot"], sort=False):
+        own = own.sort_values("interaction")
+        first, last = own.lane_progress_m.to_numpy()[:k], own.lane_progress_m.to_numpy()[-k:]
+        rows.append(
+            {
+                "human": h, "robot": r, "k": k, "first_mean": float(first.mean()),
+                "last_mean": float(last.mean()), **_paired(first, last),
+            }
+        )  # fmt: skip
+    return rows
+
+
+def reverse_time(data: pd.DataFrame, humans: list[str]) -> list[dict[str, Any]]:
+    """Per human: the robot's reverse time, Stackelberg vs Belief Entropy, matched by
+    interaction (paired t; the paper's section 6 claim is Stackelberg > Belief Entropy)."""
+    rows = []
+    for h in humans:
+        own = data[data.human == h]
+        by = {
+            r: g.sort_values("interaction").robot_reversed_s.to_numpy()
+            for r, g in own.groupby("robot")
+        }
+        if "stackelberg" not in by or "belief-entropy" not in by:
+            continue
+        s, b = by["stackelberg"], by["belief-entropy"]
+        rows.append(
+            {
+                "human": h, "stackelberg_mean": float(s.mean()),
+                "belief_entropy_mean": float(b.mean()), **_paired(s, b),
+            }
+        )  # fmt: skip
+    return rows
 
 
 def _se(values: pd.Series) -> float | None:
@@ -73,8 +126,9 @@ def summarize(
     seed: int,
     interactions: int,
     wall_s: float,
+    setting: str = "highway",
 ) -> dict[str, Any]:
-    pairs, anova, posthoc, long_term, verdicts = [], [], [], [], []
+    pairs, anova, posthoc, verdicts = [], [], [], []
     for h in humans:
         for r in robots:
             own = data[(data.human == h) & (data.robot == r)]
@@ -89,6 +143,7 @@ def summarize(
                     "lane_progress_px_se": _se(own.lane_progress_px),
                     "collisions": int(own.collision.sum()),
                     "human_first_share": float((own["first"] == "human").mean()),
+                    "robot_reversed_s_mean": float(own.robot_reversed_s.mean()),
                 }
             )
         of_h = data[data.human == h]
@@ -118,24 +173,6 @@ def summarize(
                         "significantly_lower": bool(lower and c.p_adj < 0.05),
                     }
                 )
-    k = min(BLOCK, interactions // 2)
-    for h in (h for h in humans if h in ADAPTIVE):
-        if "stackelberg" not in robots or k < 2:
-            break
-        own = data[(data.human == h) & (data.robot == "stackelberg")].sort_values("interaction")
-        first, last = own.lane_progress_m.to_numpy()[:k], own.lane_progress_m.to_numpy()[-k:]
-        row = {
-            "human": h,
-            "robot": "stackelberg",
-            "k": k,
-            "first_mean": float(first.mean()),
-            "last_mean": float(last.mean()),
-        }
-        try:
-            row.update(_fields(stats.paired_t(first, last)), note=None)
-        except ValueError as exc:
-            row["note"] = str(exc)
-        long_term.append(row)
     size = max(1, round(interactions / BLOCK))
     block = data.assign(block=(data.interaction - 1) // size)
     by_block = (
@@ -155,11 +192,13 @@ def summarize(
         for _, r in by_block.iterrows()
     ]
     return {
+        "setting": setting,
         "pairs": pairs,
         "anova": anova,
         "posthoc": posthoc,
         "belief_entropy": verdicts,
-        "long_term": long_term,
+        "long_term": long_term(data, interactions),
+        "reverse_time": reverse_time(data, humans) if setting == "drone" else [],
         "block": size,
         "progress_by_block": curves,
         "robots": robots,

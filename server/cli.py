@@ -219,13 +219,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from analysis import simulation
-    from server.humans.experiment import run_all
+    from server.humans.experiment import DEFAULT_HUMANS, DEFAULT_ROBOTS, run_all
 
-    robots = [r.strip() for r in args.robots.split(",") if r.strip()]
-    people = [h.strip() for h in args.humans.split(",") if h.strip()]
+    setting = args.setting
+    if setting not in DEFAULT_ROBOTS:
+        raise ValueError(f"--setting must be one of {', '.join(DEFAULT_ROBOTS)}")
+    robots = _names(args.robots) if args.robots else list(DEFAULT_ROBOTS[setting])
+    people = _names(args.humans) if args.humans else list(DEFAULT_HUMANS[setting])
     if not robots or not people:
         raise ValueError("name at least one robot (--robots) and one human (--humans)")
-    study = args.study or f"simulation-seed{args.seed}"
+    if args.sweep:
+        return _simulate_sweep(args)
+    study = args.study or f"simulation-{setting}-seed{args.seed}"
     if args.db:
         from sqlalchemy import select
 
@@ -239,10 +244,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     total = len(robots) * len(people) * args.interactions
     t0 = time.perf_counter()
     with tqdm(total=total, unit="interaction", desc="simulating", disable=args.quiet) as bar:
-        records = run_all(robots, people, args.interactions, args.seed, args.processes, bar.update)
+        records = run_all(
+            robots, people, args.interactions, args.seed, args.processes, bar.update, setting,
+            scheduler=args.scheduler,
+        )  # fmt: skip
     wall = time.perf_counter() - t0
     data = simulation.frame(records)
-    results = simulation.summarize(data, robots, people, args.seed, args.interactions, wall)
+    results = simulation.summarize(
+        data, robots, people, args.seed, args.interactions, wall, setting
+    )
     if args.db:
         from server.store.db import transaction
         from server.store.simulations import store_run
@@ -262,6 +272,56 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         for a in results["anova"]:
             print(f"{a['human']:>12}: {a.get('apa') or a['note']}")
         print(f"wrote {paths['report']} ({wall:.0f} s)")
+    return 0
+
+
+def _names(text: str) -> list[str]:
+    return [n.strip() for n in text.split(",") if n.strip()]
+
+
+def _simulate_sweep(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from analysis import sweep
+    from analysis.report import json_ready
+
+    axes = sweep.parse(args.sweep)
+    grid = sweep.cells(axes)
+    per_cell = 20 * args.interactions + 6 * args.drone_interactions
+    t0 = time.perf_counter()
+    with tqdm(total=len(grid) * per_cell, unit="interaction", desc="sweeping",
+              disable=args.quiet) as bar:  # fmt: skip
+        cells = sweep.run(
+            axes, args.interactions, args.seed, args.processes, bar.update, args.scheduler,
+            args.drone_interactions,
+        )  # fmt: skip
+    wall = time.perf_counter() - t0
+    out = Path(args.out or f"out/sweep-seed{args.seed}")
+    paths = sweep.write(cells, axes, out)
+    results = json_ready(
+        {
+            "sweep": cells, "axes": axes, "interactions": args.interactions,
+            "drone_interactions": args.drone_interactions, "seed": args.seed,
+            "wall_s": round(wall, 1),
+        }
+    )  # fmt: skip
+    path = out / "results.json"
+    path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+    if args.json:
+        print(path.read_text(encoding="utf-8"), end="")
+    else:
+        for c in cells:
+            shares = ", ".join(
+                f"{k} {c[k]['share']:.2f}"
+                for k in sweep.CLAIMS
+                if c.get(k, {}).get("share") is not None
+            )
+            params = " ".join(f"{k}={c[k]}" for k in axes)
+            print(f"{params}: {shares}")
+        print(f"wrote {path} and {len(paths)} maps and tables ({wall:.0f} s)")
     return 0
 
 
@@ -458,9 +518,22 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser(
         "simulate", help="the paper's simulation experiment: every robot with every human"
     )
-    sim.add_argument("--robots", default="stackelberg,noise,state-entropy,belief-entropy")
-    sim.add_argument("--humans", default="bc-first4,bc-last4,stackelberg,memory,belief")
+    sim.add_argument(
+        "--setting", default="highway", help="highway (section 5) or drone (section 6)"
+    )
+    sim.add_argument("--robots", help="comma-separated (default: the paper's for the setting)")
+    sim.add_argument("--humans", help="comma-separated (default: the paper's for the setting)")
     sim.add_argument("--interactions", type=int, default=100)
+    sim.add_argument(
+        "--sweep",
+        action="append",
+        metavar="NAME=V1,V2",
+        help="run the claims over a grid of planner/human parameters (repeatable)",
+    )
+    sim.add_argument(
+        "--drone-interactions", type=int, default=25, help="sweep: drone interactions per pair"
+    )
+    sim.add_argument("--scheduler", help="a Dask scheduler (tcp://HOST:PORT) to run pairs on")
     sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--db", help="also store the run as a study in this database")
     sim.add_argument("--study", help="the study's name (default simulation-seed<SEED>)")

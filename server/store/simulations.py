@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 from sqlalchemy.orm import Session
 
-from server.humans.experiment import SETTING, Interaction
+from server.humans.experiment import Interaction
 from server.sim import scenarios
 from server.store.models import Event, Participant, Study, Trajectory, Trial
 from server.store.studies import create_study
@@ -23,11 +23,13 @@ from server.study.config import ConditionConfig, StudyConfig
 from server.study.trial import frames, trial_hashes
 
 
-def run_config(name: str, robots: Sequence[str], interactions: int, seed: int) -> StudyConfig:
+def run_config(
+    name: str, robots: Sequence[str], interactions: int, seed: int, setting: str
+) -> StudyConfig:
     return StudyConfig(
         name=name,
         title=f"Simulated humans with {', '.join(robots)} robots (seed {seed})",
-        settings=[SETTING],
+        settings=[setting],
         trials_per_setting=interactions,
         conditions=[ConditionConfig(name=r, planner=r) for r in robots],
         within=list(robots) if len(robots) > 1 else None,
@@ -47,14 +49,15 @@ def store_run(
     records: Sequence[Interaction],
 ) -> Study:
     """Write the run into a new, closed study named ``name``; returns it."""
-    study = create_study(session, run_config(name, robots, interactions, seed))
+    setting = records[0].setting if records else "highway"
+    study = create_study(session, run_config(name, robots, interactions, seed, setting))
     study.state = "closed"
-    sc = scenarios.get(SETTING)
+    sc = scenarios.get(setting)
     conditions = {c.name: c for c in study.conditions_of(1)}
     for arrival, human in enumerate(human_types):
         own = [x for x in records if x.human == human]
         schedule = [
-            {"setting": SETTING, "interaction": x.number, "condition": x.robot, "seed": x.seed}
+            {"setting": setting, "interaction": x.number, "condition": x.robot, "seed": x.seed}
             for x in own
         ]
         p = Participant(
@@ -82,7 +85,7 @@ def store_run(
             trial = Trial(
                 participant_id=p.id,
                 index=k,
-                setting=SETTING,
+                setting=setting,
                 interaction=x.number,
                 condition=x.robot,
                 seed=x.seed,
