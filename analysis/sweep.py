@@ -31,7 +31,14 @@ from typing import Any
 
 from analysis import simulation
 from analysis.figures import heatmap
-from server.humans.experiment import DEFAULT_HUMANS, DEFAULT_ROBOTS, Job, check, run_jobs
+from server.humans.experiment import (
+    DEFAULT_HUMANS,
+    DEFAULT_ROBOTS,
+    by_pair,
+    check,
+    groups,
+    run_jobs,
+)
 from server.planners.config import PlannerConfig
 
 CLAIMS = ("decay", "belief_entropy", "reverse_time")
@@ -117,17 +124,19 @@ def run(
         frozen = tuple(sorted(params.items()))
         for setting, (robots, people, n) in runs.items():
             check(robots, people, n, setting)
-            for h in people:
-                for r in robots:
-                    jobs.append(Job(r, h, n, seed, setting, frozen))
-                    where.append((c, setting))
+            for job in groups(robots, people, n, seed, setting, frozen):
+                jobs.append(job)
+                where.append((c, setting))
     results = run_jobs(jobs, processes, progress, scheduler)
     out = []
     for c, params in enumerate(grid):
         summaries = {}
         for setting, (robots, people, n) in runs.items():
-            records = [x for (cc, s), pair in zip(where, results, strict=True)
-                       if cc == c and s == setting for x in pair]  # fmt: skip
+            mine = [
+                (j, r) for j, r, w in zip(jobs, results, where, strict=True) if w == (c, setting)
+            ]
+            pairs = by_pair([j for j, _ in mine], [r for _, r in mine])
+            records = [x for h in people for r in robots for x in pairs[(r, h)]]
             data = simulation.frame(records)
             summaries[setting] = simulation.summarize(
                 data, list(robots), list(people), seed, n, 0.0, setting

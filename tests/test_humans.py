@@ -53,7 +53,7 @@ def test_memory_predicts_the_mean_of_the_last_three_robot_trajectories():
     assert len(mem["history"]) == 3  # the oldest (speed 9) is forgotten
     now = np.array([66.0, 40.0, math.pi / 2, 1.0])
     t = 12
-    got = human.expected_robot(np.stack([now, np.zeros(4)]), mem, t)
+    got = human.expected_robot(np.stack([now, np.zeros(4)]), mem, None, np.random.default_rng(0), t)
     idx = np.minimum(t + human.stride * np.arange(human.horizon + 1), HIGHWAY.steps)
     # By hand: each of the three kept runs moved speed * (idx - t) * dt up the road from step t.
     mean_speed = (2.0 + 4.0 + 6.0) / 3
@@ -71,7 +71,9 @@ def test_memory_predicts_the_mean_of_the_last_three_robot_trajectories():
 def test_memory_without_history_expects_the_robot_to_keep_its_speed():
     human = MemoryHuman(HIGHWAY)
     robot = np.array([65.0, 30.0, math.pi / 2, 4.0])  # within the highway robot's 2.25-4.5 m/s
-    got = human.expected_robot(np.stack([robot, np.zeros(4)]), human.initial_memory(), 0)
+    got = human.expected_robot(
+        np.stack([robot, np.zeros(4)]), human.initial_memory(), None, np.random.default_rng(0), 0
+    )
     assert got[-1, 1] == pytest.approx(30.0 + 4.0 * human.horizon * human.config.plan_dt)
 
 

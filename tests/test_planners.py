@@ -389,3 +389,32 @@ def test_both_cars_tracked_in_one_call_match_each_tracked_alone(name):
         )
         np.testing.assert_array_equal(got.controls, u)
         np.testing.assert_array_equal(got.states, x)
+
+
+@pytest.mark.parametrize("name", planners.names())
+def test_a_batch_of_worlds_plans_each_exactly_as_it_would_alone(name):
+    sc = HIGHWAY
+    pl = planners.make(name, sc)
+    starts = sc.sample_initial(np.random.default_rng(21), 3)
+    mems = [pl.initial_memory() for _ in range(3)]
+    if name == "state-entropy":  # buffers of different lengths per world
+        mems[1] = _buffer_memory(pl, 2)
+        mems[2] = _buffer_memory(pl, 1)
+    for step in range(3):  # warm starts in every world but the first at step 0
+        alone = [
+            pl.plan(s, m, np.random.default_rng([step, w]), advance=3)
+            for w, (s, m) in enumerate(zip(starts, mems, strict=True))
+        ]
+        rngs = [np.random.default_rng([step, w]) for w in range(3)]
+        batch = pl.plan_batch(starts, mems, rngs, advance=3, human_delays=(0,))
+        for a, b in zip(alone, batch, strict=True):
+            np.testing.assert_array_equal(a.actions, b.actions)
+            assert a.prediction.label == b.prediction.label
+            assert json.dumps(a.memory) == json.dumps(b.memory)
+        mems = [p.memory for p in alone]
+        starts = np.stack([world.step_worlds(sc, s, np.stack([p.actions[0], [0.0, 0.5]]))
+                           for s, p in zip(starts, alone, strict=True)])  # fmt: skip
+    # The human's own manoeuvres from each world's state came along in the same call.
+    _, undelayed = generate(pl.model, pl.tables, starts[1], pl.config.horizon, 0)
+    batch = pl.plan_batch(starts, mems, [np.random.default_rng(0)] * 3, 3, human_delays=(0,))
+    np.testing.assert_array_equal(batch[1].options[0].states, undelayed.states)

@@ -15,13 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from server.planners.candidates import Candidates, ManeuverTables, generate
+from server.planners.candidates import Candidates, ManeuverTables, generate_sets
 from server.planners.config import PlannerConfig
 from server.planners.stackelberg import Prediction, StackelbergPlanner
 from server.sim import dynamics
 from server.sim.agents import ROBOT
 from server.sim.outcome import measure
-from server.sim.rollout import score_pairs
+from server.sim.rollout import PairRollout, score_pairs
 from server.sim.scenarios.base import Scenario
 
 Memory = dict[str, Any]
@@ -66,6 +66,25 @@ class SimulatedHuman:
         }  # fmt: skip
 
     # -- deciding -------------------------------------------------------------------
+    def expected_robot(
+        self,
+        state: np.ndarray,
+        memory: Memory,
+        robot_plan: Prediction | None,
+        rng: np.random.Generator,
+        t: int,
+    ) -> np.ndarray:
+        """The robot's states ``(H + 1, 4)`` the human expects from control step ``t`` on.
+
+        ``robot_plan`` is the robot's plan made at this step (a Stackelberg
+        human reads it; others ignore it), None where there is none.
+        """
+        raise NotImplementedError
+
+    def value(self, pairs: PairRollout, memory: Memory) -> np.ndarray:
+        """(M,) what the human makes of each of its manoeuvres against the expected robot."""
+        return pairs.human_return[0]
+
     def respond(
         self,
         state: np.ndarray,
@@ -73,13 +92,20 @@ class SimulatedHuman:
         robot_plan: Prediction | None,
         rng: np.random.Generator,
         t: int,
+        options: Candidates | None = None,
     ) -> Response:
-        """The human's response at joint state ``(2, 4)``, control step ``t`` of the interaction.
+        """The human's response at joint state ``(2, 4)``, control step ``t``.
 
-        ``robot_plan`` is the robot's plan made at this step (a Stackelberg
-        human reads it; the others ignore it), None where there is none.
+        ``options`` are its manoeuvres from this state when the caller has them
+        already (``StackelbergPlanner.plan_batch`` tracks them beside the robot's).
         """
-        raise NotImplementedError
+        robot = self.expected_robot(state, memory, robot_plan, rng, t)
+        human = options if options is not None else self.options(state)
+        pairs = score_pairs(
+            self.model, robot[None], human.states, self.config.collision_margin, self.costs
+        )
+        m = self.pick(self.value(pairs, memory), memory)
+        return Response(human.controls[m], human.states[m], robot, human.labels[m])
 
     def act(
         self,
@@ -88,13 +114,14 @@ class SimulatedHuman:
         robot_plan: Prediction | None,
         rng: np.random.Generator,
         t: int,
+        options: Candidates | None = None,
     ) -> tuple[np.ndarray, Memory]:
         """The control ``(2,)`` at control step ``t``: replanned each planning step, then held."""
         if memory.get("gumbel") is None and math.isfinite(self.config.human_beta):
             # This interaction's taste for each manoeuvre (see ``pick``), drawn once.
             memory = {**memory, "gumbel": rng.gumbel(size=len(self.tables.human.labels)).tolist()}
         if t % self.stride == 0 or memory.get("held") is None:
-            r = self.respond(state, memory, robot_plan, rng, t)
+            r = self.respond(state, memory, robot_plan, rng, t, options)
             memory = {**memory, "held": r.actions[0].tolist()}
         return np.asarray(memory["held"], dtype=float), memory
 
@@ -112,9 +139,9 @@ class SimulatedHuman:
         return "pass" if first == "human" else "yield"
 
     # -- shared pieces ----------------------------------------------------------------
-    def candidates(self, state: np.ndarray) -> tuple[Candidates, Candidates]:
-        """Both agents' manoeuvres from ``state`` over the horizon (the human acts at once)."""
-        return generate(self.model, self.tables, state, self.horizon, 0)
+    def options(self, state: np.ndarray) -> Candidates:
+        """The human's manoeuvres from ``state`` over the horizon (it acts at once)."""
+        return generate_sets(self.model, self.tables, state, self.horizon, (0,))[1][0]
 
     def pick(self, values: np.ndarray, memory: Memory) -> int:
         """The manoeuvre chosen by values ``(M,)`` (returns summed over planning steps).
@@ -129,17 +156,6 @@ class SimulatedHuman:
         if not math.isfinite(beta) or taste is None:
             return int(values.argmax())
         return int((beta * self.config.plan_dt * values + np.asarray(taste)).argmax())
-
-    def best_response(
-        self, state: np.ndarray, robot_states: np.ndarray, memory: Memory
-    ) -> Response:
-        """The human's pick among its manoeuvres against robot states ``(H + 1, 4)``."""
-        _, human = self.candidates(state)
-        pairs = score_pairs(
-            self.model, robot_states[None], human.states, self.config.collision_margin, self.costs
-        )
-        m = self.pick(pairs.human_return[0], memory)
-        return Response(human.controls[m], human.states[m], robot_states, human.labels[m])
 
     def plan_seen(
         self, state: np.ndarray, robot_plan: Prediction | None, rng: np.random.Generator

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from server.humans.base import Memory, Response, SimulatedHuman
+from server.humans.base import Memory, SimulatedHuman
 from server.planners import belief
 from server.planners.belief_entropy import expected_human_return
 from server.planners.stackelberg import Prediction
-from server.sim.rollout import score_pairs
+from server.sim.rollout import PairRollout
 
 
 class BeliefHuman(SimulatedHuman):
@@ -43,24 +43,19 @@ class BeliefHuman(SimulatedHuman):
         )  # fmt: skip
         return mem
 
-    def objective(self, human_return: np.ndarray, collisions: np.ndarray, memory: Memory):  # type: ignore[no-untyped-def]
-        """Expected return: the collision cost is paid only if the robot is aggressive."""
-        p = self.belief(memory)[1]
-        return expected_human_return(human_return, collisions, p, shaped=self.costs is not None)
-
-    def respond(
+    def expected_robot(
         self,
         state: np.ndarray,
         memory: Memory,
         robot_plan: Prediction | None,
         rng: np.random.Generator,
         t: int,
-    ) -> Response:
-        robot = self.plan_seen(state, robot_plan, rng)
-        _, human = self.candidates(state)
-        pairs = score_pairs(
-            self.model, robot[None], human.states, self.config.collision_margin, self.costs
+    ) -> np.ndarray:
+        return self.plan_seen(state, robot_plan, rng)
+
+    def value(self, pairs: PairRollout, memory: Memory) -> np.ndarray:
+        """Expected return: contact costs only if the robot is aggressive."""
+        p = self.belief(memory)[1]
+        return expected_human_return(
+            pairs.human_return[0], pairs.collision[0].sum(axis=-1), p, self.costs is not None
         )
-        value = self.objective(pairs.human_return, pairs.collision.sum(axis=-1), memory)[0]
-        m = self.pick(value, memory)
-        return Response(human.controls[m], human.states[m], robot, human.labels[m])

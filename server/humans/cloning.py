@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from server.humans.base import Memory, Response, SimulatedHuman
+from server.planners.candidates import Candidates
 from server.planners.config import PlannerConfig
 from server.planners.stackelberg import Prediction
 from server.sim import world
@@ -161,7 +162,9 @@ class ClonedHuman(SimulatedHuman):
         robot_plan: Prediction | None,
         rng: np.random.Generator,
         t: int,
+        options: Candidates | None = None,
     ) -> tuple[np.ndarray, Memory]:
+        """Its policy's control now (it has no manoeuvres to choose among)."""
         return self.policy.control(self.scenario, state[None])[0], memory
 
     def respond(
@@ -171,6 +174,7 @@ class ClonedHuman(SimulatedHuman):
         robot_plan: Prediction | None,
         rng: np.random.Generator,
         t: int,
+        options: Candidates | None = None,
     ) -> Response:
         sc = self.scenario
         s = np.asarray(state, dtype=float)

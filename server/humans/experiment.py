@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from server import humans, planners
-from server.humans.episode import run
+from server.humans.episode import run_batch
 from server.planners.config import PlannerConfig
 from server.sim import scenarios
 from server.sim.outcome import measure
@@ -93,51 +93,78 @@ def run_pair(
 
     ``params`` are ``PlannerConfig`` values for both the robot and the human.
     """
+    return run_group(robot, [human], interactions, seed, tick, setting, params)[0]
+
+
+def run_group(
+    robot: str,
+    human_types: Sequence[str],
+    interactions: int,
+    seed: int,
+    tick: Callable[[], None] | None = None,
+    setting: str = SETTING,
+    params: dict[str, Any] | None = None,
+) -> list[list[Interaction]]:
+    """One robot with each of several humans, the pairs in lockstep (``episode.run_batch``).
+
+    Every pair keeps its own planner memory, human memory and generators, so
+    each pair's interactions are exactly what ``run_pair`` gives it alone.
+    """
     sc = scenarios.get(setting)
     config = PlannerConfig.from_dict(params or {})
     planner = planners.make(robot, sc, config)
-    person = humans.make(human, sc, config)
-    robot_rng = np.random.default_rng([seed, 1, _tag(robot, human)])
-    human_rng = np.random.default_rng([seed, 2, _tag(robot, human)])
-    p_mem, h_mem = planner.initial_memory(), person.initial_memory()
-    out = []
+    people = [humans.make(h, sc, config) for h in human_types]
+    robot_rngs = [np.random.default_rng([seed, 1, _tag(robot, h)]) for h in human_types]
+    human_rngs = [np.random.default_rng([seed, 2, _tag(robot, h)]) for h in human_types]
+    p_mems = [planner.initial_memory() for _ in people]
+    h_mems = [person.initial_memory() for person in people]
+    out: list[list[Interaction]] = [[] for _ in people]
     for i in range(1, interactions + 1):
         start = start_state(seed, i, setting)
-        ep = run(sc, start, planner, p_mem, robot_rng, person, h_mem, human_rng)
-        p_mem, h_mem = ep.robot_memory, ep.human_memory
-        record = measure(sc, ep.states[None]).records()[0]
-        states, controls = ep.states.round(4).tolist(), ep.controls.round(5).tolist()
-        kept = (_keep(p_mem), _keep(h_mem))
-        out.append(
-            Interaction(
-                robot, human, i, trial_seed(seed, i), states, controls, record, *kept, setting
+        starts = np.repeat(start[None], len(people), axis=0)
+        episodes = run_batch(sc, starts, planner, p_mems, robot_rngs, people, h_mems, human_rngs)
+        for w, (h, ep) in enumerate(zip(human_types, episodes, strict=True)):
+            p_mems[w], h_mems[w] = ep.robot_memory, ep.human_memory
+            record = measure(sc, ep.states[None]).records()[0]
+            states, controls = ep.states.round(4).tolist(), ep.controls.round(5).tolist()
+            kept = (_keep(p_mems[w]), _keep(h_mems[w]))
+            out[w].append(
+                Interaction(
+                    robot, h, i, trial_seed(seed, i), states, controls, record, *kept, setting
+                )
             )
-        )
-        if tick is not None:
-            tick()
+            if tick is not None:
+                tick()
     return out
 
 
 @dataclass(frozen=True)
 class Job:
-    """One pair's run, as data that travels to a worker process or a Dask worker."""
+    """One robot's runs with several humans, as data that travels to a worker or Dask."""
 
     robot: str
-    human: str
+    humans: tuple[str, ...]
     interactions: int
     seed: int
     setting: str
     params: tuple[tuple[str, Any], ...] = ()
 
-    def __call__(self, ticks: Any = None) -> list[Interaction]:
+    def __call__(self, ticks: Any = None) -> list[list[Interaction]]:
         tick = (lambda: ticks.put(1)) if ticks is not None else None
-        return run_pair(
-            self.robot, self.human, self.interactions, self.seed, tick, self.setting,
+        return self.run(tick)
+
+    def run(self, tick: Callable[[], None] | None) -> list[list[Interaction]]:
+        return run_group(
+            self.robot, self.humans, self.interactions, self.seed, tick, self.setting,
             dict(self.params),
         )  # fmt: skip
 
+    @property
+    def size(self) -> int:
+        return self.interactions * len(self.humans)
 
-def _local(job: Job, ticks: Any) -> list[Interaction]:
+
+def _local(job: Job, ticks: Any) -> list[list[Interaction]]:
     return job(ticks)
 
 
@@ -161,17 +188,18 @@ def run_jobs(
     processes: int | None = None,
     progress: Callable[[int], None] | None = None,
     scheduler: str | None = None,
-) -> list[list[Interaction]]:
+) -> list[list[list[Interaction]]]:
     """Run every job; ``progress(n)`` hears of ``n`` more interactions done. Results in order."""
     if scheduler:
         return _run_dask(jobs, scheduler, progress)
     processes = processes or os.cpu_count() or 1
     if processes == 1 or len(jobs) == 1:
-        return [job(None) if progress is None else _ticking(job, progress) for job in jobs]
+        tick = (lambda: progress(1)) if progress else None
+        return [job.run(tick) for job in jobs]
     with Manager() as manager, ProcessPoolExecutor(processes) as pool:
         ticks = manager.Queue()
         futures = [pool.submit(_local, job, ticks) for job in jobs]
-        remaining = sum(job.interactions for job in jobs)
+        remaining = sum(job.size for job in jobs)
         while remaining:
             try:
                 ticks.get(timeout=1.0)
@@ -186,17 +214,10 @@ def run_jobs(
         return [f.result() for f in futures]
 
 
-def _ticking(job: Job, progress: Callable[[int], None]) -> list[Interaction]:
-    return run_pair(
-        job.robot, job.human, job.interactions, job.seed, lambda: progress(1), job.setting,
-        dict(job.params),
-    )  # fmt: skip
-
-
 def _run_dask(
     jobs: Sequence[Job], scheduler: str, progress: Callable[[int], None] | None
-) -> list[list[Interaction]]:
-    """The jobs on a Dask distributed cluster; progress moves a pair at a time."""
+) -> list[list[list[Interaction]]]:
+    """The jobs on a Dask distributed cluster; progress moves a job at a time."""
     try:
         from distributed import Client, as_completed
     except ImportError:  # the extra is installed with the tests
@@ -204,13 +225,37 @@ def _run_dask(
             "--scheduler needs dask's distributed package: pip install distributed"
         ) from None
     with Client(scheduler) as client:
-        futures = [client.submit(job, key=f"pair-{i}-{job.robot}-{job.human}", pure=False)
-                   for i, job in enumerate(jobs)]  # fmt: skip
+        futures = [
+            client.submit(job, key=f"job-{i}-{job.robot}-{job.setting}", pure=False)
+            for i, job in enumerate(jobs)
+        ]
+        sizes = {f.key: job.size for f, job in zip(futures, jobs, strict=True)}
         for future in as_completed(futures):
             future.result()  # raises the worker's error here, with its traceback
             if progress:
-                progress(jobs[futures.index(future)].interactions)
+                progress(sizes[future.key])
         return [f.result() for f in futures]
+
+
+def groups(
+    robots: Sequence[str],
+    human_types: Sequence[str],
+    interactions: int,
+    seed: int,
+    setting: str,
+    params: tuple[tuple[str, Any], ...] = (),
+) -> list[Job]:
+    """One job per robot, with every human in lockstep."""
+    return [Job(r, tuple(human_types), interactions, seed, setting, params) for r in robots]
+
+
+def by_pair(jobs: Sequence[Job], results: Sequence[list[list[Interaction]]]) -> dict:  # type: ignore[type-arg]
+    """``{(robot, human): interactions}`` from the jobs' results."""
+    return {
+        (job.robot, h): pair
+        for job, result in zip(jobs, results, strict=True)
+        for h, pair in zip(job.humans, result, strict=True)
+    }
 
 
 def run_all(
@@ -228,6 +273,6 @@ def run_all(
     check(robots, human_types, interactions, setting)
     frozen = tuple(sorted((params or {}).items()))
     PlannerConfig.from_dict(dict(frozen))
-    jobs = [Job(r, h, interactions, seed, setting, frozen) for h in human_types for r in robots]
-    results = run_jobs(jobs, processes, progress, scheduler)
-    return [x for pair in results for x in pair]
+    jobs = groups(robots, human_types, interactions, seed, setting, frozen)
+    pairs = by_pair(jobs, run_jobs(jobs, processes, progress, scheduler))
+    return [x for h in human_types for r in robots for x in pairs[(r, h)]]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from server.humans.base import Memory, Response, SimulatedHuman
+from server.humans.base import Memory, SimulatedHuman
 from server.planners.stackelberg import Prediction
 from server.sim.agents import ROBOT
 from server.sim.scenarios.base import Scenario
@@ -62,17 +62,14 @@ class MemoryHuman(SimulatedHuman):
         mem["history"] = [*memory["history"], robot][-REMEMBERED:]
         return mem
 
-    def expected_robot(self, state: np.ndarray, memory: Memory, t: int) -> np.ndarray:
-        if not memory["history"]:
-            return self.constant_velocity(state[ROBOT])
-        return predict(memory["history"], state[ROBOT], t, self.stride, self.horizon, self.car)
-
-    def respond(
+    def expected_robot(
         self,
         state: np.ndarray,
         memory: Memory,
         robot_plan: Prediction | None,
         rng: np.random.Generator,
         t: int,
-    ) -> Response:
-        return self.best_response(state, self.expected_robot(state, memory, t), memory)
+    ) -> np.ndarray:
+        if not memory["history"]:
+            return self.constant_velocity(state[ROBOT])
+        return predict(memory["history"], state[ROBOT], t, self.stride, self.horizon, self.car)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from server.humans.base import Memory, Response, SimulatedHuman
+from server.humans.base import Memory, SimulatedHuman
 from server.planners.stackelberg import Prediction
 
 
@@ -17,12 +17,12 @@ class StackelbergHuman(SimulatedHuman):
 
     name = "stackelberg"
 
-    def respond(
+    def expected_robot(
         self,
         state: np.ndarray,
         memory: Memory,
         robot_plan: Prediction | None,
         rng: np.random.Generator,
         t: int,
-    ) -> Response:
-        return self.best_response(state, self.plan_seen(state, robot_plan, rng), memory)
+    ) -> np.ndarray:
+        return self.plan_seen(state, robot_plan, rng)

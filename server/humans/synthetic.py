@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from server.humans.base import Memory, Response, SimulatedHuman
+from server.planners.candidates import Candidates
 from server.planners.stackelberg import Prediction, StackelbergPlanner
 from server.sim import scenarios
 from server.sim.agents import HUMAN
@@ -42,6 +43,7 @@ class ScriptedDriver(SimulatedHuman):
         robot_plan: Prediction | None,
         rng: np.random.Generator,
         t: int,
+        options: Candidates | None = None,
     ) -> tuple[np.ndarray, Memory]:
         sc = self.scenario
         if t == 0:

@@ -90,36 +90,47 @@ class BeliefEntropyPlanner(StackelbergPlanner):
             return self.stride * belief.literal_loglik(self.model, self.costs, self.config, seen)
         return np.asarray(memory.get("evidence", [0.0, 0.0]), dtype=float)
 
-    def human_objective(self, pairs: Pairs, memory: Memory) -> np.ndarray:
+    def human_objective(self, pairs: Pairs, memories: list[Memory]) -> np.ndarray:
+        p_aggressive = np.array([self.belief(m)[1] for m in memories])[:, None, None]
         return expected_human_return(
-            pairs.rollout.human_return, pairs.rollout.collision.sum(axis=-1),
-            self.belief(memory)[1], shaped=self.costs is not None,
+            pairs.rollout.human_return, pairs.rollout.collision.sum(axis=-1), p_aggressive,
+            shaped=self.costs is not None,
         )  # fmt: skip
 
     def pair_returns(self, pairs: Pairs) -> np.ndarray:
-        """R_theta (K, M, 2) of each pair over the look-ahead."""
+        """R_theta (B, K, M, 2) of each pair over the look-ahead."""
         ro = pairs.rollout
-        task = belief.robot_task(
-            self.model, self.costs, ro.robot_states[:, None, 1:], ro.human_states[None, :, 1:]
-        ).sum(axis=-1)
+        robot = ro.robot_states[..., :, None, 1:, :]
+        human = ro.human_states[..., None, :, 1:, :]
+        task = belief.robot_task(self.model, self.costs, robot, human).sum(axis=-1)
         coord = belief.coordination(self.config, ro.separation).sum(axis=-2)
         return task[..., None] + coord
 
-    def next_belief(self, pairs: Pairs, memory: Memory, candidates: Pairs) -> np.ndarray:
-        """(K, M, 2) log-belief after this interaction if each pair's prediction came true."""
-        log_b = np.asarray(memory["log_belief"], dtype=float) + self.evidence_so_far(memory)
-        beta = self.config.belief_beta
+    def prepare(self, manoeuvres: Pairs, memories: list[Memory]) -> dict[str, np.ndarray]:
+        """The belief so far (B, 2) and, normalised, the log of the choice's denominator over
+        the robot's manoeuvres under each human response (B, M, 2)."""
+        log_b = np.stack(
+            [np.asarray(m["log_belief"], dtype=float) + self.evidence_so_far(m) for m in memories]
+        )
         if self.config.belief_update == "literal":
-            return belief.normalise_log(log_b + beta * self.pair_returns(pairs) * self.stride)
-        # The choice now: each pair against the robot's candidate manoeuvres from this state,
-        # under the same human response.
-        own = beta * self.pair_returns(pairs)  # (K, M, 2)
-        alt = beta * self.pair_returns(candidates)  # (K', M, 2)
-        top = alt.max(axis=0)
-        z = top + np.log(np.exp(alt - top).sum(axis=0))  # (M, 2)
-        return belief.normalise_log(log_b + own - np.logaddexp(z, own))
+            return {"log_b": log_b}
+        alt = self.config.belief_beta * self.pair_returns(manoeuvres)  # (B, K', M, 2)
+        top = alt.max(axis=1)
+        return {"log_b": log_b, "z": top + np.log(np.exp(alt - top[:, None]).sum(axis=1))}
 
-    def robot_bonus(self, pairs: Pairs, memory: Memory, candidates: Pairs) -> np.ndarray | float:
+    def next_belief(self, pairs: Pairs, context: dict[str, np.ndarray]) -> np.ndarray:
+        """(B, K, M, 2) log-belief after this interaction if each pair's prediction came true."""
+        log_b = context["log_b"][:, None, None, :]
+        own = self.config.belief_beta * self.pair_returns(pairs)  # (B, K, M, 2)
+        if self.config.belief_update == "literal":
+            return belief.normalise_log(log_b + own * self.stride)
+        # The choice now: each pair against the robot's manoeuvres from this state, under the
+        # same human response (the pair itself among the alternatives).
+        return belief.normalise_log(log_b + own - np.logaddexp(context["z"][:, None], own))
+
+    def robot_bonus(
+        self, pairs: Pairs, memories: list[Memory], context: dict[str, np.ndarray]
+    ) -> np.ndarray | float:
         if self.config.belief_lambda == 0:
             return 0.0
-        return self.config.belief_lambda * entropy(self.next_belief(pairs, memory, candidates))
+        return self.config.belief_lambda * entropy(self.next_belief(pairs, context))

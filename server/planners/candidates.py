@@ -62,12 +62,17 @@ class ManeuverTables:
 class Candidates:
     """``K`` action sequences of one agent and the trajectories they produce.
 
-    controls : (K, H, 2); states : (K, H + 1, 4), index 0 the current state.
+    controls : (..., K, H, 2); states : (..., K, H + 1, 4), index 0 the current state;
+    leading axes ``...`` when several worlds' candidates are generated at once.
     """
 
     controls: np.ndarray
     states: np.ndarray
     labels: tuple[str, ...]
+
+    def world(self, b: int) -> Candidates:
+        """World ``b``'s candidates of a batch."""
+        return Candidates(self.controls[b], self.states[b], self.labels)
 
 
 def generate(
@@ -79,44 +84,84 @@ def generate(
 ) -> tuple[Candidates, Candidates]:
     """Track every robot and human manoeuvre for ``horizon`` steps of ``model.dt``.
 
-    ``state`` is the joint ``(2, 4)`` state; for its first ``human_delay``
-    steps every human manoeuvre holds the human's current speed (its
-    reaction time). When both agents share a body
-    and bounds, one batched call tracks both sets (per-call numpy overhead,
-    not arithmetic, is what a planning step costs at these batch sizes).
+    ``state`` is the joint ``(2, 4)`` state, or ``(B, 2, 4)`` for ``B`` worlds at
+    once (then each result has a leading ``B`` axis). For its first
+    ``human_delay`` steps every human manoeuvre holds the human's current
+    speed (its reaction time).
     """
+    robot, (human,) = generate_sets(model, tables, state, horizon, (human_delay,))
+    return robot, human
+
+
+def generate_sets(
+    model: Scenario,
+    tables: ManeuverTables,
+    state: np.ndarray,
+    horizon: int,
+    human_delays: tuple[int, ...],
+) -> tuple[Candidates, list[Candidates]]:
+    """The robot's candidates and one human set per reaction delay, in as few calls as can be.
+
+    Per-call numpy overhead, not arithmetic, is what a planning step costs at
+    these sizes, so every world's robot and human manoeuvres are tracked in
+    one call when both agents share a body (speed limits may differ: they go
+    per manoeuvre).
+    """
+    state = np.asarray(state, dtype=float)
+    single = state.ndim == 2
+    states = state[None] if single else state
+    b, h = len(states), horizon
     robot_t, human_t = tables.robot, tables.human
-    robot_speeds = np.repeat(robot_t.speeds[:, None], horizon, axis=1)
-    human_speeds = np.repeat(human_t.speeds[:, None], horizon, axis=1)
-    human_speeds[:, :human_delay] = _speed(state[HUMAN], model.human)
+    k, m, d = len(robot_t.route_idx), len(human_t.route_idx), len(human_delays)
+    robot_speeds = np.broadcast_to(robot_t.speeds[None, :, None], (b, k, h))
+    human_speeds = np.broadcast_to(human_t.speeds[None, None, :, None], (b, d, m, h)).copy()
+    now = _speeds(states[:, HUMAN], model.human)  # (B,)
+    for j, delay in enumerate(human_delays):
+        human_speeds[:, j, :, :delay] = now[:, None, None]
+    robot_start = np.broadcast_to(states[:, None, ROBOT], (b, k, 4))
+    human_start = np.broadcast_to(states[:, None, None, HUMAN], (b, d, m, 4))
     joint = _joint_body(model.robot, model.human)
     if joint is not None:
-        routes, idx = tables.joint_routes, tables.joint_idx
-        k = len(robot_t.route_idx)
-        start = np.concatenate(
-            [np.repeat(state[None, ROBOT], k, 0), np.repeat(state[None, HUMAN], len(idx) - k, 0)]
+        idx = np.concatenate(
+            [robot_t.route_idx, np.tile(human_t.route_idx + len(robot_t.routes.points), d)]
         )
-        speeds = np.concatenate([robot_speeds, human_speeds])
+        rows = k + d * m
+        start = np.concatenate([robot_start, human_start.reshape(b, d * m, 4)], axis=1)
+        speeds = np.concatenate([robot_speeds, human_speeds.reshape(b, d * m, h)], axis=1)
         bounds = None
         if model.robot != model.human:  # one body, two speed ranges: bounds per manoeuvre
-            n = len(idx) - k
-            lo = np.concatenate(
-                [np.full(k, model.robot.min_speed), np.full(n, model.human.min_speed)]
-            )
-            hi = np.concatenate(
-                [np.full(k, model.robot.max_speed), np.full(n, model.human.max_speed)]
-            )
+            per = [(model.robot.min_speed, model.robot.max_speed)] * k
+            per += [(model.human.min_speed, model.human.max_speed)] * (d * m)
+            lo, hi = (np.tile(np.array(col, float), b) for col in zip(*per, strict=True))
             bounds = (lo, hi)
-        u, x = track(joint, start, routes, idx, speeds, horizon, model.dt, speed_bounds=bounds)
-        return Candidates(u[:k], x[:k], robot_t.labels), Candidates(u[k:], x[k:], human_t.labels)
-    out = []
-    for agent, table, speeds in ((ROBOT, robot_t, robot_speeds), (HUMAN, human_t, human_speeds)):
         u, x = track(
-            model.agents[agent], state[agent], table.routes, table.route_idx, speeds,
-            horizon, model.dt,
+            joint, start.reshape(b * rows, 4), tables.joint_routes, np.tile(idx, b),
+            speeds.reshape(b * rows, h), h, model.dt, speed_bounds=bounds,
         )  # fmt: skip
-        out.append(Candidates(u, x, table.labels))
-    return out[0], out[1]
+        u, x = u.reshape(b, rows, h, 2), x.reshape(b, rows, h + 1, 4)
+        robot_u, robot_x = u[:, :k], x[:, :k]
+        human_u = u[:, k:].reshape(b, d, m, h, 2)
+        human_x = x[:, k:].reshape(b, d, m, h + 1, 4)
+    else:
+        robot_u, robot_x = track(
+            model.robot, robot_start.reshape(b * k, 4), robot_t.routes,
+            np.tile(robot_t.route_idx, b), robot_speeds.reshape(b * k, h), h, model.dt,
+        )  # fmt: skip
+        robot_u, robot_x = robot_u.reshape(b, k, h, 2), robot_x.reshape(b, k, h + 1, 4)
+        human_u, human_x = track(
+            model.human, human_start.reshape(b * d * m, 4), human_t.routes,
+            np.tile(human_t.route_idx, b * d), human_speeds.reshape(b * d * m, h), h, model.dt,
+        )  # fmt: skip
+        human_u = human_u.reshape(b, d, m, h, 2)
+        human_x = human_x.reshape(b, d, m, h + 1, 4)
+    if single:
+        robot_u, robot_x, human_u, human_x = robot_u[0], robot_x[0], human_u[0], human_x[0]
+    robot = Candidates(robot_u, robot_x, robot_t.labels)
+    humans = [
+        Candidates(human_u[..., j, :, :, :], human_x[..., j, :, :, :], human_t.labels)
+        for j in range(d)
+    ]
+    return robot, humans
 
 
 def _joint_body(robot: AgentSpec, human: AgentSpec) -> AgentSpec | None:
@@ -137,6 +182,6 @@ def _joint_body(robot: AgentSpec, human: AgentSpec) -> AgentSpec | None:
     return None
 
 
-def _speed(state: np.ndarray, spec: AgentSpec) -> float:
-    """Signed speed of a car, speed of a point mass."""
-    return float(state[3]) if spec.kind == "car" else float(np.hypot(state[2], state[3]))
+def _speeds(states: np.ndarray, spec: AgentSpec) -> np.ndarray:
+    """Signed speed of cars, speed of point masses, for agent states ``(B, 4)``."""
+    return states[:, 3] if spec.kind == "car" else np.hypot(states[:, 2], states[:, 3])

@@ -21,7 +21,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from server.planners.candidates import Candidates, ManeuverTables, generate
+from server.planners.candidates import Candidates, ManeuverTables, generate_sets
 from server.planners.config import PlannerConfig
 from server.sim import dynamics
 from server.sim.agents import ROBOT
@@ -48,11 +48,13 @@ class Prediction:
 
 
 class Plan(NamedTuple):
-    """``plan()``'s answer: robot actions (H, 2) at ``plan_dt``, the prediction, the new memory."""
+    """``plan()``'s answer: robot actions (H, 2) at ``plan_dt``, the prediction, the new memory;
+    and the human's manoeuvres from this state when asked for (``plan_batch``)."""
 
     actions: np.ndarray
     prediction: Prediction
     memory: Memory
+    options: list[Candidates] = []  # noqa: RUF012 (a NamedTuple default, never mutated)
 
 
 @dataclass(frozen=True)
@@ -65,6 +67,19 @@ class Pairs:
 
     rollout: PairRollout
     robot_off_road: np.ndarray
+
+    def robots(self, k: int) -> Pairs:
+        """The first ``k`` robot trajectories' pairs (the manoeuvres, without the warm start)."""
+        r = self.rollout
+        sep = None if r.separation is None else r.separation[..., :k, :, :]
+        return Pairs(
+            PairRollout(
+                r.robot_states[..., :k, :, :], r.human_states, r.collision[..., :k, :, :],
+                r.human_on_road, r.robot_reward[..., :k, :, :], r.human_reward[..., :k, :, :],
+                sep,
+            ),
+            self.robot_off_road[..., :k, :],
+        )  # fmt: skip
 
 
 def rng_state(rng: np.random.Generator) -> dict[str, Any]:
@@ -137,61 +152,70 @@ class StackelbergPlanner:
         return mem
 
     # -- hooks the modifications override ----------------------------------------
+    # They see a batch of B worlds: pairs carry a leading B axis and memories are a list.
     def observe(self, state: np.ndarray, memory: Memory) -> None:
         """Note the current joint state ``(2, 4)`` in ``memory`` (in place) before planning."""
 
-    def human_objective(self, pairs: Pairs, memory: Memory) -> np.ndarray:
-        """(K, M) what the human model maximises: its return against the committed plan."""
+    def human_objective(self, pairs: Pairs, memories: list[Memory]) -> np.ndarray:
+        """(B, K, M) what the human model maximises: its return against the committed plan."""
         return pairs.rollout.human_return
 
-    def robot_bonus(self, pairs: Pairs, memory: Memory, candidates: Pairs) -> np.ndarray | float:
-        """(K, M) terms a modification adds to the robot's objective (none here).
+    def prepare(self, manoeuvres: Pairs, memories: list[Memory]) -> Any:
+        """What ``robot_bonus`` needs from this step, computed once per plan (nothing here).
 
-        ``candidates`` are this step's enumerated manoeuvres (what the robot could do),
-        scored against the same human set; ``pairs`` is what is being evaluated.
+        ``manoeuvres`` are this step's enumerated candidates (what the robot could
+        do), scored against the human set every evaluation uses.
         """
+        return None
+
+    def robot_bonus(self, pairs: Pairs, memories: list[Memory], context: Any) -> np.ndarray | float:
+        """(B, K, M) terms a modification adds to the robot's objective (none here);
+        ``context`` is what ``prepare`` made of this step."""
         return 0.0
 
     def perturb(
         self, actions: np.ndarray, prediction: Prediction, state: np.ndarray,
         memory: Memory, rng: np.random.Generator,
     ) -> np.ndarray:  # fmt: skip
-        """The actions actually executed (the plan itself here)."""
+        """The actions actually executed (the plan itself here); one world at a time."""
         return actions
 
     # -- the solve --------------------------------------------------------------
     def score(self, robot_states: np.ndarray, human: Candidates) -> Pairs:
+        """Pairs of robot ``(B, K, H + 1, 4)`` and human ``(B, M, H + 1, 4)`` trajectories."""
         rollout = score_pairs(
             self.model, robot_states, human.states, self.config.collision_margin, self.costs
         )
-        return Pairs(rollout, ~on_road(self.model, robot_states[:, 1:]))
+        return Pairs(rollout, ~on_road(self.model, robot_states[..., 1:, :]))
 
     def robot_progress(self, robot_states: np.ndarray) -> np.ndarray:
-        """(K,) metres each robot trajectory ``(K, H + 1, 4)`` covers along its own heading."""
-        step = np.diff(robot_states[:, :, :2], axis=1)
+        """(..., K) metres each trajectory ``(..., K, H + 1, 4)`` covers along its heading."""
+        step = np.diff(robot_states[..., :2], axis=-2)
         return np.sqrt((step * step).sum(-1)).sum(-1)
 
     def leader_values(
-        self, pairs: Pairs, memory: Memory, candidates: Pairs | None = None
+        self, pairs: Pairs, memories: list[Memory], context: Any = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Robot value (K,) of each candidate under the human model, and its response (K,).
+        """Robot value (B, K) of each candidate under the human model, and its response (B, K).
 
-        ``candidates`` (default: ``pairs`` themselves) are the enumerated manoeuvres."""
+        ``context`` is ``prepare``'s for this step (made from ``pairs`` when None)."""
         cfg = self.config
-        j_h = self.human_objective(pairs, memory)
+        if context is None:
+            context = self.prepare(pairs, memories)
+        j_h = self.human_objective(pairs, memories)
         j_r = (
             pairs.rollout.robot_return
-            - cfg.robot_off_road_penalty * pairs.robot_off_road.sum(-1)[:, None]
-            + cfg.robot_progress_weight * self.robot_progress(pairs.rollout.robot_states)[:, None]
-            + self.robot_bonus(pairs, memory, pairs if candidates is None else candidates)
+            - cfg.robot_off_road_penalty * pairs.robot_off_road.sum(-1)[..., None]
+            + cfg.robot_progress_weight * self.robot_progress(pairs.rollout.robot_states)[..., None]
+            + self.robot_bonus(pairs, memories, context)
         )
-        response = j_h.argmax(axis=1)
+        response = j_h.argmax(axis=-1)
         if cfg.follower == "best":
-            return j_r[np.arange(len(j_r)), response], response
-        logits = cfg.follower_beta * (j_h - j_h.max(axis=1, keepdims=True))
+            return np.take_along_axis(j_r, response[..., None], axis=-1)[..., 0], response
+        logits = cfg.follower_beta * (j_h - j_h.max(axis=-1, keepdims=True))
         weights = np.exp(logits)
-        weights /= weights.sum(axis=1, keepdims=True)
-        return (weights * j_r).sum(axis=1), response
+        weights /= weights.sum(axis=-1, keepdims=True)
+        return (weights * j_r).sum(axis=-1), response
 
     def plan(
         self, state: np.ndarray, memory: Memory, rng: np.random.Generator, advance: int = 1
@@ -202,54 +226,94 @@ class StackelbergPlanner:
         replan every step; ``stride``: every planning step, executing the
         first planned action throughout, as the plan itself assumes).
         """
-        cfg = self.config
-        state = np.asarray(state, dtype=float)
-        mem = dict(memory)
-        self.observe(state, mem)
-        robot, human = generate(self.model, self.tables, state, cfg.horizon, self.human_delay)
-        controls, states = robot.controls, robot.states
-        if mem.get("prev") is not None:
-            warm = shift_plan(
-                np.asarray(mem["prev"], dtype=float), mem.get("advance", 1) / self.stride
-            )
-            warm = warm[None]
-            warm_states = dynamics.rollout(state[ROBOT], warm, self.model.dt, self.model.robot)
-            controls = np.concatenate([controls, warm])
-            states = np.concatenate([states, warm_states])
+        return self.plan_batch(np.asarray(state, dtype=float)[None], [memory], [rng], advance)[0]
 
-        enumerated = self.score(states, human)
-        values, response = self.leader_values(enumerated, mem)
-        k = int(values.argmax())
-        best_u, best_v, best_m, best_x = controls[k], values[k], response[k], states[k]
+    def plan_batch(
+        self,
+        states: np.ndarray,
+        memories: list[Memory],
+        rngs: list[np.random.Generator],
+        advance: int = 1,
+        human_delays: tuple[int, ...] = (),
+    ) -> list[Plan]:
+        """Plan for ``B`` worlds at once, each with its own memory and generator.
+
+        ``states`` is ``(B, 2, 4)``. Every world's plan is exactly what ``plan``
+        gives it alone (numpy works elementwise along the batch); batching only
+        shares the per-call overhead, which is what a plan costs. With
+        ``human_delays``, each plan also carries the human's manoeuvres from its
+        state for those reaction delays (``Plan.options``), tracked in the same
+        call, for a simulated human to choose among.
+        """
+        cfg = self.config
+        states = np.asarray(states, dtype=float)
+        b = len(states)
+        worlds = np.arange(b)
+        mems = [dict(m) for m in memories]
+        for state, mem in zip(states, mems, strict=True):
+            self.observe(state, mem)
+        robot, humans = generate_sets(
+            self.model, self.tables, states, cfg.horizon, (self.human_delay, *human_delays)
+        )
+        human = humans[0]
+        # The previous plan, shifted by what has passed since, is always a candidate.
+        warm = np.zeros((b, 1, cfg.horizon, 2))
+        has_warm = np.array([m.get("prev") is not None for m in mems])
+        for i in np.flatnonzero(has_warm):
+            prev = np.asarray(mems[i]["prev"], dtype=float)
+            warm[i, 0] = shift_plan(prev, mems[i].get("advance", 1) / self.stride)
+        warm_states = dynamics.rollout(
+            states[:, None, ROBOT], warm, self.model.dt, self.model.robot
+        )
+        controls = np.concatenate([robot.controls, warm], axis=1)
+        trajectories = np.concatenate([robot.states, warm_states], axis=1)
+
+        enumerated = self.score(trajectories, human)
+        # What the robot could do: its manoeuvres, without the warm start.
+        context = self.prepare(enumerated.robots(robot.controls.shape[1]), mems)
+        values, response = self.leader_values(enumerated, mems, context)
+        values[~has_warm, -1] = -np.inf  # no previous plan: no warm start to choose
+        k = values.argmax(axis=1)
+        best_u, best_v = controls[worlds, k], values[worlds, k]
+        best_m, best_x = response[worlds, k], trajectories[worlds, k]
 
         # Cross-entropy refinement of the robot's sequence against the same human set.
         std = np.asarray(cfg.ce_std, dtype=float)
         mean = best_u
         for _ in range(cfg.ce_iterations):
-            knots = rng.normal(size=(cfg.ce_samples, cfg.ce_knots, 2)) * std
-            noise = (self._knots[None, :, :, None] * knots[:, None, :, :]).sum(axis=2)
-            samples = clip(mean[None] + noise, self._lo, self._hi)
-            xs = dynamics.rollout(state[ROBOT], samples, self.model.dt, self.model.robot)
-            v, resp = self.leader_values(self.score(xs, human), mem, enumerated)
-            i = int(v.argmax())
-            if v[i] > best_v:
-                best_u, best_v, best_m, best_x = samples[i], v[i], resp[i], xs[i]
-            elites = np.argsort(-v, kind="stable")[: max(cfg.ce_elites, 1)]
-            mean = samples[elites].mean(axis=0)
+            knots = np.stack([g.normal(size=(cfg.ce_samples, cfg.ce_knots, 2)) for g in rngs])
+            knots = knots * std
+            noise = (self._knots[None, None, :, :, None] * knots[:, :, None, :, :]).sum(axis=3)
+            samples = clip(mean[:, None] + noise, self._lo, self._hi)
+            xs = dynamics.rollout(states[:, None, ROBOT], samples, self.model.dt, self.model.robot)
+            v, resp = self.leader_values(self.score(xs, human), mems, context)
+            i = v.argmax(axis=1)
+            better = v[worlds, i] > best_v
+            best_u = np.where(better[:, None, None], samples[worlds, i], best_u)
+            best_x = np.where(better[:, None, None], xs[worlds, i], best_x)
+            best_m = np.where(better, resp[worlds, i], best_m)
+            best_v = np.where(better, v[worlds, i], best_v)
+            elites = np.argsort(-v, axis=1, kind="stable")[:, : max(cfg.ce_elites, 1)]
+            mean = samples[worlds[:, None], elites].mean(axis=1)
             std = std * 0.5
 
-        prediction = Prediction(
-            human_actions=human.controls[best_m],
-            human_states=human.states[best_m],
-            robot_states=best_x,
-            label=human.labels[best_m],
-        )
-        actions = self.perturb(best_u, prediction, state, mem, rng)
-        mem["prev"] = best_u.tolist()
-        mem["step"] = int(mem.get("step", 0)) + advance
-        mem["advance"] = advance
-        mem["rng"] = rng_state(rng)
-        return Plan(actions, prediction, mem)
+        plans = []
+        for w in range(b):
+            prediction = Prediction(
+                human_actions=human.controls[w, best_m[w]],
+                human_states=human.states[w, best_m[w]],
+                robot_states=best_x[w],
+                label=human.labels[best_m[w]],
+            )
+            mem, rng = mems[w], rngs[w]
+            actions = self.perturb(best_u[w], prediction, states[w], mem, rng)
+            mem["prev"] = best_u[w].tolist()
+            mem["step"] = int(mem.get("step", 0)) + advance
+            mem["advance"] = advance
+            mem["rng"] = rng_state(rng)
+            options = [h.world(w) for h in humans[1:]]
+            plans.append(Plan(actions, prediction, mem, options))
+        return plans
 
 
 def _control_bounds(spec: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -10,6 +10,8 @@ of the smallest such distance.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from server.planners.stackelberg import Memory, Pairs, StackelbergPlanner
@@ -29,27 +31,36 @@ class StateEntropyPlanner(StackelbergPlanner):
         return mem
 
     def buffer_windows(self, memory: Memory) -> np.ndarray | None:
-        """(B, H + 1, 2, 2) buffered positions over the stretch the current plan covers."""
+        """(N, H + 1, 2, 2) buffered positions over the stretch the current plan covers."""
         buffer = memory.get("buffer") or []
         if not buffer:
             return None
-        past = np.asarray(buffer, dtype=float)  # (B, T + 1, 2, 2)
+        past = np.asarray(buffer, dtype=float)  # (N, T + 1, 2, 2)
         t = int(memory.get("step", 0))
         idx = np.minimum(t + self.stride * np.arange(self.config.horizon + 1), past.shape[1] - 1)
         return past[:, idx]
 
-    def novelty(self, pairs: Pairs, memory: Memory) -> np.ndarray | None:
-        """(K, M) distance of each pair's joint trajectory to the nearest buffered one."""
+    def novelty(self, robot: np.ndarray, human: np.ndarray, memory: Memory) -> np.ndarray | None:
+        """(K, M) distance of each pair's joint trajectory to the nearest buffered one.
+
+        ``robot`` is one world's ``(K, H + 1, 4)``, ``human`` its ``(M, H + 1, 4)``.
+        """
         windows = self.buffer_windows(memory)
         if windows is None:
             return None
-        r = pairs.rollout.robot_states[:, None, :, :2] - windows[None, :, :, 0]  # (K, B, H+1, 2)
-        h = pairs.rollout.human_states[:, None, :, :2] - windows[None, :, :, 1]  # (M, B, H+1, 2)
+        r = robot[:, None, :, :2] - windows[None, :, :, 0]  # (K, N, H + 1, 2)
+        h = human[:, None, :, :2] - windows[None, :, :, 1]  # (M, N, H + 1, 2)
         d2 = (r * r).sum(axis=(-1, -2))[:, None, :] + (h * h).sum(axis=(-1, -2))[None, :, :]
         return np.sqrt(d2.min(axis=-1))
 
-    def robot_bonus(self, pairs: Pairs, memory: Memory, candidates: Pairs) -> np.ndarray | float:
-        dist = self.novelty(pairs, memory)
-        if dist is None or self.config.state_lambda == 0:
+    def robot_bonus(self, pairs: Pairs, memories: list[Memory], context: Any) -> np.ndarray | float:
+        if self.config.state_lambda == 0 or not any(m.get("buffer") for m in memories):
             return 0.0
-        return self.config.state_lambda * np.log(dist + self.config.state_eps)
+        ro = pairs.rollout
+        out = np.zeros(ro.robot_return.shape)
+        # Each world's buffer has its own length: a few worlds a call, one novelty each.
+        for w, memory in enumerate(memories):
+            dist = self.novelty(ro.robot_states[w], ro.human_states[w], memory)
+            if dist is not None:
+                out[w] = self.config.state_lambda * np.log(dist + self.config.state_eps)
+        return out

@@ -23,14 +23,16 @@ from server.sim.world import evaluate, separation, step_worlds
 class PairRollout:
     """Outcome of ``K`` robot x ``M`` human action sequences over ``T`` steps.
 
+    Every field may carry leading batch axes ``...`` (several worlds scored at once).
+
     Attributes
     ----------
-    robot_states : (K, T + 1, 4) robot trajectories, index 0 the start state.
-    human_states : (M, T + 1, 4) human trajectories.
-    collision : (K, M, T) bool, contact after each step.
-    human_on_road : (M, T) bool.
-    robot_reward, human_reward : (K, M, T) per-step rewards after each step.
-    separation : (K, M, T) body separation (see ``world.separation``), when computed.
+    robot_states : (..., K, T + 1, 4) robot trajectories, index 0 the start state.
+    human_states : (..., M, T + 1, 4) human trajectories.
+    collision : (..., K, M, T) bool, contact after each step.
+    human_on_road : (..., M, T) bool.
+    robot_reward, human_reward : (..., K, M, T) per-step rewards after each step.
+    separation : (..., K, M, T) body separation (see ``world.separation``), when computed.
     """
 
     robot_states: np.ndarray
@@ -43,12 +45,12 @@ class PairRollout:
 
     @property
     def robot_return(self) -> np.ndarray:
-        """(K, M) total robot reward ``R_R``."""
+        """(..., K, M) total robot reward ``R_R``."""
         return self.robot_reward.sum(axis=-1)
 
     @property
     def human_return(self) -> np.ndarray:
-        """(K, M) total human reward ``R_H``."""
+        """(..., K, M) total human reward ``R_H``."""
         return self.human_reward.sum(axis=-1)
 
 
@@ -76,14 +78,15 @@ def score_pairs(
     inflate: float = 0.0,
     costs: ShapedCosts | None = None,
 ) -> PairRollout:
-    """Score every pair of robot ``(K, T + 1, 4)`` and human ``(M, T + 1, 4)`` trajectories.
+    """Score every pair of robot ``(..., K, T + 1, 4)`` and human ``(..., M, T + 1, 4)``
+    trajectories (leading axes ``...``: worlds scored side by side, each its own pairs).
 
     With ``inflate > 0`` (a planner's safety margin) the pairwise body
     separation is kept on the result, so further radii cost no more geometry.
     The rewards are the paper's, or with ``costs`` a planner's shaped ones
     (see ``server.sim.shaped``); contact is found either way.
     """
-    r, h = robot[:, None, 1:, :], human[None, :, 1:, :]
+    r, h = robot[..., :, None, 1:, :], human[..., None, :, 1:, :]
     sep = separation(scenario, r, h) if inflate > 0 else None
     ev = evaluate(scenario, r, h, collision=None if sep is None else sep < inflate)
     r_r, r_h = ev.robot_reward, ev.human_reward
@@ -93,7 +96,7 @@ def score_pairs(
         robot_states=robot,
         human_states=human,
         collision=ev.collision,
-        human_on_road=ev.human_on_road[0],
+        human_on_road=ev.human_on_road[..., 0, :, :],
         robot_reward=r_r,
         human_reward=r_h,
         separation=sep,

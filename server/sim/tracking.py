@@ -54,10 +54,11 @@ class _Selected:
     The first look-up searches every sample; later ones search a window
     around the last nearest sample, wide enough for ``window_m`` metres of
     travel between look-ups, which keeps a step's cost independent of the
-    route's length.
+    route's length. The default 3 m covers a car at 8 m/s over a 0.3 s
+    planning step (2.4 m).
     """
 
-    def __init__(self, points: np.ndarray, spacing: float, window_m: float = 6.0) -> None:
+    def __init__(self, points: np.ndarray, spacing: float, window_m: float = 3.0) -> None:
         self.points = points
         self.spacing = spacing
         self.rows = np.arange(points.shape[0])
