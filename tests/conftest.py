@@ -10,6 +10,7 @@ import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import httpx
 import psycopg
@@ -49,10 +50,10 @@ def db_url(request: pytest.FixtureRequest, tmp_path) -> Iterator[str]:
 class LiveServer:
     """uvicorn serving the app in a background thread, on a free loopback port."""
 
-    def __init__(self, db_url: str) -> None:
+    def __init__(self, db_url: str, **app_options: Any) -> None:
         self.db_url = db_url
         self.port = free_port()
-        self.app = create_app(db_url)
+        self.app = create_app(db_url, **app_options)
         config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True)

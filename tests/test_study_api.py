@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import itertools
-import time
 from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import pytest
 from sqlalchemy import func, select
 
+from server.clock import ManualClock
 from server.sim import scenarios
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Event, Participant, QuestionResponse, Study, Trial
@@ -88,29 +88,34 @@ def test_concurrent_starts_are_balanced_across_conditions(http, live):
         assert arrivals == list(range(120))
 
 
-def test_a_dropouts_slot_is_reissued_after_the_timeout(http, live):
-    conditions = [ConditionConfig(name="c1"), ConditionConfig(name="c2")]
-    _make_study(live.db_url, name="drop", conditions=conditions, timeout_minutes=0.01)
-    a, b, c = (Walker(http, "drop", PROLIFIC_PID=n) for n in "abc")
-    assert [w.state["status"] for w in (a, b, c)] == ["started"] * 3
-    time.sleep(1.0)  # a (c1) goes quiet past the 0.6 s timeout; b and c come back
-    b.consent()
-    c.consent()
-    d = Walker(http, "drop", PROLIFIC_PID="d")
-    with _sessions(live.db_url)() as s:
-        by_ext = {p.external_id: p for p in s.scalars(select(Participant)).all()}
-        names = {p.external_id: p.condition.name for p in by_ext.values()}
-        assert by_ext["prolific:a"].status == "timed-out"
-        assert names == {
-            "prolific:a": "c1",
-            "prolific:b": "c2",
-            "prolific:c": "c1",
-            "prolific:d": "c1",
-        }
-        assert (
-            s.scalar(select(func.count()).select_from(Event).where(Event.kind == "timed-out")) == 1
-        )
-    assert d.state["status"] == "started"
+def test_a_dropouts_slot_is_reissued_after_the_timeout(db_url):
+    clock = ManualClock()
+    with LiveServer(db_url, clock=clock) as live, httpx.Client(base_url=live.url) as http:
+        conditions = [ConditionConfig(name="c1"), ConditionConfig(name="c2")]
+        _make_study(live.db_url, name="drop", conditions=conditions, timeout_minutes=30)
+        a, b, c = (Walker(http, "drop", PROLIFIC_PID=n) for n in "abc")
+        assert [w.state["status"] for w in (a, b, c)] == ["started"] * 3
+        clock.advance(29 * 60)  # b and c come back within the timeout ...
+        b.consent()
+        c.consent()
+        clock.advance(2 * 60)  # ... a (c1) has been quiet for 31 minutes
+        d = Walker(http, "drop", PROLIFIC_PID="d")
+        with _sessions(live.db_url)() as s:
+            by_ext = {p.external_id: p for p in s.scalars(select(Participant)).all()}
+            names = {p.external_id: p.condition.name for p in by_ext.values()}
+            assert by_ext["prolific:a"].status == "timed-out"
+            assert names == {
+                "prolific:a": "c1",
+                "prolific:b": "c2",
+                "prolific:c": "c1",
+                "prolific:d": "c1",
+            }
+            timed_out = select(func.count()).select_from(Event).where(Event.kind == "timed-out")
+            assert s.scalar(timed_out) == 1
+        assert d.state["status"] == "started"
+        # a comes back to the consent form it left: active again, and not yet consented.
+        back = Walker(http, "drop", PROLIFIC_PID="a")
+        assert back.token == a.token and back.state["status"] == "started"
 
 
 def test_trial_order_is_balanced_over_a_full_latin_square_cycle(http, live):

@@ -13,6 +13,7 @@ from fastapi.staticfiles import StaticFiles
 
 from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime
+from server.clock import SYSTEM, Clock
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.errors import StoreError
@@ -57,9 +58,17 @@ def prepare(db_url: str) -> None:
 
 
 def create_app(
-    db_url: str, *, run_migrations: bool = True, demo: bool = True, trial_processes: bool = False
+    db_url: str,
+    *,
+    run_migrations: bool = True,
+    demo: bool = True,
+    trial_processes: bool = False,
+    clock: Clock = SYSTEM,
 ) -> FastAPI:
-    """One app per database: migrates it, makes sure the demo study exists, serves."""
+    """One app per database: migrates it, makes sure the demo study exists, serves.
+
+    ``clock`` is where time comes from: stored times, time-outs, the live drives' ticks.
+    """
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -82,7 +91,8 @@ def create_app(
         redoc_url=None,
     )
     app.state.engine = make_engine(db_url)
-    app.state.sessions = session_factory(app.state.engine)
+    app.state.clock = clock
+    app.state.sessions = session_factory(app.state.engine, clock)
     app.state.readers = reader_factory(app.state.engine)
     app.state.trials = TrialCache(processes=trial_processes)
     app.state.live = {}  # token -> the LiveTrial running for it (real-time sessions)

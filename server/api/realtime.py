@@ -85,17 +85,15 @@ async def _drive(ws: WebSocket, token: str) -> bool:
         }
     )
     receiver = asyncio.create_task(_receive(ws, live, gone))
-    loop = asyncio.get_running_loop()
-    t0 = loop.time()
+    clock = app.state.clock
+    t0 = clock.monotonic()
     try:
         for t in range(sc.steps):
             deadline = t0 + t * sc.dt
-            delay = deadline - loop.time()
-            if delay > 0:
-                await asyncio.sleep(delay)
+            await clock.sleep_until(deadline)
             if gone.is_set():
                 break
-            now = loop.time()
+            now = clock.monotonic()
             late = now - deadline > LATE * sc.dt
             u_robot = await asyncio.to_thread(live.robot_control)
             frame = live.step(u_robot, 1000.0 * (now - t0), late)

@@ -9,6 +9,8 @@ from pathlib import Path
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.clock import SYSTEM, Clock
+
 MIGRATIONS = Path(__file__).resolve().parents[2] / "migrations"
 DEFAULT_URL = "sqlite:///influence.db"
 # More connections than the server's request threads (anyio's default is 40): a
@@ -66,9 +68,14 @@ def migrate(url: str) -> None:
     command.upgrade(cfg, "head")
 
 
-def session_factory(engine: Engine) -> sessionmaker[Session]:
-    """Sessions that may write."""
-    return sessionmaker(engine, expire_on_commit=False)
+def session_factory(engine: Engine, clock: Clock = SYSTEM) -> sessionmaker[Session]:
+    """Sessions that may write; the times they store come from ``clock``."""
+    return sessionmaker(engine, expire_on_commit=False, info={"clock": clock})
+
+
+def clock_of(session: Session) -> Clock:
+    """The clock of the app the session works for (the system's, outside an app)."""
+    return session.info.get("clock", SYSTEM)
 
 
 def reader_factory(engine: Engine) -> sessionmaker[Session]:

@@ -54,7 +54,7 @@ def record_practice(
         p = load(session, token, for_update=True)
         expect_step(p, "practice", run=run)
         rules = config_of(session, p).in_person
-        touch(p)
+        touch(session, p)
         session.add(
             Event(
                 study_id=p.study_id,
@@ -124,7 +124,7 @@ def record_drive(
                 complete=complete,
             )
         )
-        touch(p)
+        touch(session, p)
         if not complete:
             session.add(
                 Event(

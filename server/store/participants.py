@@ -17,7 +17,7 @@ from sqlalchemy import func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from server.store.db import transaction
+from server.store.db import clock_of, transaction
 from server.store.errors import Conflict, Invalid, NotFound
 from server.store.models import (
     Condition,
@@ -26,7 +26,6 @@ from server.store.models import (
     QuestionResponse,
     Study,
     Trial,
-    utcnow,
 )
 from server.store.studies import get_study, require_open, study_config, version_config
 from server.study.config import StudyConfig
@@ -116,7 +115,7 @@ def start(
                 )
             )
             if known is not None:
-                known.last_seen = utcnow()
+                touch(session, known)
                 return known, False
         if not preview:
             require_open(study)
@@ -130,7 +129,7 @@ def start(
             ).scalar_one()
             - 1
         )
-        now = utcnow()
+        now = clock_of(session).now()
         release_timed_out(session, study, now)
         condition = _assign_condition(session, study)
         config = study_config(study)
@@ -189,10 +188,20 @@ def _condition(session: Session, p: Participant, name: str) -> Condition:
     )
 
 
-def touch(p: Participant) -> None:
-    p.last_seen = utcnow()
-    if p.status == "timed-out":
-        p.status = "in-progress"  # they came back; the event log keeps the time-out
+def touch(session: Session, p: Participant) -> None:
+    p.last_seen = clock_of(session).now()
+    if p.status == "timed-out":  # they came back; the event log keeps the time-out
+        p.status = _status_at(p.step)
+
+
+def _status_at(step: dict[str, Any]) -> str:
+    """The status that goes with an active step."""
+    kind = step.get("kind")
+    if kind == "consent":
+        return "started"
+    if kind in ("instructions", "question"):
+        return "consented"
+    return "in-progress"
 
 
 def _seen(session: Session, request_id: str) -> bool:
@@ -236,7 +245,7 @@ def consent(
         if _seen(session, request_id):
             return p
         expect_step(p, "consent")
-        touch(p)
+        touch(session, p)
         _log(session, p, "consent", {"agree": agree}, request_id)
         if agree:
             p.status, p.step = "consented", {"kind": "instructions"}
@@ -253,7 +262,7 @@ def acknowledge_instructions(
         if _seen(session, request_id):
             return p
         expect_step(p, "instructions")
-        touch(p)
+        touch(session, p)
         _log(session, p, "instructions-read", {}, request_id)
         p.step = _first_question_or_trial(config_of(session, p))
         if p.step["kind"] != "question":
@@ -298,7 +307,7 @@ def answer(
                 request_id=request_id,
             )
         )
-        touch(p)
+        touch(session, p)
         if correct:
             nxt = p.step["index"] + 1
             if nxt < len(config.questions):
@@ -398,7 +407,7 @@ def record_choice(
             )
             session.add(trial)
             p.step = {"kind": "trial", "index": index, "phase": "outcome"}
-            touch(p)
+            touch(session, p)
             return p, trial
     except IntegrityError:
         with factory() as session:
@@ -415,7 +424,7 @@ def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Part
         if _seen(session, request_id):
             return p
         expect_step(p, "trial", phase="outcome")
-        touch(p)
+        touch(session, p)
         nxt = p.step["index"] + 1
         _log(session, p, "next", {"from": p.step["index"]}, request_id)
         if nxt < len(p.schedule):
