@@ -60,7 +60,8 @@ def run(levels: tuple[int, ...] = (1, 10, 25), db: str | None = None) -> dict[st
     period = 1e3 * scenarios.get("highway").dt
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    server = spawn_server(db, port)
+    # The benchmark measures past the default limit of live drives, so it lifts it.
+    server = spawn_server(db, port, env={"INFLUENCE_MAX_LIVE_DRIVES": str(max(levels))})
     out = []
     try:
         wait_until_up(url)

@@ -42,6 +42,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from server.api.app import create_app, prepare
+    from server.api.limits import UVICORN
 
     if args.workers > 1 and args.db.startswith("sqlite"):
         print(
@@ -58,15 +59,17 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     print(f"in-person demos: {base}/s/demo-driving (drive live), {base}/s/demo-drone (a drone)")
     print(f"experimenter pages: {base}/admin (accounts: influence admin create)")
     sys.stdout.flush()
+    if args.max_live_drives is not None:
+        os.environ["INFLUENCE_MAX_LIVE_DRIVES"] = str(args.max_live_drives)  # for every worker
     if args.workers == 1:
         app = create_app(args.db, trial_processes=True)
-        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level)
+        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, **UVICORN)
         return 0
     prepare(args.db)  # once, before the workers start
     os.environ["INFLUENCE_DB"] = args.db
     uvicorn.run(
         "server.api.app:app_from_env", factory=True, host=args.host, port=args.port,
-        workers=args.workers, log_level=args.log_level,
+        workers=args.workers, log_level=args.log_level, **UVICORN,
     )  # fmt: skip
     return 0
 
@@ -354,6 +357,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=int, default=1, help="worker processes (PostgreSQL for > 1)"
     )
     serve.add_argument("--log-level", default="info", help="uvicorn log level (default info)")
+    serve.add_argument(
+        "--max-live-drives",
+        type=int,
+        help="live (in-person) drives each worker runs at once "
+        "(default $INFLUENCE_MAX_LIVE_DRIVES, else 10)",
+    )
     serve.set_defaults(func=_cmd_serve)
 
     admin = sub.add_parser("admin", help="experimenter accounts")

@@ -19,6 +19,7 @@ import uvicorn
 from playwright.sync_api import Browser, BrowserContext, Page, sync_playwright
 
 from server.api.app import create_app
+from server.api.limits import UVICORN
 from server.bots import free_port
 
 PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
@@ -54,7 +55,9 @@ class LiveServer:
         self.db_url = db_url
         self.port = free_port()
         self.app = create_app(db_url, **app_options)
-        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
+        config = uvicorn.Config(
+            self.app, host="127.0.0.1", port=self.port, log_level="warning", **UVICORN
+        )
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True)
 

@@ -69,3 +69,13 @@ def test_williams_squares_are_balanced_latin_squares(n):
         for a, b in itertools.pairwise(r):
             follows[(a, b)] = follows.get((a, b), 0) + 1
     assert len(follows) == n * (n - 1) and len(set(follows.values())) == 1
+
+
+def test_a_motion_tracker_is_for_a_walking_person_in_person():
+    drone = {"name": "walk", "mode": "in-person", "settings": ["drone"]}
+    assert StudyConfig(**drone, in_person={"tracker": True}).in_person.tracker
+    assert StudyConfig(**drone).in_person.tracker is False  # off unless a study asks for it
+    with pytest.raises(ValidationError, match="the person drives a car"):
+        StudyConfig(**{**drone, "settings": ["drone", "highway"]}, in_person={"tracker": True})
+    with pytest.raises(ValidationError, match="for in-person studies"):
+        StudyConfig(name="online", settings=["drone"], in_person={"tracker": True})

@@ -14,6 +14,7 @@ from fastapi.staticfiles import StaticFiles
 from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime
 from server.clock import SYSTEM, Clock
+from server.realtime.drives import Drives, limit_from_env
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.errors import StoreError
@@ -64,10 +65,13 @@ def create_app(
     demo: bool = True,
     trial_processes: bool = False,
     clock: Clock = SYSTEM,
+    max_live_drives: int | None = None,
 ) -> FastAPI:
     """One app per database: migrates it, makes sure the demo study exists, serves.
 
     ``clock`` is where time comes from: stored times, time-outs, the live drives' ticks.
+    ``max_live_drives``: live drives this process runs at once (default
+    ``$INFLUENCE_MAX_LIVE_DRIVES``, else 10).
     """
 
     @asynccontextmanager
@@ -95,7 +99,7 @@ def create_app(
     app.state.sessions = session_factory(app.state.engine, clock)
     app.state.readers = reader_factory(app.state.engine)
     app.state.trials = TrialCache(processes=trial_processes)
-    app.state.live = {}  # token -> the LiveTrial running for it (real-time sessions)
+    app.state.drives = Drives(max_live_drives or limit_from_env())
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
     app.state.scenes = {
         name: {"scenario": app.state.geometry[name], "still": still(scenarios.get(name))}

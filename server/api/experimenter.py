@@ -18,7 +18,7 @@ from server.sim import scenarios
 from server.store import exports, monitoring, studies
 from server.store.auth import issue_token
 from server.store.db import transaction
-from server.store.errors import Invalid
+from server.store.errors import Conflict, Invalid
 from server.store.models import Study
 from server.study.config import StudyConfig, validation_errors
 
@@ -149,6 +149,29 @@ def exclude_or_include(
     with writing(request) as session:
         p = monitoring.set_excluded(session, name, pid, action == "exclude", body.reason)
         return {"participant": p.id, "excluded": p.excluded}
+
+
+@router.get("/studies/{name}/participants/{pid}/tracker")
+def tracker(
+    name: str, pid: int, request: Request, _: ExperimenterDep, session: ReaderDep
+) -> dict[str, Any]:
+    """The secret the lab's motion tracker presents to feed this participant's running drive.
+
+    A new one for every drive; it is never shown on the participant's page.
+    """
+    p = monitoring.participant_in(session, name, pid)
+    if not studies.version_config(session, p.study_id, p.study_version).in_person.tracker:
+        raise Conflict(f"study {name!r} does not use a motion tracker (in_person.tracker)")
+    running = request.app.state.drives.get(p.token)
+    if running is None or running.tracker_secret is None:
+        raise Conflict(f"no drive is running for participant {pid} on this server")
+    return {
+        "participant": p.id,
+        "drive": running.index,
+        "practice": running.practice,
+        "secret": running.tracker_secret,
+        "path": f"/ws/p/{p.token}/input?{urlencode({'secret': running.tracker_secret})}",
+    }
 
 
 @router.get("/studies/{name}/export/{table}")

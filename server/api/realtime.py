@@ -5,9 +5,21 @@ start the current drive (a practice run or a trial), then controls
 (``{"type": "control", ...}``, see ``server.realtime.live``) whenever they
 change; the server answers ``start``, one ``tick`` per control step with the
 new poses, and ``end`` with the outcome and the participant's next state.
-``/ws/p/{token}/input``: a second connection that only feeds input into the
-running drive, e.g. a lab's motion tracker sending ``{"type": "position",
-"x": ..., "y": ...}`` (see ``server/realtime/tracker_client.py``).
+One drive per participant runs at a time: a second page's ``begin`` is
+refused (409) and the first page keeps its drive; a server at its limit
+of live drives refuses with 503.
+
+``/ws/p/{token}/input?secret=...``: the lab's motion tracker, for studies
+with ``in_person.tracker``. It feeds ``{"type": "position", "x": ...,
+"y": ...}`` into the drive running now, and is refused before the
+handshake completes unless it presents that drive's tracker secret (the
+experimenter reads it from ``GET /api/admin/studies/{name}/participants/
+{id}/tracker``; see ``server/realtime/tracker_client.py``). It is closed
+when the drive ends. Only this socket may send positions.
+
+Every socket's messages are JSON objects of at most a few KB, read at a
+bounded rate (``server.realtime.limits``); anything malformed is answered
+with an ``error`` message and the drive goes on.
 
 A tick is late when it starts more than 10% of the control period after its
 deadline; deadlines are absolute, so one late tick does not shift the rest.
@@ -22,6 +34,9 @@ from typing import Any
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from server.api.participant import state_of
+from server.clock import Clock
+from server.realtime.drives import Running
+from server.realtime.limits import DRIVE_BURST, DRIVE_RATE, BadMessage, Pace, receive
 from server.realtime.live import LiveTrial
 from server.sim import scenarios
 from server.store import inperson
@@ -29,47 +44,71 @@ from server.store.errors import StoreError
 
 router = APIRouter()
 LATE = 0.1  # of the control period
+GONE = (WebSocketDisconnect, RuntimeError)  # the peer left (or the socket is already closed)
 
 
-async def _receive(ws: WebSocket, live: LiveTrial, gone: asyncio.Event) -> None:
+async def _error(ws: WebSocket, detail: str, status: int | None = None) -> None:
+    msg: dict[str, Any] = {"type": "error", "detail": detail}
+    if status is not None:
+        msg["status"] = status
+    await ws.send_json(msg)
+
+
+async def _receive(ws: WebSocket, pace: Pace, live: LiveTrial, gone: asyncio.Event) -> None:
     """Feed the page's messages into the running drive until it ends or the page goes."""
     try:
         while True:
-            msg = await ws.receive_json()
             try:
-                _apply(live, msg)
-            except ValueError as exc:
-                await ws.send_json({"type": "error", "detail": str(exc)})
-    except (WebSocketDisconnect, RuntimeError):
+                msg = await receive(ws, pace)
+                _apply_control(live, msg)
+            except (BadMessage, ValueError) as exc:
+                await _error(ws, str(exc))
+    except GONE:
         gone.set()
 
 
-def _apply(live: LiveTrial, msg: Any) -> None:
-    if not isinstance(msg, dict):
-        raise ValueError("messages are JSON objects with a type")
+def _apply_control(live: LiveTrial, msg: dict[str, Any]) -> None:
     kind = msg.get("type")
     if kind == "control":
         live.set_input(msg)
     elif kind == "position":
-        live.set_tracked(msg)
+        raise ValueError(
+            "positions come from the lab's motion tracker (its own socket), not from this page"
+        )
     elif kind != "begin":
-        raise ValueError(f"unknown message type {kind!r}; send control or position")
+        raise ValueError(f"unknown message type {kind!r}; send control")
 
 
-async def _drive(ws: WebSocket, token: str) -> bool:
+async def _drive(ws: WebSocket, token: str, pace: Pace) -> bool:
     """Run the current drive; False if the page disconnected during it."""
     app = ws.app
+    running = app.state.drives.claim(token)  # before any await: two pages cannot both win
+    try:
+        return await _run(ws, token, pace, running)
+    finally:
+        app.state.drives.release(running)
+        for tracker in list(running.trackers):
+            with contextlib.suppress(*GONE):
+                await tracker.close(code=1000, reason="the drive has ended")
 
-    def current() -> tuple[Any, str, int, Any]:
+
+async def _run(ws: WebSocket, token: str, pace: Pace, running: Running) -> bool:
+    app = ws.app
+
+    def current() -> tuple[Any, str, int, Any, bool]:
         with app.state.readers() as session:
             return inperson.next_drive(session, token)
 
     # Database work runs in threads: a blocked event loop would delay every session's ticks.
-    p, setting, seed, spec = await asyncio.to_thread(current)
+    p, setting, seed, spec, tracked = await asyncio.to_thread(current)
     practice, index = spec is None, p.step.get("index", p.step.get("run"))
+    running.participant_id, running.index, running.practice = p.id, index, practice
+    if tracked:
+        running.expect_tracker()
     sc = scenarios.get(setting)
     live = LiveTrial(sc, seed, spec)
-    app.state.live[token] = live
+    running.live = live
+    pace.driving()
     gone = asyncio.Event()
     await ws.send_json(
         {
@@ -81,16 +120,17 @@ async def _drive(ws: WebSocket, token: str) -> bool:
             "scenario": app.state.geometry[setting],
             "dt": sc.dt,
             "steps": sc.steps,
+            "tracker": tracked,
             "state": live.frame(),
         }
     )
-    receiver = asyncio.create_task(_receive(ws, live, gone))
+    receiver = asyncio.create_task(_receive(ws, pace, live, gone))
     clock = app.state.clock
     t0 = clock.monotonic()
     try:
         for t in range(sc.steps):
             deadline = t0 + t * sc.dt
-            await clock.sleep_until(deadline)
+            await _until(clock, deadline, gone)
             if gone.is_set():
                 break
             now = clock.monotonic()
@@ -99,14 +139,13 @@ async def _drive(ws: WebSocket, token: str) -> bool:
             frame = live.step(u_robot, 1000.0 * (now - t0), late)
             try:
                 await ws.send_json({"type": "tick", "step": t + 1, "state": frame, "late": late})
-            except (WebSocketDisconnect, RuntimeError):
+            except GONE:
                 gone.set()
                 break
     finally:
         receiver.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await receiver
-        app.state.live.pop(token, None)
     complete = live.done and not gone.is_set()
     result = live.result()
     factory = app.state.sessions
@@ -141,38 +180,62 @@ async def _drive(ws: WebSocket, token: str) -> bool:
     return complete
 
 
+async def _until(clock: Clock, deadline: float, gone: asyncio.Event) -> None:
+    """Sleep to the tick's deadline, or less if the page leaves: its drive is stored at once."""
+    sleeping = asyncio.ensure_future(clock.sleep_until(deadline))
+    leaving = asyncio.ensure_future(gone.wait())
+    await asyncio.wait((sleeping, leaving), return_when=asyncio.FIRST_COMPLETED)
+    for task in (sleeping, leaving):
+        task.cancel()
+
+
 @router.websocket("/ws/p/{token}")
 async def drive(ws: WebSocket, token: str) -> None:
     await ws.accept()
+    pace = Pace(ws.app.state.clock)
     try:
         while True:
-            msg = await ws.receive_json()
-            if not isinstance(msg, dict) or msg.get("type") != "begin":
-                await ws.send_json({"type": "error", "detail": 'send {"type": "begin"} to drive'})
+            try:
+                msg = await receive(ws, pace)
+            except BadMessage as exc:
+                await _error(ws, str(exc))
+                continue
+            if msg.get("type") != "begin":
+                await _error(ws, 'send {"type": "begin"} to drive')
                 continue
             try:
-                if not await _drive(ws, token):
+                if not await _drive(ws, token, pace):
                     return
             except StoreError as exc:
-                await ws.send_json({"type": "error", "status": exc.status, "detail": exc.message})
-    except WebSocketDisconnect:
+                await _error(ws, exc.message, exc.status)
+            finally:
+                pace.driving(False)
+    except GONE:
         return
 
 
 @router.websocket("/ws/p/{token}/input")
-async def feed(ws: WebSocket, token: str) -> None:
-    """Input from another device (a motion tracker) for the drive running now."""
+async def feed(ws: WebSocket, token: str, secret: str | None = None) -> None:
+    """Positions from the lab's motion tracker for the drive running now (its secret required)."""
+    running = ws.app.state.drives.get(token)
+    if running is None or not running.tracker_may_connect(secret):
+        # Refused before the handshake completes: nothing is read from an unknown sender.
+        await ws.close(code=1008, reason="no drive of this link takes this tracker")
+        return
     await ws.accept()
+    running.trackers.add(ws)
+    pace = Pace(ws.app.state.clock, DRIVE_RATE, DRIVE_BURST)
     try:
         while True:
-            msg = await ws.receive_json()
-            live = ws.app.state.live.get(token)
-            if live is None:
-                await ws.send_json({"type": "error", "detail": "no drive is running for this link"})
-                continue
             try:
-                _apply(live, msg)
-            except ValueError as exc:
-                await ws.send_json({"type": "error", "detail": str(exc)})
-    except WebSocketDisconnect:
+                msg = await receive(ws, pace)
+                if msg.get("type") != "position":
+                    raise ValueError('the tracker sends {"type": "position", "x": ..., "y": ...}')
+                if running.live is not None:
+                    running.live.set_tracked(msg)
+            except (BadMessage, ValueError) as exc:
+                await _error(ws, str(exc))
+    except GONE:
         return
+    finally:
+        running.trackers.discard(ws)

@@ -33,17 +33,23 @@ def practice_seed(p: Participant, run: int) -> int:
     return int(p.schedule[0]["seed"]) ^ (0x5EED + run) if p.schedule else run
 
 
-def next_drive(session: Session, token: str) -> tuple[Participant, str, int, TrialSpec | None]:
-    """The drive to run now: ``(participant, setting, seed, spec)``; spec None for practice."""
+def next_drive(
+    session: Session, token: str
+) -> tuple[Participant, str, int, TrialSpec | None, bool]:
+    """The drive to run now: ``(participant, setting, seed, spec, tracked)``.
+
+    ``spec`` is None for practice; ``tracked``: the study takes positions from a motion tracker.
+    """
     p = load(session, token)
     kind = p.step.get("kind")
+    if kind not in ("practice", "drive"):
+        raise Conflict(f"there is no drive at this step (the current step is {kind!r})")
+    tracked = config_of(session, p).in_person.tracker
     if kind == "practice":
         setting = p.schedule[0]["setting"]
-        return p, setting, practice_seed(p, p.step["run"]), None
-    if kind == "drive":
-        spec = trial_spec(session, p, p.step["index"])
-        return p, spec.setting, spec.seed, spec
-    raise Conflict(f"there is no drive at this step (the current step is {kind!r})")
+        return p, setting, practice_seed(p, p.step["run"]), None, tracked
+    spec = trial_spec(session, p, p.step["index"])
+    return p, spec.setting, spec.seed, spec, tracked
 
 
 def record_practice(

@@ -100,18 +100,24 @@ def set_excluded(
     """Exclude (or re-include) a participant; the reason goes to the event log."""
     if not reason.strip():
         raise Invalid("give a reason: it is kept in the event log")
-    study = get_study(session, name)
-    p = session.get(Participant, participant_id)
-    if p is None or p.study_id != study.id:
-        raise NotFound(f"study {name!r} has no participant {participant_id}")
+    p = participant_in(session, name, participant_id)
     if p.excluded != excluded:
         p.excluded = excluded
         session.add(
             Event(
-                study_id=study.id,
+                study_id=p.study_id,
                 participant_id=p.id,
                 kind="excluded" if excluded else "included",
                 data={"reason": reason},
             )
         )
+    return p
+
+
+def participant_in(session: Session, name: str, participant_id: int) -> Participant:
+    """Participant ``participant_id`` of study ``name`` (404 for anyone else's)."""
+    study = get_study(session, name)
+    p = session.get(Participant, participant_id)
+    if p is None or p.study_id != study.id:
+        raise NotFound(f"study {name!r} has no participant {participant_id}")
     return p

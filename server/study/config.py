@@ -74,6 +74,8 @@ class InPersonConfig(Strict):
 
     practice_points: float | None = 40.0
     practice_runs: int = Field(default=5, ge=1, le=50)
+    # The walking person's position comes from the lab's motion tracker (the drone crossing).
+    tracker: bool = False
 
 
 class StudyConfig(Strict):
@@ -156,6 +158,20 @@ class StudyConfig(Strict):
                 raise ValueError(f"within: {', '.join(missing)} not among the conditions")
             if len(self.within) < 2:
                 raise ValueError("within: a within-subject order needs at least two conditions")
+        return self
+
+    @model_validator(mode="after")
+    def _tracker_follows_a_walker(self) -> StudyConfig:
+        if not self.in_person.tracker:
+            return self
+        if self.mode != "in-person":
+            raise ValueError("in_person.tracker: a motion tracker is for in-person studies")
+        cars = [s for s in self.settings if scenarios.get(s).human.kind == "car"]
+        if cars:
+            raise ValueError(
+                f"in_person.tracker: a tracker follows a walking person, and in {', '.join(cars)} "
+                "the person drives a car"
+            )
         return self
 
     @property

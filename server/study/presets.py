@@ -32,7 +32,7 @@ DRONE = StudyConfig(
         "Walk back and forth across the room (or move with the arrow keys). Each time, the "
         "drone crosses your path. Keep moving safely; your score rewards making progress."
     ),
-    in_person=InPersonConfig(practice_points=None),
+    in_person=InPersonConfig(practice_points=None, tracker=True),
 )
 
 DEMOS = (ONLINE, DRIVING, DRONE)

@@ -105,6 +105,8 @@ export class Drive {
       this.showResult(msg);
     } else if (msg.type === "error") {
       $("drive-status").textContent = msg.detail;
+      // A refused start (the drive runs on another page, or the server is full) may be retried.
+      if (!this.running) $("drive-start").disabled = false;
     }
   }
 
@@ -257,6 +259,7 @@ export class Drive {
       }
       if (Object.values(KEYS).some((keys) => keys.includes(event.key))) {
         event.preventDefault();
+        if (event.repeat) return; // a held key repeats its keydown; the server has it already
         this.held.add(event.key);
         this.sendControls(true);
       }

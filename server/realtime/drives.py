@@ -1,0 +1,99 @@
+"""The live drives running in this server process: who may start one, and who may feed it.
+
+A drive steps its world ten times a second on the server's clock, so each
+one running costs CPU that every other drive shares. Hence at most one
+drive per participant (a second page is refused; the first keeps its
+drive) and at most ``limit`` per process. A drive of a study that uses a
+motion tracker gets a secret of its own: the experimenter reads it from
+the admin API and the tracker presents it; the participant's link is not
+enough to feed positions into anyone's drive.
+"""
+
+from __future__ import annotations
+
+import hmac
+import os
+import secrets
+from dataclasses import dataclass, field
+from typing import Any
+
+from server.realtime.live import LiveTrial
+from server.store.errors import StoreError
+
+DEFAULT_LIMIT = 10  # what two cores keep on time (see `influence bench realtime`)
+
+
+def limit_from_env() -> int:
+    return int(os.environ.get("INFLUENCE_MAX_LIVE_DRIVES", DEFAULT_LIMIT))
+
+
+class Busy(StoreError):
+    """The server is running as many live drives as it may."""
+
+    status = 503
+
+
+class AlreadyDriving(StoreError):
+    status = 409
+
+
+@dataclass
+class Running:
+    """One drive: its simulation once it has started, and the tracker sockets feeding it."""
+
+    token: str
+    tracker_secret: str | None = None
+    participant_id: int | None = None
+    index: int | None = None
+    practice: bool = False
+    live: LiveTrial | None = None
+    trackers: set[Any] = field(default_factory=set)
+
+    def expect_tracker(self) -> None:
+        self.tracker_secret = secrets.token_urlsafe(24)
+
+    def tracker_may_connect(self, secret: str | None) -> bool:
+        if self.tracker_secret is None or not secret:
+            return False
+        return hmac.compare_digest(self.tracker_secret.encode(), secret.encode())
+
+
+class Drives:
+    def __init__(self, limit: int = DEFAULT_LIMIT) -> None:
+        if limit < 1:
+            raise ValueError("allow at least one live drive per server")
+        self.limit = limit
+        self._running: dict[str, Running] = {}
+
+    def __len__(self) -> int:
+        return len(self._running)
+
+    def claim(self, token: str) -> Running:
+        """Reserve the drive of ``token``; raises if it is running elsewhere or the server is full.
+
+        Synchronous on purpose: the event loop cannot switch between the
+        check and the reservation, so two pages cannot both win.
+        """
+        if token in self._running:
+            raise AlreadyDriving(
+                "a drive is already running for this participant on another page or device; "
+                "it goes on there"
+            )
+        if len(self._running) >= self.limit:
+            raise Busy(
+                f"this server is running as many live drives as it can ({self.limit}); "
+                "try again in a minute"
+            )
+        running = Running(token)
+        self._running[token] = running
+        return running
+
+    def release(self, running: Running) -> None:
+        if self._running.get(running.token) is running:
+            del self._running[running.token]
+
+    def get(self, token: str) -> Running | None:
+        return self._running.get(token)
+
+    def of_participant(self, participant_id: int) -> Running | None:
+        return next((r for r in self._running.values() if r.participant_id == participant_id), None)

@@ -1,0 +1,178 @@
+"""What one participant, one socket or one server may take of the live drives.
+
+Every drive shares the event loop that steps every other drive on time, so
+these limits are what keeps a careless page or a hostile script from
+stalling everyone's drive.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Iterator
+
+import pytest
+from websockets.exceptions import ConnectionClosedError
+
+from server.clock import ManualClock
+from server.realtime.limits import (
+    DRIVE_BURST,
+    DRIVE_RATE,
+    IDLE_BURST,
+    IDLE_RATE,
+    MAX_MESSAGE_BYTES,
+)
+from server.sim import scenarios
+from server.study.config import InPersonConfig
+from tests.conftest import LiveServer
+from tests.realtime_helpers import (
+    make_study,
+    participant,
+    running,
+    steps,
+    stored_drives,
+    until,
+    until_command,
+    ws,
+)
+
+HIGHWAY = scenarios.get("highway")
+
+
+def _highway(url: str, name: str, drives: int = 1) -> None:
+    make_study(url, name=name, settings=["highway"], trials_per_setting=drives,
+               in_person=InPersonConfig(practice_points=None))  # fmt: skip
+
+
+@pytest.fixture
+def clocked(db_url: str) -> Iterator[tuple[LiveServer, ManualClock]]:
+    clock = ManualClock()
+    with LiveServer(db_url, clock=clock) as server:
+        yield server, clock
+
+
+def test_a_second_page_is_refused_while_the_first_keeps_its_drive(clocked):
+    live, clock = clocked
+    _highway(live.db_url, "twice")
+    token = participant(live.url, "twice")
+    with ws(live.url, token) as first, ws(live.url, token) as second:
+        first.send(json.dumps({"type": "begin"}))
+        until("start", first)
+        drive = running(live, token)
+        clock.settle()
+        second.send(json.dumps({"type": "begin"}))
+        refused = until("error", second)
+        assert refused["status"] == 409 and "already running" in refused["detail"]
+        first.send(json.dumps({"type": "control", "throttle": 1}))
+        second.send(json.dumps({"type": "control", "brake": 1}))  # not its drive: ignored
+        assert "begin" in until("error", second)["detail"]
+        until_command(drive, 0.0, HIGHWAY.human.max_accel)
+        steps(clock, HIGHWAY.dt, HIGHWAY.steps - 1, last=True)
+        assert until("end", first)["state"]["status"] == "completed"
+    ((trial, traj),) = stored_drives(live.db_url, token, 1)
+    human = [u[1] for u in traj.controls]
+    assert traj.complete and all(u == [0.0, HIGHWAY.human.max_accel] for u in human[1:])
+    assert trial.outcome["complete"] is True
+
+
+def test_a_server_at_its_limit_of_live_drives_refuses_another_with_503(db_url):
+    clock = ManualClock()
+    with LiveServer(db_url, clock=clock, max_live_drives=1) as live:
+        _highway(live.db_url, "full")
+        a, b = participant(live.url, "full"), participant(live.url, "full")
+        with ws(live.url, a) as page_a, ws(live.url, b) as page_b:
+            page_a.send(json.dumps({"type": "begin"}))
+            until("start", page_a)
+            running(live, a)
+            clock.settle()
+            page_b.send(json.dumps({"type": "begin"}))
+            busy = until("error", page_b)
+            assert busy["status"] == 503 and "as many live drives as it can (1)" in busy["detail"]
+            steps(clock, HIGHWAY.dt, HIGHWAY.steps - 1, last=True)
+            until("end", page_a)
+            # Once a's drive is over, b's may start.
+            page_b.send(json.dumps({"type": "begin"}))
+            until("start", page_b)
+            running(live, b)
+            clock.settle()
+            steps(clock, HIGHWAY.dt, HIGHWAY.steps - 1, last=True)
+            until("end", page_b)
+        assert [len(stored_drives(live.db_url, t, 1)) for t in (a, b)] == [1, 1]
+
+
+def _answers(sock, n: int) -> list[str]:  # type: ignore[no-untyped-def]
+    return [until("error", sock)["detail"] for _ in range(n)]
+
+
+@pytest.mark.parametrize("db_url", ["sqlite"], indirect=True)
+def test_a_flooding_socket_is_read_at_its_rate_not_as_fast_as_it_sends(clocked):
+    live, clock = clocked
+    _highway(live.db_url, "paced")
+    token = participant(live.url, "paced")
+    with ws(live.url, token) as sock:
+        # Without a drive: the idle burst is answered, then nothing until the clock moves.
+        for _ in range(int(IDLE_BURST) + 5):
+            sock.send(json.dumps({"type": "hello"}))
+        assert all("begin" in a for a in _answers(sock, int(IDLE_BURST)))
+        with pytest.raises(TimeoutError):
+            sock.recv(timeout=1.0)
+        clock.advance(5 / IDLE_RATE)
+        assert all("begin" in a for a in _answers(sock, 5))
+        # While its drive runs, the socket may send more, but not without end.
+        clock.advance(1 / IDLE_RATE)
+        sock.send(json.dumps({"type": "begin"}))
+        until("start", sock)
+        running(live, token)
+        clock.settle()
+        for _ in range(int(DRIVE_BURST) + 10):
+            sock.send(json.dumps({"type": "control", "steer": "left"}))
+        assert all("steer" in a for a in _answers(sock, int(DRIVE_BURST)))
+        with pytest.raises(TimeoutError):
+            sock.recv(timeout=1.0)
+        clock.advance(10 / DRIVE_RATE)  # less than a control period: no tick is due
+        assert all("steer" in a for a in _answers(sock, 10))
+
+
+@pytest.mark.parametrize("db_url", ["sqlite"], indirect=True)
+def test_an_oversized_message_closes_only_its_own_socket(clocked):
+    live, clock = clocked
+    _highway(live.db_url, "big")
+    token = participant(live.url, "big")
+    with ws(live.url, token) as page, ws(live.url, "anyone") as other:
+        page.send(json.dumps({"type": "begin"}))
+        until("start", page)
+        running(live, token)
+        clock.settle()
+        other.send(json.dumps({"type": "control", "junk": "x" * (MAX_MESSAGE_BYTES + 1)}))
+        with pytest.raises(ConnectionClosedError) as closed:
+            other.recv(timeout=30)
+        assert closed.value.rcvd is not None and closed.value.rcvd.code == 1009
+        steps(clock, HIGHWAY.dt, HIGHWAY.steps - 1, last=True)
+        assert until("end", page)["state"]["status"] == "completed"
+
+
+def test_forty_sockets_on_one_link_leave_another_participants_drive_on_time(live):
+    """Real time here: the server's own count of late ticks is the measure."""
+    _highway(live.db_url, "crowd")
+    victim, attacker = participant(live.url, "crowd"), participant(live.url, "crowd")
+    ws_url = f"ws://{live.url.removeprefix('http://')}"
+    cmd = [sys.executable, "-m", "tests.ws_flood", "--url", ws_url, "--token", attacker]
+    with subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) as flood:
+        try:
+            # Every socket is in, and flooding, before the victim's drive starts.
+            first = json.loads(flood.stdout.readline())["first"]
+            with ws(live.url, victim) as page:
+                page.send(json.dumps({"type": "begin"}))
+                until("start", page)
+                for _ in range(30):  # three seconds of the drive under the flood
+                    until("tick", page)
+        finally:
+            flood.stdin.close()
+            flood.wait(timeout=60)
+    # One of the forty got the attacker's drive; the rest were refused.
+    assert sorted(first) == ["409"] * 39 + ["start"]
+    # The victim left after 30 ticks: their drive is stored with the server's count of late ticks.
+    ((trial, traj),) = stored_drives(live.db_url, victim, 1)
+    assert trial.index == 0 and not traj.complete and len(traj.tick_ms) >= 30
+    assert traj.late_ticks <= 0.1 * len(traj.tick_ms), traj.late_ticks
