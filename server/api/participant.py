@@ -159,7 +159,7 @@ def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
     factory, cache = request.app.state.sessions, request.app.state.trials
     with request.app.state.readers() as session:
         p = ops.load(session, token)
-        replay = ops.find_trial(session, body.request_id)
+        replay = ops.find_trial(session, p, body.request_id)
         if replay is None:
             ops.expect_step(p, "trial", index=body.trial, phase="clip")
             index, picked, spec = body.trial, body.choice, ops.trial_spec(session, p, body.trial)

@@ -8,6 +8,7 @@ incomplete and the session moves on, so nothing of what happened is lost.
 
 from __future__ import annotations
 
+import secrets
 from typing import Any
 
 import numpy as np
@@ -116,7 +117,8 @@ def record_drive(
             outcome=outcome,
             points=points,
             running_score=p.score,
-            request_id=f"live-{p.id}-{index}",
+            # Random, like the page's: a guessable id would let anyone else's request claim it.
+            request_id=f"live-{secrets.token_urlsafe(16)}",
         )
         session.add(trial)
         session.add(

@@ -132,7 +132,11 @@ class Participant(Base):
 
 class Trial(Base):
     __tablename__ = "trials"
-    __table_args__ = (UniqueConstraint("participant_id", "index"),)
+    # A request id is the participant's own: anyone else's is a new request of theirs.
+    __table_args__ = (
+        UniqueConstraint("participant_id", "index"),
+        UniqueConstraint("participant_id", "request_id"),
+    )
 
     id: Mapped[int] = mapped_column(primary_key=True)
     participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id", ondelete="CASCADE"))
@@ -152,7 +156,7 @@ class Trial(Base):
     points: Mapped[float] = mapped_column(Float)
     running_score: Mapped[float] = mapped_column(Float)
     answered_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
-    request_id: Mapped[str] = mapped_column(String(64), unique=True)
+    request_id: Mapped[str] = mapped_column(String(64))
 
 
 class Trajectory(Base):
@@ -180,7 +184,10 @@ class Trajectory(Base):
 
 class QuestionResponse(Base):
     __tablename__ = "question_responses"
-    __table_args__ = (UniqueConstraint("participant_id", "question", "attempt"),)
+    __table_args__ = (
+        UniqueConstraint("participant_id", "question", "attempt"),
+        UniqueConstraint("participant_id", "request_id"),
+    )
 
     id: Mapped[int] = mapped_column(primary_key=True)
     participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id", ondelete="CASCADE"))
@@ -188,7 +195,7 @@ class QuestionResponse(Base):
     attempt: Mapped[int] = mapped_column(Integer)
     answer: Mapped[str] = mapped_column(Text)
     correct: Mapped[bool]
-    request_id: Mapped[str] = mapped_column(String(64), unique=True)
+    request_id: Mapped[str] = mapped_column(String(64))
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
@@ -196,13 +203,14 @@ class Event(Base):
     """Append-only log of everything that happened in a study."""
 
     __tablename__ = "events"
+    __table_args__ = (UniqueConstraint("participant_id", "request_id"),)
 
     id: Mapped[int] = mapped_column(primary_key=True)
     study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
     participant_id: Mapped[int | None] = mapped_column(ForeignKey("participants.id"))
     kind: Mapped[str] = mapped_column(String(50))
     data: Mapped[dict[str, Any]]
-    request_id: Mapped[str | None] = mapped_column(String(64), unique=True)
+    request_id: Mapped[str | None] = mapped_column(String(64))
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 

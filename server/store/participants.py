@@ -3,8 +3,10 @@
 The server owns the state: the current step, the schedule and the planner
 memory live in the participant's row, so a reload, a second tab or another
 worker resumes at the same point. Every write carries the client's request
-id under a unique constraint and is committed before it is acknowledged; a
-repeated request id returns what the first one did.
+id, unique per participant, and is committed before it is acknowledged; a
+repeated request id returns what the first one did. Every lookup of a
+request id is the participant's own: an id someone else used is simply a
+new request here, and never shows anything of theirs.
 """
 
 from __future__ import annotations
@@ -204,8 +206,10 @@ def _status_at(step: dict[str, Any]) -> str:
     return "in-progress"
 
 
-def _seen(session: Session, request_id: str) -> bool:
-    return session.scalar(select(Event.id).where(Event.request_id == request_id)) is not None
+def _seen(session: Session, p: Participant, request_id: str) -> bool:
+    """Whether this participant's write ``request_id`` has been done already."""
+    found = select(Event.id).where(Event.participant_id == p.id, Event.request_id == request_id)
+    return session.scalar(found) is not None
 
 
 def expect_step(p: Participant, kind: str, **fields: Any) -> None:
@@ -242,7 +246,7 @@ def consent(
 ) -> Participant:
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
-        if _seen(session, request_id):
+        if _seen(session, p, request_id):
             return p
         expect_step(p, "consent")
         touch(session, p)
@@ -259,7 +263,7 @@ def acknowledge_instructions(
 ) -> Participant:
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
-        if _seen(session, request_id):
+        if _seen(session, p, request_id):
             return p
         expect_step(p, "instructions")
         touch(session, p)
@@ -277,7 +281,9 @@ def answer(
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
         done = session.scalar(
-            select(QuestionResponse).where(QuestionResponse.request_id == request_id)
+            select(QuestionResponse).where(
+                QuestionResponse.participant_id == p.id, QuestionResponse.request_id == request_id
+            )
         )
         if done is not None:
             return p, done.correct
@@ -375,7 +381,7 @@ def record_choice(
     try:
         with transaction(factory) as session:
             p = load(session, token, for_update=True)
-            replay = session.scalar(select(Trial).where(Trial.request_id == request_id))
+            replay = find_trial(session, p, request_id)
             if replay is not None:
                 return p, replay
             expect_step(p, "trial", index=index, phase="clip")
@@ -411,17 +417,18 @@ def record_choice(
             return p, trial
     except IntegrityError:
         with factory() as session:
-            replay = session.scalar(select(Trial).where(Trial.request_id == request_id))
+            p = load(session, token)
+            replay = find_trial(session, p, request_id)
             if replay is None:
                 raise Conflict(f"trial {index} was already answered") from None
-            return load(session, token), replay
+            return p, replay
 
 
 def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Participant:
     """From a trial's outcome to the next trial, or to the end."""
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
-        if _seen(session, request_id):
+        if _seen(session, p, request_id):
             return p
         expect_step(p, "trial", phase="outcome")
         touch(session, p)
@@ -449,8 +456,11 @@ def trial_spec_before(session: Session, p: Participant, trial: Trial) -> TrialSp
     return TrialSpec(trial.setting, cond.planner, dict(cond.params), int(trial.seed), memory)
 
 
-def find_trial(session: Session, request_id: str) -> Trial | None:
-    return session.scalar(select(Trial).where(Trial.request_id == request_id))
+def find_trial(session: Session, p: Participant, request_id: str) -> Trial | None:
+    """The participant's trial stored under ``request_id`` (only ever their own)."""
+    return session.scalar(
+        select(Trial).where(Trial.participant_id == p.id, Trial.request_id == request_id)
+    )
 
 
 def study_name(session: Session, p: Participant) -> str:
