@@ -13,6 +13,7 @@ from fastapi.staticfiles import StaticFiles
 
 from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime
+from server.api.limits import BodyLimit
 from server.clock import SYSTEM, Clock
 from server.realtime.drives import Drives, limit_from_env
 from server.sim import scenarios
@@ -105,6 +106,8 @@ def create_app(
         name: {"scenario": app.state.geometry[name], "still": still(scenarios.get(name))}
         for name in scenarios.names()
     }
+
+    app.add_middleware(BodyLimit)
 
     @app.exception_handler(StoreError)
     async def _store_error(_: Request, exc: StoreError) -> JSONResponse:

@@ -5,10 +5,10 @@ Every route but sign-in needs an experimenter's bearer token.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 from urllib.parse import urlencode
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -27,8 +27,8 @@ router = APIRouter(prefix="/api/admin")
 
 class SignIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    username: str
-    password: str
+    username: str = Field(max_length=100)
+    password: str = Field(max_length=1000)
 
 
 class StateBody(BaseModel):
@@ -136,8 +136,13 @@ def links(name: str, request: Request, _: ExperimenterDep, session: ReaderDep) -
 
 
 @router.get("/studies/{name}/monitor")
-def monitor(name: str, _: ExperimenterDep, session: ReaderDep) -> dict[str, Any]:
-    return monitoring.monitor(session, name)
+def monitor(
+    name: str, _: ExperimenterDep, session: ReaderDep,
+    offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Annotated[int, Query(ge=1, le=monitoring.MAX_PAGE)] = monitoring.PAGE,
+) -> dict[str, Any]:  # fmt: skip
+    """Counts over every participant; ``people`` lists ``limit`` of them from ``offset``."""
+    return monitoring.monitor(session, name, offset, limit)
 
 
 @router.post("/studies/{name}/participants/{pid}/{action}")

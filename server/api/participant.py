@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Depends, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import RedirectResponse
+from pydantic import ValidationError
 
 from server.api.schemas import AckBody, AnswerBody, ChoiceBody, ConsentBody, StartBody, State
 from server.sim import scenarios
@@ -88,10 +90,20 @@ def scene(name: str, request: Request) -> dict[str, Any]:
     return scenes[name]
 
 
+def link_params(request: Request) -> dict[str, str]:
+    """The study link's query parameters, held to the start body's limits."""
+    try:
+        return StartBody(params=dict(request.query_params)).params
+    except ValidationError as exc:
+        raise RequestValidationError(exc.errors()) from None
+
+
 @router.get("/s/{study}", include_in_schema=False)
-def study_link(study: str, request: Request) -> RedirectResponse:
+def study_link(
+    study: str, request: Request, params: Annotated[dict[str, str], Depends(link_params)]
+) -> RedirectResponse:
     """The recruitment link: start or resume, then go to the participant's own page."""
-    p, _ = ops.start(request.app.state.sessions, study, dict(request.query_params))
+    p, _ = ops.start(request.app.state.sessions, study, params)
     _warm_first_trial(request, p)
     return RedirectResponse(f"/p/{p.token}", status_code=303)
 

@@ -2,11 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 RequestId = Field(min_length=8, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")
+# A study link's parameters: recruiters' ids are tens of characters (a Prolific id 24,
+# an MTurk assignment id 30), and an anonymous arrival must not store more than that.
+LinkParams = Annotated[
+    dict[
+        Annotated[str, StringConstraints(max_length=64)],
+        Annotated[str, StringConstraints(max_length=100)],
+    ],
+    Field(max_length=20),
+]
 
 
 class Body(BaseModel):
@@ -14,7 +23,7 @@ class Body(BaseModel):
 
 
 class StartBody(Body):
-    params: dict[str, str] = Field(default_factory=dict)
+    params: LinkParams = Field(default_factory=dict)
 
 
 class ConsentBody(Body):
@@ -28,8 +37,8 @@ class AckBody(Body):
 
 class AnswerBody(Body):
     request_id: str = RequestId
-    question: str
-    answer: str
+    question: str = Field(max_length=100)
+    answer: str = Field(max_length=500)
 
 
 class ChoiceBody(Body):

@@ -14,39 +14,51 @@ from server.store.errors import Invalid, NotFound
 from server.store.models import PARTICIPANT_STATUSES, Condition, Event, Participant, Trial
 from server.store.studies import get_study
 
+PAGE = 100  # participants a monitor page lists
+MAX_PAGE = 500
 
-def monitor(session: Session, name: str) -> dict[str, Any]:
-    """Counts by status and condition, and every (non-preview) participant's progress."""
+
+def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> dict[str, Any]:
+    """Counts by status and condition over everyone, and one page of (non-preview) participants.
+
+    The page polls this every few seconds, so its size is bounded whatever the study's.
+    """
     study = get_study(session, name)
+    counted = (Participant.study_id == study.id, ~Participant.preview)
+    by_status = dict.fromkeys(PARTICIPANT_STATUSES, 0)
+    by_condition: dict[str, dict[str, int]] = {}
+    for condition, status, n in session.execute(
+        select(Condition.name, Participant.status, func.count())
+        .join(Condition, Participant.condition_id == Condition.id)
+        .where(*counted)
+        .group_by(Condition.name, Participant.status)
+        .order_by(Condition.name)
+    ):
+        by_status[status] += n
+        by_condition.setdefault(condition, dict.fromkeys(PARTICIPANT_STATUSES, 0))[status] = n
+    excluded = session.scalar(
+        select(func.count()).select_from(Participant).where(*counted, Participant.excluded)
+    )
     rows = session.execute(
         select(Participant, Condition.name)
         .join(Condition, Participant.condition_id == Condition.id)
-        .where(Participant.study_id == study.id, ~Participant.preview)
+        .where(*counted)
         .order_by(Participant.arrival)
+        .offset(offset)
+        .limit(min(limit, MAX_PAGE))
     ).all()
-    trials = dict(
-        session.execute(
-            select(Trial.participant_id, func.count())
-            .join(Participant, Trial.participant_id == Participant.id)
-            .where(Participant.study_id == study.id)
+    ids = [p.id for p, _ in rows]
+    done_by = {
+        pid: (n, rt)
+        for pid, n, rt in session.execute(
+            select(Trial.participant_id, func.count(), func.avg(Trial.reaction_ms))
+            .where(Trial.participant_id.in_(ids))
             .group_by(Trial.participant_id)
-        ).all()
-    )
-    mean_rt = dict(
-        session.execute(
-            select(Trial.participant_id, func.avg(Trial.reaction_ms))
-            .join(Participant, Trial.participant_id == Participant.id)
-            .where(Participant.study_id == study.id)
-            .group_by(Trial.participant_id)
-        ).all()
-    )
-    by_status = dict.fromkeys(PARTICIPANT_STATUSES, 0)
-    by_condition: dict[str, dict[str, int]] = {}
+        )
+    }
     people = []
     for p, condition in rows:
-        by_status[p.status] += 1
-        by_condition.setdefault(condition, dict.fromkeys(PARTICIPANT_STATUSES, 0))[p.status] += 1
-        done = trials.get(p.id, 0)
+        done, mean_rt = done_by.get(p.id, (0, None))
         elapsed = (
             p.last_seen.replace(tzinfo=UTC) - p.created_at.replace(tzinfo=UTC)
         ).total_seconds()
@@ -64,20 +76,22 @@ def monitor(session: Session, name: str) -> dict[str, Any]:
                 "score": p.score,
                 "last_seen": p.last_seen.isoformat(),
                 "seconds_per_trial": round(elapsed / done, 1) if done else None,
-                "mean_reaction_ms": round(float(mean_rt[p.id]), 1) if p.id in mean_rt else None,
+                "mean_reaction_ms": None if mean_rt is None else round(float(mean_rt), 1),
             }
         )
+    total = sum(by_status.values())
     return {
         "study": study.name,
         "state": study.state,
         "version": study.version,
-        "participants": len(people),
+        "participants": total,
         "by_status": by_status,
         "by_condition": by_condition,
         "screened_out": by_status["screened-out"],
         "timed_out": by_status["timed-out"],
-        "excluded": sum(p["excluded"] for p in people),
+        "excluded": excluded,
         "people": people,
+        "page": {"offset": offset, "limit": min(limit, MAX_PAGE), "total": total},
         "curves": _curves(session, study.id),
     }
 

@@ -2,13 +2,42 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
+from urllib.parse import urlsplit
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StringConstraints,
+    field_validator,
+    model_validator,
+)
 
 from server import planners
 from server.planners.config import PlannerConfig
 from server.sim import scenarios
+
+# A study's texts are pages a person reads, not documents: long enough, and bounded.
+LONG_TEXT = 20_000
+SHORT_TEXT = 2_000
+
+CONSENT = (
+    "You are invited to take part in a research study about driving alongside an "
+    "autonomous car. It takes about 20 minutes. Taking part is voluntary and you may "
+    "stop at any time. We record your choices and response times, and nothing that "
+    "identifies you beyond your recruitment ID."
+)
+INSTRUCTIONS = (
+    "You drive the blue car labelled 'You'. The orange car is an autonomous car. In each "
+    "trial you watch the start of an interaction, then choose what your car does next. "
+    "You earn points for making progress along the road, and lose points for leaving the "
+    "road or colliding. Your score is shown throughout."
+)
+DEBRIEF = (
+    "Thank you for taking part. The autonomous car planned its actions to make you "
+    "slow down; we study how people adapt to such cars over repeated encounters."
+)
 
 
 class Strict(BaseModel):
@@ -19,8 +48,8 @@ class ConditionConfig(Strict):
     """A robot controller and its parameters (see ``PlannerConfig`` for the names)."""
 
     name: str = Field(min_length=1, max_length=100)
-    planner: str = "stackelberg"
-    params: dict[str, Any] = Field(default_factory=dict)
+    planner: str = Field(default="stackelberg", max_length=50)
+    params: dict[str, Any] = Field(default_factory=dict, max_length=50)
 
     @field_validator("planner")
     @classmethod
@@ -42,11 +71,16 @@ class Question(Strict):
     """A qualifying question: the participant must pick ``answer`` within ``attempts`` tries."""
 
     id: str = Field(min_length=1, max_length=100)
-    text: str
-    options: list[str] = Field(min_length=2)
-    answer: str
-    attempts: int = Field(default=2, ge=1)
-    feedback: str = "That is not right. Read the question again and try once more."
+    text: str = Field(max_length=SHORT_TEXT)
+    options: list[Annotated[str, StringConstraints(max_length=500)]] = Field(
+        min_length=2, max_length=20
+    )
+    answer: str = Field(max_length=500)
+    attempts: int = Field(default=2, ge=1, le=20)
+    feedback: str = Field(
+        default="That is not right. Read the question again and try once more.",
+        max_length=SHORT_TEXT,
+    )
 
     @model_validator(mode="after")
     def _answer_is_an_option(self) -> Question:
@@ -60,8 +94,18 @@ class Question(Strict):
 class OutcomeLink(Strict):
     """What a participant gets at the end: a code to paste, and/or a page to go to."""
 
-    code: str | None = None
-    redirect_url: str | None = None
+    code: str | None = Field(default=None, max_length=100)
+    redirect_url: str | None = Field(default=None, max_length=2000)
+
+    @field_validator("redirect_url")
+    @classmethod
+    def _web_address(cls, value: str | None) -> str | None:
+        # The debrief sends the participant there: nothing but an ordinary web page.
+        if value is not None:
+            parts = urlsplit(value)
+            if parts.scheme not in ("http", "https") or not parts.netloc:
+                raise ValueError("redirect_url must be an http:// or https:// address")
+        return value
 
 
 class InPersonConfig(Strict):
@@ -82,30 +126,24 @@ class StudyConfig(Strict):
     """Everything a study is. The defaults are the paper's online study."""
 
     name: str = Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_-]+$")
-    title: str = "Driving with an autonomous car"
-    settings: list[str] = Field(default_factory=lambda: ["highway", "intersection", "roundabout"])
+    title: str = Field(default="Driving with an autonomous car", max_length=200)
+    settings: list[str] = Field(
+        default_factory=lambda: ["highway", "intersection", "roundabout"], max_length=20
+    )
     trials_per_setting: int = Field(default=12, ge=1, le=200)
     conditions: list[ConditionConfig] = Field(
-        default_factory=lambda: [ConditionConfig(name="stackelberg", planner="stackelberg")]
+        default_factory=lambda: [ConditionConfig(name="stackelberg", planner="stackelberg")],
+        max_length=20,
     )
-    within: list[str] | None = None
+    within: list[str] | None = Field(default=None, max_length=20)
     mode: Literal["online", "in-person"] = "online"
     in_person: InPersonConfig = Field(default_factory=InPersonConfig)
-    seed: int = Field(default=0, ge=0)
-    timeout_minutes: float = Field(default=60.0, gt=0)
-    consent: str = (
-        "You are invited to take part in a research study about driving alongside an "
-        "autonomous car. It takes about 20 minutes. Taking part is voluntary and you may "
-        "stop at any time. We record your choices and response times, and nothing that "
-        "identifies you beyond your recruitment ID."
-    )
-    instructions: str = (
-        "You drive the blue car labelled 'You'. The orange car is an autonomous car. In each "
-        "trial you watch the start of an interaction, then choose what your car does next. "
-        "You earn points for making progress along the road, and lose points for leaving the "
-        "road or colliding. Your score is shown throughout."
-    )
+    seed: int = Field(default=0, ge=0, le=2**63 - 1)  # a BIGINT column
+    timeout_minutes: float = Field(default=60.0, gt=0, le=7 * 24 * 60)
+    consent: str = Field(default=CONSENT, max_length=LONG_TEXT)
+    instructions: str = Field(default=INSTRUCTIONS, max_length=LONG_TEXT)
     questions: list[Question] = Field(
+        max_length=50,
         default_factory=lambda: [
             Question(
                 id="points",
@@ -123,12 +161,9 @@ class StudyConfig(Strict):
                 options=["The car labelled 'You'", "The autonomous car", "Both cars"],
                 answer="The car labelled 'You'",
             ),
-        ]
+        ],
     )
-    debrief: str = (
-        "Thank you for taking part. The autonomous car planned its actions to make you "
-        "slow down; we study how people adapt to such cars over repeated encounters."
-    )
+    debrief: str = Field(default=DEBRIEF, max_length=LONG_TEXT)
     completed: OutcomeLink = Field(default_factory=lambda: OutcomeLink(code="COMPLETE"))
     screened_out: OutcomeLink = Field(default_factory=lambda: OutcomeLink(code="SCREENED"))
 

@@ -246,9 +246,13 @@ async function download(name, table, format) {
   setTimeout(() => URL.revokeObjectURL(url), 10000);
 }
 
+const PAGE = 100; // participants listed at a time (the counts cover everyone)
+const pages = new Map(); // study name -> offset of the participants shown
+
 async function refreshMonitor(name) {
   if ($("study").dataset.study !== name || $("study").hidden) return;
-  const m = await call("GET", `/api/admin/studies/${encodeURIComponent(name)}/monitor`);
+  const offset = pages.get(name) || 0;
+  const m = await call("GET", `/api/admin/studies/${encodeURIComponent(name)}/monitor?offset=${offset}&limit=${PAGE}`);
   const head = row(...["Condition", ...STATUSES, "excluded"].map((t) => {
     const th = document.createElement("th");
     th.textContent = t;
@@ -266,6 +270,12 @@ async function refreshMonitor(name) {
   for (const s of STATUSES) total.children[1 + STATUSES.indexOf(s)].dataset.status = s;
 
   $("people").replaceChildren(...m.people.map(personRow(name)));
+  const everyone = m.page.total;
+  $("people-range").textContent = m.people.length
+    ? `${offset + 1}–${offset + m.people.length} of ${everyone}`
+    : `none of ${everyone} here`;
+  $("people-prev").disabled = offset === 0;
+  $("people-next").disabled = offset + PAGE >= everyone;
   const titles = Object.fromEntries(options.settings.map((s) => [s.name, s.title]));
   const charts = passCharts(m.curves, titles);
   $("charts").replaceChildren(...(charts.length ? charts : [Object.assign(document.createElement("p"), { className: "muted", textContent: "No trials yet." })]));
@@ -311,7 +321,15 @@ function toggleExclusion(study, p) {
   dialog.showModal();
 }
 
+function turnPage(step) {
+  const name = $("study").dataset.study;
+  pages.set(name, Math.max(0, (pages.get(name) || 0) + step * PAGE));
+  refreshMonitor(name).catch((e) => showError(e.message));
+}
+
 function bind() {
+  $("people-prev").addEventListener("click", () => turnPage(-1));
+  $("people-next").addEventListener("click", () => turnPage(1));
   $("sign-in-form").addEventListener("submit", async (event) => {
     event.preventDefault();
     const f = event.target.elements;
