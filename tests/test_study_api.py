@@ -170,22 +170,36 @@ def test_screened_out_after_failing_the_qualifying_questions(http, live):
     assert http.get(f"/api/p/{w.token}/trial").status_code == 409
 
 
-def test_repeat_participation_by_external_id_resumes(http, live):
+def test_resuming_by_recruitment_id_needs_the_session_id_it_started_with(http, live):
     a = Walker(http, "demo", PROLIFIC_PID="again", STUDY_ID="s1", SESSION_ID="x")
     a.qualify()
     a.trial()
-    b = Walker(http, "demo", PROLIFIC_PID="again", STUDY_ID="s1", SESSION_ID="y")
+    b = Walker(http, "demo", PROLIFIC_PID="again", STUDY_ID="s1", SESSION_ID="x")
     assert b.token == a.token and b.step == a.step == {"kind": "trial", "index": 1, "phase": "clip"}
+    # Whoever else knows the Prolific id (another session id, or none) takes over nothing.
+    for params in ({"PROLIFIC_PID": "again", "SESSION_ID": "y"}, {"PROLIFIC_PID": "again"}):
+        r = http.post("/api/studies/demo/start", json={"params": params})
+        assert r.status_code == 409 and "already started from another link" in r.json()["detail"]
+        assert a.token not in r.text
+        page = http.get("/s/demo", params=params, follow_redirects=False)
+        assert page.status_code == 409 and "location" not in page.headers
+        assert page.headers["content-type"].startswith("text/html")
+        assert "already started from another link" in page.text and a.token not in page.text
     m = Walker(http, "demo", workerId="W1", assignmentId="A1", hitId="H1")
-    m2 = Walker(http, "demo", workerId="W1", assignmentId="A2", hitId="H1")
-    assert m.token == m2.token
-    assert _count(live.db_url, Participant) == 2
+    assert Walker(http, "demo", workerId="W1", assignmentId="A1", hitId="H1").token == m.token
+    other = {"workerId": "W1", "assignmentId": "A2", "hitId": "H1"}
+    assert http.post("/api/studies/demo/start", json={"params": other}).status_code == 409
+    # Where the recruiter sends no session id, the recruitment id alone resumes.
+    n = Walker(http, "demo", workerId="W2")
+    assert Walker(http, "demo", workerId="W2").token == n.token
+    assert _count(live.db_url, Participant) == 3
     # The link itself redirects to the participant's page, and resumes the same way.
-    r = http.get("/s/demo", params={"PROLIFIC_PID": "again"}, follow_redirects=False)
+    again = {"PROLIFIC_PID": "again", "STUDY_ID": "s1", "SESSION_ID": "x"}
+    r = http.get("/s/demo", params=again, follow_redirects=False)
     assert r.status_code == 303 and r.headers["location"] == f"/p/{a.token}"
     with _sessions(live.db_url)() as s:
         p = s.scalar(select(Participant).where(Participant.token == a.token))
-        assert p.external == {"PROLIFIC_PID": "again", "STUDY_ID": "s1", "SESSION_ID": "x"}
+        assert p.external == again and p.step == a.step
 
 
 def test_resume_at_every_step_and_across_a_server_restart(db_url):

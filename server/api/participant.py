@@ -6,9 +6,10 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import RedirectResponse
+from fastapi.responses import FileResponse, RedirectResponse, Response
 from pydantic import ValidationError
 
+from server.api.pages import WEB
 from server.api.schemas import AckBody, AnswerBody, ChoiceBody, ConsentBody, StartBody, State
 from server.sim import scenarios
 from server.store import participants as ops
@@ -101,9 +102,12 @@ def link_params(request: Request) -> dict[str, str]:
 @router.get("/s/{study}", include_in_schema=False)
 def study_link(
     study: str, request: Request, params: Annotated[dict[str, str], Depends(link_params)]
-) -> RedirectResponse:
+) -> Response:
     """The recruitment link: start or resume, then go to the participant's own page."""
-    p, _ = ops.start(request.app.state.sessions, study, params)
+    try:
+        p, _ = ops.start(request.app.state.sessions, study, params)
+    except ops.StartedElsewhere:
+        return FileResponse(WEB / "started.html", status_code=409)
     _warm_first_trial(request, p)
     return RedirectResponse(f"/p/{p.token}", status_code=303)
 

@@ -11,6 +11,7 @@ new request here, and never shows anything of theirs.
 
 from __future__ import annotations
 
+import hmac
 import secrets
 from datetime import UTC, datetime, timedelta
 from typing import Any
@@ -43,12 +44,34 @@ def _aware(ts: datetime) -> datetime:
     return ts if ts.tzinfo else ts.replace(tzinfo=UTC)
 
 
+# Each recruiter's id of one attempt at the study, sent beside the person's id.
+SESSION_KEYS = {"prolific": "SESSION_ID", "mturk": "assignmentId"}
+
+
+class StartedElsewhere(Conflict):
+    """The recruitment id is known, but this link is not the attempt that started it."""
+
+
 def external_id(params: dict[str, str]) -> str | None:
     if params.get("PROLIFIC_PID"):
         return f"prolific:{params['PROLIFIC_PID']}"
     if params.get("workerId"):
         return f"mturk:{params['workerId']}"
     return None
+
+
+def _same_attempt(known: Participant, captured: dict[str, str]) -> bool:
+    """Whether the link carries the session id the participant started with (or, where the
+    recruiter sent none, none).
+
+    A person's recruitment id alone is no secret (a Prolific id is shown to
+    researchers, an MTurk id to requesters), so it resumes nobody's session by itself.
+    """
+    key = SESSION_KEYS[str(known.external_id).partition(":")[0]]
+    started, given = known.external.get(key), captured.get(key)
+    if started is None or given is None:
+        return started is None and given is None
+    return hmac.compare_digest(started.encode(), given.encode())
 
 
 def release_timed_out(session: Session, study: Study, now: datetime) -> int:
@@ -101,7 +124,11 @@ def _assign_condition(session: Session, study: Study) -> Condition:
 def start(
     factory: sessionmaker[Session], study_name: str, params: dict[str, str], preview: bool = False
 ) -> tuple[Participant, bool]:
-    """Start a participant, or resume the one with the same external id; True if new."""
+    """Start a participant, or resume the one with the same external id; True if new.
+
+    Resuming needs the same attempt's session id too (``SESSION_KEYS``); a
+    known recruitment id with another raises ``StartedElsewhere``.
+    """
     captured = {k: str(v) for k, v in params.items() if k in EXTERNAL_KEYS and v}
     with transaction(factory) as session:
         study = get_study(session, study_name)
@@ -117,6 +144,11 @@ def start(
                 )
             )
             if known is not None:
+                if not _same_attempt(known, captured):
+                    raise StartedElsewhere(
+                        "this study was already started from another link; go back to the "
+                        "page you took part on, or ask the researchers through the recruiter"
+                    )
                 touch(session, known)
                 return known, False
         if not preview:
