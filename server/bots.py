@@ -117,7 +117,8 @@ class Bot:
             if r is not None and r.status_code < 500:
                 return r
             self.tally.add(retries=1)
-            time.sleep(0.2 * 2**attempt)
+            asked = r.headers.get("retry-after", "") if r is not None else ""
+            time.sleep(float(asked) if asked.isdigit() else 0.2 * 2**attempt)
         raise RuntimeError(f"{method} {path}: no answer after retries")
 
     def _write(self, path: str, **body: Any) -> dict[str, Any]:

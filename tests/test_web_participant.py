@@ -246,3 +246,32 @@ def test_the_debrief_redirects_to_the_recruiter_after_the_last_save(site, new_pa
     assert len(trials) == 1  # stored before the page says goodbye
     page.clock.run_for(5_000)
     page.wait_for_url(back, timeout=WAIT)
+
+
+def test_a_busy_server_is_asked_again_after_its_retry_after_not_sooner(site, new_page):
+    """A 503 with Retry-After: the page waits that long (on its fake clock), then asks again."""
+    page = new_page()
+    me = ParticipantPage(page, site.url)
+    me.open()
+    me.consent_and_read()
+    asked: list[str] = []
+
+    def busy_once(route: Route) -> None:
+        asked.append(route.request.url)
+        if len(asked) == 1:
+            route.fulfill(status=503, headers={"retry-after": "4"},
+                          json={"detail": "the server is busy simulating trials"})  # fmt: skip
+        else:
+            route.continue_()
+
+    page.route("**/api/p/*/trial", busy_once)
+    me.answer_questions()
+    expect(page.locator("#notice")).to_be_visible(timeout=WAIT)
+    assert len(asked) == 1
+    page.clock.run_for(3_900)  # the page's backoff alone would have asked again at 0.5 s
+    page.wait_for_timeout(200)
+    assert len(asked) == 1
+    page.clock.run_for(400)
+    me.watch_clip(1)
+    assert len(asked) == 2
+    expect(page.locator("#notice")).to_be_hidden()

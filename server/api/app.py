@@ -21,7 +21,7 @@ from server.store.db import make_engine, migrate, reader_factory, session_factor
 from server.store.errors import StoreError
 from server.store.studies import ensure_study
 from server.study import presets
-from server.study.precompute import TrialCache
+from server.study.precompute import Busy, TrialCache
 from server.study.trial import still
 
 # No inline script, nothing from another origin: pages load only this server's files.
@@ -67,12 +67,14 @@ def create_app(
     trial_processes: bool = False,
     clock: Clock = SYSTEM,
     max_live_drives: int | None = None,
+    trials: TrialCache | None = None,
 ) -> FastAPI:
     """One app per database: migrates it, makes sure the demo study exists, serves.
 
     ``clock`` is where time comes from: stored times, time-outs, the live drives' ticks.
     ``max_live_drives``: live drives this process runs at once (default
-    ``$INFLUENCE_MAX_LIVE_DRIVES``, else 10).
+    ``$INFLUENCE_MAX_LIVE_DRIVES``, else 10). ``trials``: the simulation cache
+    (default: one of its own, in worker processes if ``trial_processes``).
     """
 
     @asynccontextmanager
@@ -99,7 +101,7 @@ def create_app(
     app.state.clock = clock
     app.state.sessions = session_factory(app.state.engine, clock)
     app.state.readers = reader_factory(app.state.engine)
-    app.state.trials = TrialCache(processes=trial_processes)
+    app.state.trials = trials or TrialCache(processes=trial_processes)
     app.state.drives = Drives(max_live_drives or limit_from_env())
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
     app.state.scenes = {
@@ -128,6 +130,12 @@ def create_app(
         # Which worker process answered (several share a port with --workers).
         response.headers["x-worker"] = str(os.getpid())
         return response
+
+    @app.exception_handler(Busy)
+    async def _busy(_: Request, exc: Busy) -> JSONResponse:
+        # Nothing was stored: the page retries the same request (id) after this long.
+        headers = {"retry-after": str(exc.retry_after)}
+        return JSONResponse({"detail": str(exc)}, status_code=503, headers=headers)
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:

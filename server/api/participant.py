@@ -76,9 +76,15 @@ def state_of(request: Request | Any, p: Participant) -> State:
 
 
 def _warm_first_trial(request: Request, p: Participant) -> None:
-    """Simulate the first trial while the participant reads the consent and instructions."""
-    if p.step["kind"] in ("consent", "instructions", "question") and p.schedule:
-        with request.app.state.readers() as session:
+    """Simulate the first online trial while the participant reads the instructions.
+
+    Only once they have consented: an arrival costs no simulation, so a flood
+    of anonymous arrivals cannot queue work ahead of real participants.
+    """
+    if p.step["kind"] not in ("instructions", "question") or not p.schedule:
+        return
+    with request.app.state.readers() as session:
+        if ops.config_of(session, p).mode == "online":
             request.app.state.trials.warm(ops.trial_spec(session, p, 0))
 
 
@@ -108,14 +114,12 @@ def study_link(
         p, _ = ops.start(request.app.state.sessions, study, params)
     except ops.StartedElsewhere:
         return FileResponse(WEB / "started.html", status_code=409)
-    _warm_first_trial(request, p)
     return RedirectResponse(f"/p/{p.token}", status_code=303)
 
 
 @router.post("/api/studies/{study}/start", response_model=State)
 def start(study: str, body: StartBody, request: Request) -> State:
     p, _ = ops.start(request.app.state.sessions, study, body.params)
-    _warm_first_trial(request, p)
     return state_of(request, p)
 
 
@@ -128,9 +132,9 @@ def current(token: str, request: Request) -> State:
 
 @router.post("/api/p/{token}/consent", response_model=State)
 def consent(token: str, body: ConsentBody, request: Request) -> State:
-    return state_of(
-        request, ops.consent(request.app.state.sessions, token, body.agree, body.request_id)
-    )
+    p = ops.consent(request.app.state.sessions, token, body.agree, body.request_id)
+    _warm_first_trial(request, p)
+    return state_of(request, p)
 
 
 @router.post("/api/p/{token}/instructions", response_model=State)

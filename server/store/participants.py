@@ -16,7 +16,7 @@ import secrets
 from datetime import UTC, datetime, timedelta
 from typing import Any
 
-from sqlalchemy import func, select, update
+from sqlalchemy import func, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -37,6 +37,7 @@ from server.study.trial import CHOICES, TrialSpec
 
 EXTERNAL_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID", "workerId", "assignmentId", "hitId")
 ACTIVE = ("started", "consented", "in-progress")
+CONSENT_MINUTES = 10.0  # how long an arrival at the consent form holds its condition's slot
 COUNTED = (*ACTIVE, "completed")
 
 
@@ -75,13 +76,23 @@ def _same_attempt(known: Participant, captured: dict[str, str]) -> bool:
 
 
 def release_timed_out(session: Session, study: Study, now: datetime) -> int:
-    """Mark participants inactive past the study's timeout; their slots go back to the pool."""
-    limit = now - timedelta(minutes=study_config(study).timeout_minutes)
+    """Mark participants inactive past the study's timeout; their slots go back to the pool.
+
+    An arrival who has not consented gives its slot back sooner, after
+    ``CONSENT_MINUTES``: a link opened and left (or opened by a script) must
+    not hold a condition's place for the whole timeout.
+    """
+    minutes = study_config(study).timeout_minutes
+    idle = now - timedelta(minutes=minutes)
+    unconsented = now - timedelta(minutes=min(CONSENT_MINUTES, minutes))
     stale = session.scalars(
         select(Participant).where(
             Participant.study_id == study.id,
             Participant.status.in_(ACTIVE),
-            Participant.last_seen < limit,
+            or_(
+                Participant.last_seen < idle,
+                (Participant.status == "started") & (Participant.last_seen < unconsented),
+            ),
         )
     ).all()
     for p in stale:

@@ -57,7 +57,10 @@ export class Api {
     return this.request("PUT", path, body);
   }
 
-  /** Resolve with the JSON answer; retry network failures and 5xx; reject with ApiError on 4xx. */
+  /**
+   * Resolve with the JSON answer; reject with ApiError on 4xx. Network failures and 5xx
+   * are retried with backoff, or after the server's Retry-After when it sends one.
+   */
   async request(method, path, body, { raw = false } = {}) {
     let delay = 500;
     for (let attempt = 0; ; attempt += 1) {
@@ -85,8 +88,20 @@ export class Api {
         return raw ? response : response.json();
       }
       this.onConnection(true);
-      await sleep(delay);
+      await sleep(retryAfter(response) ?? delay);
       delay = Math.min(delay * 2, 5000);
     }
   }
+}
+
+/**
+ * How long a busy server (503) asked us to wait, in ms (at most a minute, spread a
+ * little so that everyone it refused does not come back at the same instant); null
+ * when it did not say.
+ */
+function retryAfter(response) {
+  const header = response?.headers.get("retry-after");
+  const seconds = header === null || header === undefined || header === "" ? NaN : Number(header);
+  if (!Number.isFinite(seconds) || seconds < 0) return null;
+  return Math.min(seconds, 60) * 1000 + Math.random() * 250;
 }
