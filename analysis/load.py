@@ -9,7 +9,7 @@ from pathlib import Path
 import pandas as pd
 
 from server.store.db import make_engine, reader_factory
-from server.store.exports import LONG, stream
+from server.store.exports import LONG, stream, unguard
 
 TYPES = {"integer": "Int64", "number": "float64", "string": "string"}
 
@@ -18,6 +18,8 @@ def _typed(frame: pd.DataFrame) -> pd.DataFrame:
     for column, kind, _ in LONG:
         if kind == "datetime":
             frame[column] = pd.to_datetime(frame[column], format="ISO8601")
+        elif kind == "string":  # the CSV guards text against spreadsheet formulas
+            frame[column] = frame[column].map(unguard, na_action="ignore").astype("string")
         else:
             frame[column] = frame[column].astype(TYPES[kind])
     return frame

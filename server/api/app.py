@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import secrets
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -35,6 +36,8 @@ SECURITY_HEADERS = {
     "x-frame-options": "DENY",
     "cross-origin-opener-policy": "same-origin",
 }
+# Tells the worker processes behind one port apart, without naming a process id.
+WORKER = secrets.token_hex(4)
 
 
 def app_from_env() -> FastAPI:
@@ -124,11 +127,15 @@ def create_app(
         response = await call_next(request)
         for key, value in SECURITY_HEADERS.items():
             response.headers.setdefault(key, value)
-        if request.url.path.startswith("/static/"):
+        path = request.url.path
+        if path.startswith("/static/"):
             # Revalidate every time: an upgraded server must not run yesterday's modules.
             response.headers["cache-control"] = "no-cache"
+        elif path.startswith("/api/") and not path.startswith("/api/scenarios/"):
+            # Participants' data and the experimenter's: no browser or proxy may keep a copy.
+            response.headers["cache-control"] = "no-store"
         # Which worker process answered (several share a port with --workers).
-        response.headers["x-worker"] = str(os.getpid())
+        response.headers["x-worker"] = WORKER
         return response
 
     @app.exception_handler(Busy)

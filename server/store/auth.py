@@ -56,9 +56,15 @@ def _digest(token: str) -> str:
     return hashlib.sha256(token.encode()).hexdigest()
 
 
+# Checked against when the username is unknown, so that it costs the same scrypt as a
+# known one: a quick "no" would tell anyone which usernames exist.
+_NOBODY = hash_password(secrets.token_urlsafe(16))
+
+
 def issue_token(session: Session, username: str, password: str) -> str:
     person = session.scalar(select(Experimenter).where(Experimenter.username == username))
-    if person is None or not verify_password(password, person.password_hash):
+    matches = verify_password(password, person.password_hash if person else _NOBODY)
+    if person is None or not matches:
         raise Unauthorized("wrong username or password")
     token = "exp_" + secrets.token_urlsafe(32)
     session.add(ApiToken(experimenter_id=person.id, token_hash=_digest(token)))

@@ -3,6 +3,12 @@ responses, the event log, and a codebook that describes every column.
 
 Rows are read in batches and written as they come, so a large study never
 has to fit in memory.
+
+In CSV, a text cell that begins with ``= + - @``, a tab or a carriage
+return is written with a leading ``'``, so that a spreadsheet shows it as
+text instead of running it as a formula (recruitment ids, condition names,
+answers and event data come from people and configurations); a cell that
+begins with ``'`` gets one too, so ``unguard`` gives back every value exactly.
 """
 
 from __future__ import annotations
@@ -89,12 +95,32 @@ CODEBOOK = [
 ]
 
 
+FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r", "'")
+
+
+def guard(text: str) -> str:
+    """A text cell a spreadsheet will not read as a formula."""
+    return "'" + text if text.startswith(FORMULA_STARTS) else text
+
+
+def unguard(text: str) -> str:
+    """The value ``guard`` was given."""
+    return text[1:] if text.startswith("'") else text
+
+
 def _value(v: Any) -> Any:
     if isinstance(v, datetime):
         return v.isoformat()
     if isinstance(v, bool):
         return int(v)
     return v
+
+
+def _cell(value: Any, text: bool) -> Any:
+    if value is None:
+        return ""
+    value = _value(value)
+    return guard(value) if text and isinstance(value, str) else value
 
 
 def _long_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
@@ -199,13 +225,14 @@ def stream(session: Session, study: str, table: str, fmt: str) -> Iterator[str]:
     s = get_study(session, study)
     study_config(s)  # a study whose configuration no longer validates is worth a loud error
     names = [c[0] for c in COLUMNS[table]]
+    text = {c[0] for c in COLUMNS[table] if c[1] in ("string", "json")}
     rows = ROWS[table](session, s.id)
     if fmt == "csv":
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")
         writer.writerow(names)
         for i, row in enumerate(rows, 1):
-            writer.writerow(["" if row[n] is None else _value(row[n]) for n in names])
+            writer.writerow([_cell(row[n], n in text) for n in names])
             if i % BATCH == 0:
                 yield buf.getvalue()
                 buf.seek(0)
