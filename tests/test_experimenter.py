@@ -15,7 +15,8 @@ from sqlalchemy import func, select, update
 from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
-from server.store.models import Participant, Trial
+from server.store.exports import unguard
+from server.store.models import Condition, Participant, QuestionResponse, Trial
 from tests.conftest import LiveServer
 from tests.participant_client import Walker
 
@@ -177,8 +178,8 @@ def test_monitoring_matches_the_database_and_exclusions_reach_the_exports(admin,
 def _typed(frame: pd.DataFrame, codebook: pd.DataFrame, table: str) -> pd.DataFrame:
     """Read a CSV export back with the codebook's column types."""
     kinds = dict(codebook.loc[codebook.table == table, ["column", "type"]].values)
-    assert list(frame.columns) == list(kinds)
-    for column, kind in kinds.items():
+    for column in frame.columns:
+        kind = kinds[column]  # every exported column is in the codebook
         if kind == "integer":
             frame[column] = frame[column].astype("Int64")
         elif kind == "number":
@@ -186,51 +187,83 @@ def _typed(frame: pd.DataFrame, codebook: pd.DataFrame, table: str) -> pd.DataFr
         elif kind == "datetime":
             frame[column] = pd.to_datetime(frame[column], format="ISO8601")
         else:
-            frame[column] = frame[column].astype("string")
+            frame[column] = frame[column].map(unguard, na_action="ignore").astype("string")
     return frame
 
 
-def test_exports_of_a_bot_run_read_back_with_the_codebooks_types(admin, live, tmp_path):
+def _at(ts) -> pd.Timestamp:  # type: ignore[no-untyped-def]
+    return pd.Timestamp(ts)
+
+
+def test_every_exported_value_is_the_database_rows_read_with_the_codebooks_types(
+    admin, live, tmp_path
+):
     admin.post("/api/admin/studies", json=SMALL)
-    result = run_bots(live.url, "small", n=3, concurrency=3, policy="always-pass")
-    assert result["errors"] == 0 and result["completed"] == 3
+    result = run_bots(live.url, "small", n=4, concurrency=2, policy="random", seed=3)
+    assert result["errors"] == 0 and result["completed"] == 4
     out = tmp_path / "exports"
     cli = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "server.cli",
-            "export",
-            "--db",
-            live.db_url,
-            "--study",
-            "small",
-            "--table",
-            "all",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        check=True,
-    )
+        [sys.executable, "-m", "server.cli", "export", "--db", live.db_url, "--study", "small",
+         "--table", "all", "--out", str(out)],
+        capture_output=True, text=True, check=True,
+    )  # fmt: skip
     assert "small-long.csv" in cli.stdout
     codebook = pd.read_csv(out / "small-codebook.csv")
     long = _typed(pd.read_csv(out / "small-long.csv", dtype=str), codebook, "long")
     wide = _typed(pd.read_csv(out / "small-wide.csv", dtype=str), codebook, "wide")
-    assert len(long) == 9 and len(wide) == 3
-    assert set(long.passed) == {1} and set(long.choice) == {"pass"}
-    assert long.groupby("participant").trial.apply(list).tolist() == [[0, 1, 2]] * 3
-    assert (wide.pass_rate == 1.0).all() and (wide.trials_done == 3).all()
-    np_close = (long.lane_progress_px - 5 * long.lane_progress_m).abs().max()
-    assert np_close < 1e-6
-    # The API streams the same rows as the CLI writes.
+    answers = _typed(pd.read_csv(out / "small-questions.csv", dtype=str), codebook, "questions")
+    with _sessions(live.db_url)() as s:
+        people = {p.id: p for p in s.scalars(select(Participant))}
+        conditions = {c.id: c.name for c in s.scalars(select(Condition))}
+        rows = s.scalars(select(Trial).order_by(Trial.participant_id, Trial.index)).all()
+        responses = s.scalars(select(QuestionResponse).order_by(QuestionResponse.id)).all()
+    small = {pid for pid, p in people.items() if p.external_id.startswith("prolific:bot-")}
+    rows = [t for t in rows if t.participant_id in small]
+    assert {t.choice for t in rows} == {"yield", "pass"}  # mixed choices
+    # Long: one row per stored trial, each value the row's own.
+    assert len(long) == len(rows) == 12
+    by_key = {(t.participant_id, t.index): t for t in rows}
+    for r in long.itertuples(index=False):
+        t, p = by_key[(r.participant, r.trial)], people[r.participant]
+        o = t.outcome
+        assert (r.external_id, r.condition, r.study_version, r.excluded) == (
+            p.external_id, t.condition, p.study_version, int(p.excluded))  # fmt: skip
+        assert (r.setting, r.interaction, r.choice, r.passed) == (
+            t.setting, t.interaction, t.choice, int(t.choice == "pass"))  # fmt: skip
+        assert (r.reaction_ms, r.points, r.running_score, r.seed) == (
+            t.reaction_ms, t.points, t.running_score, t.seed)  # fmt: skip
+        assert (r.lane_progress_m, r.lane_progress_px, r.min_distance_m, r.robot_reversed_s) == (
+            o["lane_progress_m"], o["lane_progress_px"], o["min_distance_m"],
+            o["robot_reversed_s"])  # fmt: skip
+        assert (r.collision, r.first, r.complete) == (int(o["collision"]), o["first"], 1)
+        assert r.answered_at == _at(t.answered_at)
+    # Wide: one row per participant, its summaries worked out from the trials.
+    assert sorted(wide.participant) == sorted(small)
+    for r in wide.itertuples(index=False):
+        p, mine = people[r.participant], [t for t in rows if t.participant_id == r.participant]
+        assert (r.external_id, r.condition, r.status, r.score) == (
+            p.external_id, conditions[p.condition_id], p.status, p.score)  # fmt: skip
+        assert r.trials_done == len(mine) == 3
+        assert r.pass_rate == pytest.approx(sum(t.choice == "pass" for t in mine) / 3)
+        assert r.mean_reaction_ms == pytest.approx(sum(t.reaction_ms for t in mine) / 3)
+        assert (r.started_at, r.last_seen) == (_at(p.created_at), _at(p.last_seen))
+    assert sorted(wide.pass_rate.unique()) != [1.0]
+    # Questions: every stored answer.
+    mine = [q for q in responses if q.participant_id in small]
+    assert len(answers) == len(mine) > 0
+    for r, q in zip(answers.itertuples(index=False), mine, strict=True):
+        assert (r.participant, r.question, r.attempt, r.answer, r.correct) == (
+            q.participant_id, q.question, q.attempt, q.answer, int(q.correct))  # fmt: skip
+        assert r.answered_at == _at(q.created_at)
+    # The API streams the same rows as the CLI writes, and JSON carries the same values.
     api_long = pd.read_csv(
         io.StringIO(admin.get("/api/admin/studies/small/export/long").text), dtype=str
     )
     assert api_long.equals(pd.read_csv(out / "small-long.csv", dtype=str))
-    as_json = admin.get("/api/admin/studies/small/export/wide?format=json").json()
-    assert [r["participant"] for r in as_json] == wide.participant.tolist()
+    as_json = admin.get("/api/admin/studies/small/export/long?format=json").json()
+    assert [(j["participant"], j["trial"], j["choice"], j["points"]) for j in as_json] == [
+        (r.participant, r.trial, r.choice, r.points) for r in long.itertuples(index=False)
+    ]
     assert admin.get("/api/admin/studies/small/export/nothing").status_code == 422
 
 

@@ -185,15 +185,39 @@ def test_frames_give_back_the_states_the_player_needs():
 
 
 @pytest.mark.parametrize("name", ["stackelberg", "memory", "belief", "bc-first4", "bc-last4"])
-def test_every_human_answers_the_online_choice_and_learns_from_the_outcome(name):
+def test_every_human_answers_the_online_choice_and_learns_what_its_rule_takes_from_the_outcome(
+    name,
+):
     player = Player(name)
     sc = HIGHWAY
-    robot = straight(65.0, 24.0, 2.0, sc.clip_steps, sc.dt)
-    person = straight(55.0, 8.0, 4.0, sc.clip_steps, sc.dt)
+    # Side by side, 3 m apart (lanes 7 m apart, cars 4 m wide), both at 4 m/s throughout.
+    robot = straight(65.0, 8.0, 4.0, sc.clip_steps, sc.dt)
+    person = straight(58.0, 8.0, 4.0, sc.clip_steps, sc.dt)
     clip = {"setting": "highway", "frames": frames(sc, np.stack([robot, person], axis=1))}
     choice = player.choose(clip, random.Random(0))
     assert choice in ("yield", "pass")
-    rest = straight(65.0, robot[-1, 1], 2.0, sc.steps - sc.clip_steps, sc.dt)
-    after = straight(55.0, person[-1, 1], 4.0, sc.steps - sc.clip_steps, sc.dt)
+    rest = straight(65.0, robot[-1, 1], 4.0, sc.steps - sc.clip_steps, sc.dt)
+    after = straight(58.0, person[-1, 1], 4.0, sc.steps - sc.clip_steps, sc.dt)
     player.observe(clip, {"frames": frames(sc, np.stack([rest, after], axis=1))})
-    assert player.memories["highway"]["interactions"] == 1
+    memory = player.memories["highway"]
+    initial = humans.make(name, sc).initial_memory()
+    seen = sc.steps + 1  # the clip's states and the outcome's, the shared one once
+    if name == "memory":
+        # It keeps the robot's path as it was seen: x = 65, y = 8 + 0.4 k, at 4 m/s.
+        (path,) = np.asarray(memory["history"])
+        assert path.shape == (seen, 4)
+        assert path[:, 0] == pytest.approx(65.0) and path[:, 3] == pytest.approx(4.0)
+        assert path[:, 1] == pytest.approx(8.0 + 0.4 * np.arange(seen), abs=1e-3)
+    elif name == "belief":
+        # Eq. (4) by hand: every state was within the cooperative radius (5 m) and none
+        # within the aggressive one (1 m), so only R_coop loses 10 a state; the task term
+        # is common and cancels, and the log-odds move by beta * -10 * states.
+        log_b = np.asarray(memory["log_belief"])
+        beta = player.people["highway"].config.belief_beta
+        assert log_b[0] - log_b[1] == pytest.approx(-10.0 * beta * seen)
+        assert np.exp(log_b).sum() == pytest.approx(1.0)
+    else:
+        # Stackelberg best-responds to each plan; the cloned drivers are fixed policies:
+        # from an outcome they learn nothing but that one more interaction happened.
+        assert memory == {**initial, "interactions": 1}
+    assert memory["interactions"] == 1 and memory["held"] is None

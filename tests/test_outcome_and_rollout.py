@@ -63,7 +63,19 @@ def test_drone_reverse_time_and_collision():
     np.testing.assert_allclose(out.robot_reversed_s, [0.7])
     assert out.collision[0]  # they meet at (5, 4)
     np.testing.assert_allclose(out.lane_progress_m, [3.0])
-    assert out.records()[0]["first"] in {"robot", "human", "tie", "none"}
+    # Into the zone 4 <= x, y <= 6 by hand: the person (x = 2 + 0.15 t at y = 4.2) at step 14,
+    # the drone (y = 3 + 0.05 t at x = 5) only at step 20, on its edge.
+    assert out.records()[0]["first"] == "human"
+    early = robot.copy()
+    early[:, 1] = np.linspace(3.9, 5.0, steps + 1)  # inside from step 2 (y = 4.01)
+    tie = robot.copy()
+    tie[:, 1] = 2.65 + 0.1 * np.arange(steps + 1)  # in at step 14 (y = 4.05), as the person
+    late = robot.copy()
+    late[:, 1] = np.linspace(1.0, 3.0, steps + 1)  # never reaches the zone
+    both = np.stack([np.stack([r, human], axis=1) for r in (early, tie, late)])
+    assert [r["first"] for r in measure(sc, both).records()] == ["robot", "tie", "human"]
+    nobody = np.stack([late, human * [1, 0, 1, 1] + [0, 1.0, 0, 0]], axis=1)[None]  # y = 1
+    assert measure(sc, nobody).records()[0]["first"] == "none"
 
 
 def test_pair_rollout_scores_every_pair_like_single_rollouts():

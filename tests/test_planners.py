@@ -9,7 +9,7 @@ import pytest
 
 from server import planners
 from server.planners import PlannerConfig, restore_rng
-from server.planners.belief_entropy import entropy
+from server.planners.belief_entropy import entropy, normalise_log
 from server.planners.candidates import ManeuverTable, generate
 from server.sim import dynamics, geometry, scenarios, world
 from server.sim.agents import HUMAN, ROBOT
@@ -250,16 +250,82 @@ def test_belief_update_matches_eq4_by_hand():
     np.testing.assert_allclose(pl.belief(mem2), again / again.sum(), rtol=1e-12)
 
 
-def _belief_run(lam, interactions=10, steps=30):
+def _by_hand_bonus(sep: np.ndarray, log_b: list[float], seen: list[float], cfg, stride: int):
+    """Eq. (5)'s bonus for one pair, from its separations over the horizon, in plain Python.
+
+    The predicted rest of the interaction charges -10 per control step at which the
+    bodies are within a hypothesis' radius r (each could grow less than r/2 before they
+    touch); a planning step is ``stride`` control steps. Eq. (4) multiplies that into the
+    belief, and the bonus is lambda times the entropy of the result.
+    """
+    radii = (cfg.coop_radius, cfg.aggressive_radius)
+    within = [sum(1 for d in sep if d < r / 2) for r in radii]
+    logs = [
+        lb + cfg.belief_beta * (s - 10.0 * stride * n)
+        for lb, s, n in zip(log_b, seen, within, strict=True)
+    ]
+    top = max(logs)
+    weights = [np.exp(x - top) for x in logs]
+    p = [w / sum(weights) for w in weights]
+    return cfg.belief_lambda * -sum(q * np.log(q) for q in p if q > 0)
+
+
+def test_belief_entropy_scores_plans_as_stackelberg_does_plus_the_bonus_worked_out_by_hand():
+    cfg = PlannerConfig(ce_iterations=0, belief_beta=0.05)
+    be = planners.make("belief-entropy", HIGHWAY, cfg)
+    st = planners.make("stackelberg", HIGHWAY, cfg)
+    state = HIGHWAY.sample_initial(np.random.default_rng(12))
+    state[HUMAN, :2] = state[ROBOT, :2] + [-9.0, -6.0]  # merging close behind the robot
+    mem = {**be.initial_memory(), "log_belief": np.log([0.7, 0.3]).tolist(),
+           "coord_so_far": [-10.0, 0.0]}  # fmt: skip
+    robot, human = generate(be.model, be.tables, state, cfg.horizon, be.human_delay)
+    pairs = be.score(robot.states, human)
+    bonus = np.asarray(be.robot_bonus(pairs, mem))
+    sep = pairs.rollout.separation
+    hand = np.array([
+        [_by_hand_bonus(sep[k, m], mem["log_belief"], mem["coord_so_far"], cfg, be.stride)
+         for m in range(sep.shape[1])]
+        for k in range(sep.shape[0])
+    ])  # fmt: skip
+    np.testing.assert_allclose(bonus, hand, rtol=1e-9, atol=1e-9)
+    assert np.ptp(hand) > 1.0  # some plans leave the human surer than others
+    assert st.robot_bonus(pairs, st.initial_memory()) == 0.0
+
+    # The same candidates on the same state: Stackelberg's value is the robot's return at
+    # the human's best response; Belief Entropy's adds the bonus at its human model's
+    # response, which pays a collision only with the belief's probability of aggression.
+    j_r = (
+        pairs.rollout.robot_return
+        - cfg.robot_off_road_penalty * pairs.robot_off_road.sum(-1)[:, None]
+        + cfg.robot_progress_weight * st.robot_progress(pairs.rollout.robot_states)[:, None]
+    )
+    k = np.arange(len(j_r))
+    v_st, resp_st = st.leader_values(pairs, st.initial_memory())
+    np.testing.assert_array_equal(resp_st, pairs.rollout.human_return.argmax(axis=1))
+    np.testing.assert_allclose(v_st, j_r[k, resp_st])
+    collisions = pairs.rollout.collision.sum(axis=-1)
+    j_h = pairs.rollout.human_return + 100.0 * (1 - 0.3) * collisions
+    v_be, resp_be = be.leader_values(pairs, mem)
+    np.testing.assert_array_equal(resp_be, j_h.argmax(axis=1))
+    np.testing.assert_allclose(v_be, j_r[k, resp_be] + hand[k, resp_be])
+    # So the two pick different plans here, and Belief Entropy's leaves the belief less sure.
+    pick_be, pick_st = int(v_be.argmax()), int(v_st.argmax())
+    assert pick_be != pick_st
+    assert hand[pick_be, resp_be[pick_be]] > hand[pick_st, resp_be[pick_st]]
+
+
+def _belief_run(robot: str, interactions: int = 10, steps: int = 30) -> np.ndarray:
+    """The entropy of a believing human's belief after each interaction with ``robot``."""
     sc = dataclasses.replace(HIGHWAY, steps=steps, clip_steps=10)
-    cfg = PlannerConfig(belief_lambda=lam)
-    pl = planners.make("belief-entropy", sc, cfg)
+    cfg = PlannerConfig(belief_beta=0.05)  # slow enough that one close pass does not settle it
+    pl = planners.make(robot, sc, cfg)
+    judge = planners.make("belief-entropy", sc, cfg)  # R_R^theta of eq. (4), for the human
     mem, rng = pl.initial_memory(), np.random.default_rng(0)
-    human_log_b = np.asarray(mem["log_belief"])
+    human_log_b = np.log(np.asarray(cfg.belief_prior))
     entropies = []
 
     def believer(pl, s, plan):
-        # Best-responds to the expected robot reaction under its own belief (eq. 4 updated).
+        # Best-responds to the robot's plan, paying a collision with its belief's p(aggressive).
         human, pr = _human_response(pl, s, plan)
         p_aggressive = np.exp(human_log_b)[1]
         value = pr.human_return[0] + 100 * (1 - p_aggressive) * pr.collision[0].sum(-1)
@@ -275,14 +341,19 @@ def _belief_run(lam, interactions=10, steps=30):
             s = world.step_worlds(sc, s, np.stack([plan.actions[0], believer(pl, s, plan)]))
             traj.append(s)
         mem = pl.end_interaction(mem, np.array(traj))
-        human_log_b = np.asarray(mem["log_belief"])  # the human updates its belief by eq. 4
+        human_log_b = normalise_log(
+            human_log_b + cfg.belief_beta * judge.interaction_return(np.array(traj))
+        )
         entropies.append(float(entropy(human_log_b)))
     return np.array(entropies)
 
 
-def test_belief_entropy_keeps_the_humans_belief_more_uncertain():
-    plain, entropic = _belief_run(0.0), _belief_run(100.0)
-    assert entropic.mean() > plain.mean()
+def test_belief_entropy_keeps_the_humans_belief_more_uncertain_than_stackelberg():
+    stackelberg, entropic = _belief_run("stackelberg"), _belief_run("belief-entropy")
+    # The same starts and the same human: the Stackelberg robot's close merges convince it
+    # that the robot is aggressive; the Belief Entropy robot withholds that evidence.
+    assert (entropic >= stackelberg - 1e-12).all()
+    assert entropic[-1] > stackelberg[-1] + 0.3
 
 
 @pytest.mark.parametrize("name", planners.names())
