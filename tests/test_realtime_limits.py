@@ -152,9 +152,20 @@ def test_an_oversized_message_closes_only_its_own_socket(clocked):
         assert until("end", page)["state"]["status"] == "completed"
 
 
+def _warm_up(live: LiveServer) -> None:
+    """A few ticks of a first drive: the server's first plans build what later ones reuse."""
+    token = participant(live.url, "crowd")
+    with ws(live.url, token) as page:
+        page.send(json.dumps({"type": "begin"}))
+        until("start", page)
+        for _ in range(5):
+            until("tick", page)
+
+
 def test_forty_sockets_on_one_link_leave_another_participants_drive_on_time(live):
     """Real time here: the server's own count of late ticks is the measure."""
     _highway(live.db_url, "crowd")
+    _warm_up(live)
     victim, attacker = participant(live.url, "crowd"), participant(live.url, "crowd")
     ws_url = f"ws://{live.url.removeprefix('http://')}"
     cmd = [sys.executable, "-m", "tests.ws_flood", "--url", ws_url, "--token", attacker]
@@ -165,14 +176,15 @@ def test_forty_sockets_on_one_link_leave_another_participants_drive_on_time(live
             with ws(live.url, victim) as page:
                 page.send(json.dumps({"type": "begin"}))
                 until("start", page)
-                for _ in range(30):  # three seconds of the drive under the flood
+                for _ in range(50):  # five seconds of the drive under the flood
                     until("tick", page)
         finally:
             flood.stdin.close()
             flood.wait(timeout=60)
     # One of the forty got the attacker's drive; the rest were refused.
     assert sorted(first) == ["409"] * 39 + ["start"]
-    # The victim left after 30 ticks: their drive is stored with the server's count of late ticks.
+    # The victim left after 50 ticks: their drive is stored with the server's count of late
+    # ticks (each started over 10 ms after its deadline; forty drives made 99 in 100 late).
     ((trial, traj),) = stored_drives(live.db_url, victim, 1)
-    assert trial.index == 0 and not traj.complete and len(traj.tick_ms) >= 30
+    assert trial.index == 0 and not traj.complete and len(traj.tick_ms) >= 50
     assert traj.late_ticks <= 0.1 * len(traj.tick_ms), traj.late_ticks

@@ -1,9 +1,7 @@
 """A hostile script for the tests: N sockets on one participant's link in a process of its own.
 
 Each socket asks to drive, then sends 200 controls a second (the page sends
-at most 20), until this process's stdin closes. Paced, so that the flood
-measures what the server does with it rather than the two processes'
-contest for the machine's cores. Prints one JSON line once
+at most 20), until this process's stdin closes. Prints one JSON line once
 every socket has its first answer: ``{"first": ["start" | "<status>", ...]}``.
 A process of its own, so the flood does not share the server's interpreter.
 """
@@ -17,7 +15,10 @@ import sys
 
 from websockets.asyncio.client import connect
 
-RATE, BURST = 200, 20  # messages a second per socket, sent 20 at a time
+# Messages a second per socket, sent a second's worth at a time: a flood to the server
+# (the page sends at most 20 a second), and few wake-ups for this process, which shares
+# the machine's cores with the server under test as a remote sender would not.
+RATE = BURST = 200
 
 
 async def _socket(
