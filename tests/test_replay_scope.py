@@ -8,6 +8,7 @@ nothing of the other participant ever comes back.
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Iterator
 
 import httpx
@@ -158,7 +159,8 @@ def test_live_drives_get_random_ids_and_store_whatever_ids_others_use(server):
 
     drive()
     (first,) = stored_drives(server.db_url, driver, 1)
-    assert first[0].request_id.startswith("live-") and str(driver_id) not in first[0].request_id
+    # Random, not the guessable live-<participant>-<index> it once was.
+    assert re.fullmatch(r"live-[A-Za-z0-9_-]{22}", first[0].request_id)
     with httpx.Client(base_url=server.url, timeout=60) as http:
         other = Walker(http, "demo", PROLIFIC_PID="other")
         other.qualify()
