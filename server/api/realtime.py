@@ -102,7 +102,7 @@ async def _run(ws: WebSocket, token: str, pace: Pace, running: Running) -> bool:
     # Database work runs in threads: a blocked event loop would delay every session's ticks.
     p, setting, seed, spec, tracked = await asyncio.to_thread(current)
     practice, index = spec is None, p.step.get("index", p.step.get("run"))
-    running.participant_id, running.index, running.practice = p.id, index, practice
+    running.index, running.practice = index, practice
     if tracked:
         running.expect_tracker()
     sc = scenarios.get(setting)

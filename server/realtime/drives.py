@@ -43,7 +43,6 @@ class Running:
 
     token: str
     tracker_secret: str | None = None
-    participant_id: int | None = None
     index: int | None = None
     practice: bool = False
     live: LiveTrial | None = None
@@ -94,6 +93,3 @@ class Drives:
 
     def get(self, token: str) -> Running | None:
         return self._running.get(token)
-
-    def of_participant(self, participant_id: int) -> Running | None:
-        return next((r for r in self._running.values() if r.participant_id == participant_id), None)
