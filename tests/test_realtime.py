@@ -8,6 +8,8 @@ or a tracker's position did is known to the step.
 from __future__ import annotations
 
 import json
+import threading
+import time
 from collections.abc import Iterator
 
 import httpx
@@ -18,6 +20,7 @@ from websockets.exceptions import ConnectionClosedOK, InvalidStatus
 
 from server.clock import ManualClock
 from server.humans import training
+from server.realtime import tracker_client
 from server.sim import scenarios
 from server.sim.agents import HUMAN, ROBOT
 from server.store.db import make_engine, reader_factory
@@ -360,3 +363,32 @@ def test_a_wheel_is_calibrated_once_and_drives_the_car(clocked_site, new_page, s
     assert right.tolist() == list(range(26, 41))
     assert np.flatnonzero(u[:, 1]).tolist() == list(range(1, 26))
     assert np.flatnonzero(u[:, 0]).tolist() == list(range(26, 41))
+
+
+def test_the_example_tracker_client_finds_the_drive_and_its_secret_and_feeds_it(clocked):
+    live, clock = clocked
+    _drone_study(live.db_url, "lab", tracker=True)
+    admin = experimenter_token(live)
+    token = participant(live.url, "lab")
+    pid = rows(live.db_url, token)[0].id
+    follow = (live.url, admin, "lab", pid, tracker_client.demo_walk, 1)
+    client = threading.Thread(target=tracker_client.follow, args=follow)
+    client.start()  # it waits for a drive to begin
+    with ws(live.url, token) as page:
+        page.send(json.dumps({"type": "begin"}))
+        until("start", page)
+        drive = running(live, token)
+        clock.settle()
+        deadline = time.monotonic() + 30
+        while drive.live.tracked is None:  # until the client has found the drive and sent
+            assert time.monotonic() < deadline, "the tracker client sent nothing"
+            time.sleep(0.01)
+        steps(clock, DRONE.dt, DRONE.steps - 1, last=True)
+        until("end", page)
+    client.join(timeout=30)
+    assert not client.is_alive()  # the server closed its socket at the drive's end
+    ((_, traj),) = stored_drives(live.db_url, token, 1)
+    person = np.asarray(traj.states)[2:, HUMAN]
+    # The demo walk: along y = 5 m from x = 0.8 m, only ever forwards.
+    assert (person[:, 1] == 5.0).all() and person[0, 0] >= 0.8
+    assert (np.diff(person[:, 0]) >= 0).all()
