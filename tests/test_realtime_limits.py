@@ -11,8 +11,10 @@ import json
 import subprocess
 import sys
 from collections.abc import Iterator
+from datetime import timedelta
 
 import pytest
+from sqlalchemy import update
 from websockets.exceptions import ConnectionClosedError
 
 from server.clock import ManualClock
@@ -24,6 +26,9 @@ from server.realtime.limits import (
     MAX_MESSAGE_BYTES,
 )
 from server.sim import scenarios
+from server.store.db import make_engine, session_factory, transaction
+from server.store.inperson import HOLD_MARGIN_S
+from server.store.models import Participant
 from server.study.config import InPersonConfig
 from tests.conftest import LiveServer
 from tests.realtime_helpers import (
@@ -188,3 +193,38 @@ def test_forty_sockets_on_one_link_leave_another_participants_drive_on_time(live
     ((trial, traj),) = stored_drives(live.db_url, victim, 1)
     assert trial.index == 0 and not traj.complete and len(traj.tick_ms) >= 50
     assert traj.late_ticks <= 0.1 * len(traj.tick_ms), traj.late_ticks
+
+
+def test_a_page_on_another_worker_is_refused_too_and_a_dead_workers_hold_runs_out(db_url):
+    clock_a, clock_b = ManualClock(), ManualClock()
+    with LiveServer(db_url, clock=clock_a) as a, LiveServer(db_url, clock=clock_b) as b:
+        _highway(db_url, "workers", drives=2)
+        token = participant(a.url, "workers")
+        with ws(a.url, token) as first, ws(b.url, token) as second:
+            first.send(json.dumps({"type": "begin"}))
+            until("start", first)
+            running(a, token)
+            clock_a.settle()
+            second.send(json.dumps({"type": "begin"}))  # the same participant, another worker
+            refused = until("error", second)
+            assert refused["status"] == 409 and "already running" in refused["detail"]
+            steps(clock_a, HIGHWAY.dt, HIGHWAY.steps - 1, last=True)
+            until("end", first)
+        # A worker that died mid-drive leaves its hold: the next drive waits until it runs out.
+        engine = make_engine(db_url)
+        with transaction(session_factory(engine)) as s:
+            held = clock_b.now() + timedelta(seconds=HIGHWAY.steps * HIGHWAY.dt + HOLD_MARGIN_S)
+            s.execute(update(Participant).where(Participant.token == token)
+                      .values(driving_until=held))  # fmt: skip
+        engine.dispose()
+        with ws(b.url, token) as page:
+            page.send(json.dumps({"type": "begin"}))
+            assert until("error", page)["status"] == 409
+            clock_b.advance(HIGHWAY.steps * HIGHWAY.dt + HOLD_MARGIN_S + 1)
+            page.send(json.dumps({"type": "begin"}))
+            assert until("start", page)["index"] == 1
+            running(b, token)
+            clock_b.settle()
+            steps(clock_b, HIGHWAY.dt, HIGHWAY.steps - 1, last=True)
+            assert until("end", page)["state"]["status"] == "completed"
+    assert [t.index for t, _ in stored_drives(db_url, token, 2)] == [0, 1]

@@ -35,7 +35,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from server.api.participant import state_of
 from server.clock import Clock
-from server.realtime.drives import Running
+from server.realtime.drives import ALREADY_DRIVING, AlreadyDriving, Running
 from server.realtime.limits import DRIVE_BURST, DRIVE_RATE, BadMessage, Pace, receive
 from server.realtime.live import LiveTrial
 from server.sim import scenarios
@@ -101,11 +101,29 @@ async def _run(ws: WebSocket, token: str, pace: Pace, running: Running) -> bool:
 
     # Database work runs in threads: a blocked event loop would delay every session's ticks.
     p, setting, seed, spec, tracked = await asyncio.to_thread(current)
+    sc = scenarios.get(setting)
+    factory = app.state.sessions
+    # This process's registry refused a second page here; the row refuses one in another.
+    if not await asyncio.to_thread(inperson.hold, factory, token, sc.steps * sc.dt):
+        raise AlreadyDriving(ALREADY_DRIVING)
+    try:
+        return await _step_and_store(ws, token, pace, running, p, sc, seed, spec, tracked)
+    finally:
+        if not running.stored:  # storing frees the participant; else it is freed here
+            await asyncio.to_thread(inperson.let_go, factory, token)
+
+
+async def _step_and_store(
+    ws: WebSocket, token: str, pace: Pace, running: Running, p: Any, sc: Any, seed: int,
+    spec: Any, tracked: bool,
+) -> bool:  # fmt: skip
+    """Step the drive on the clock and store it; False if the page left during it."""
+    app = ws.app
+    setting = sc.name
     practice, index = spec is None, p.step.get("index", p.step.get("run"))
     running.index, running.practice = index, practice
     if tracked:
         running.expect_tracker()
-    sc = scenarios.get(setting)
     live = LiveTrial(sc, seed, spec)
     running.live = live
     pace.driving()
@@ -165,6 +183,7 @@ async def _run(ws: WebSocket, token: str, pace: Pace, running: Running) -> bool:
             live.late,
             complete,
         )
+    running.stored = True
     if complete:
         after = await asyncio.to_thread(state_of, ws, p)
         await ws.send_json(

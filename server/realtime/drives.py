@@ -3,7 +3,8 @@
 A drive steps its world ten times a second on the server's clock, so each
 one running costs CPU that every other drive shares. Hence at most one
 drive per participant (a second page is refused; the first keeps its
-drive) and at most ``limit`` per process. A drive of a study that uses a
+drive) and at most ``limit`` per process. Across worker processes the
+participant's row holds the drive too (``store.inperson.hold``). A drive of a study that uses a
 motion tracker gets a secret of its own: the experimenter reads it from
 the admin API and the tracker presents it; the participant's link is not
 enough to feed positions into anyone's drive.
@@ -21,6 +22,9 @@ from server.realtime.live import LiveTrial
 from server.store.errors import StoreError
 
 DEFAULT_LIMIT = 10  # what two cores keep on time (see `influence bench realtime`)
+ALREADY_DRIVING = (
+    "a drive is already running for this participant on another page or device; it goes on there"
+)
 
 
 def limit_from_env() -> int:
@@ -46,6 +50,7 @@ class Running:
     index: int | None = None
     practice: bool = False
     live: LiveTrial | None = None
+    stored: bool = False
     trackers: set[Any] = field(default_factory=set)
 
     def expect_tracker(self) -> None:
@@ -74,10 +79,7 @@ class Drives:
         check and the reservation, so two pages cannot both win.
         """
         if token in self._running:
-            raise AlreadyDriving(
-                "a drive is already running for this participant on another page or device; "
-                "it goes on there"
-            )
+            raise AlreadyDriving(ALREADY_DRIVING)
         if len(self._running) >= self.limit:
             raise Busy(
                 f"this server is running as many live drives as it can ({self.limit}); "

@@ -9,13 +9,15 @@ incomplete and the session moves on, so nothing of what happened is lost.
 from __future__ import annotations
 
 import secrets
+from datetime import timedelta
 from typing import Any
 
 import numpy as np
+from sqlalchemy import or_, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.sim import scenarios
-from server.store.db import transaction
+from server.store.db import clock_of, transaction
 from server.store.errors import Conflict
 from server.store.models import Event, Participant, Trajectory, Trial
 from server.store.participants import (
@@ -28,6 +30,35 @@ from server.store.participants import (
     trial_spec,
 )
 from server.study.trial import TrialSpec, frames, trial_hashes
+
+HOLD_MARGIN_S = 30.0  # past a drive's own length: a worker that died mid-drive frees it then
+
+
+def hold(factory: sessionmaker[Session], token: str, seconds: float) -> bool:
+    """Reserve the participant for a drive of ``seconds``; False if one is running already.
+
+    One UPDATE, so two workers (or pages) cannot both win; storing the drive, or
+    ``let_go``, frees the participant again.
+    """
+    with transaction(factory) as session:
+        now = clock_of(session).now()
+        taken = session.execute(
+            update(Participant)
+            .where(
+                Participant.token == token,
+                or_(Participant.driving_until.is_(None), Participant.driving_until < now),
+            )
+            .values(driving_until=now + timedelta(seconds=seconds + HOLD_MARGIN_S))
+        )
+        return taken.rowcount == 1
+
+
+def let_go(factory: sessionmaker[Session], token: str) -> None:
+    """Free the participant of a drive that ends without being stored."""
+    with transaction(factory) as session:
+        session.execute(
+            update(Participant).where(Participant.token == token).values(driving_until=None)
+        )
 
 
 def practice_seed(p: Participant, run: int) -> int:
@@ -62,6 +93,7 @@ def record_practice(
         expect_step(p, "practice", run=run)
         rules = config_of(session, p).in_person
         touch(session, p)
+        p.driving_until = None
         session.add(
             Event(
                 study_id=p.study_id,
@@ -93,6 +125,7 @@ def record_drive(
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
         expect_step(p, "drive", index=index)
+        p.driving_until = None
         planned = p.schedule[index]
         outcome = {**result["metrics"], "complete": complete}
         points = result["points"] if complete else 0.0

@@ -126,6 +126,9 @@ class Participant(Base):
     preview: Mapped[bool] = mapped_column(default=False)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     last_seen: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    # A live drive running in some worker holds the participant until then (or until it is
+    # stored): no other page, in any worker, may start one meanwhile.
+    driving_until: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
 
     condition: Mapped[Condition] = relationship()
 
