@@ -63,19 +63,29 @@ def test_drone_reverse_time_and_collision():
     np.testing.assert_allclose(out.robot_reversed_s, [0.7])
     assert out.collision[0]  # they meet at (5, 4)
     np.testing.assert_allclose(out.lane_progress_m, [3.0])
-    # Into the zone 4 <= x, y <= 6 by hand: the person (x = 2 + 0.15 t at y = 4.2) at step 14,
-    # the drone (y = 3 + 0.05 t at x = 5) only at step 20, on its edge.
-    assert out.records()[0]["first"] == "human"
-    early = robot.copy()
-    early[:, 1] = np.linspace(3.9, 5.0, steps + 1)  # inside from step 2 (y = 4.01)
-    tie = robot.copy()
-    tie[:, 1] = 2.65 + 0.1 * np.arange(steps + 1)  # in at step 14 (y = 4.05), as the person
-    late = robot.copy()
-    late[:, 1] = np.linspace(1.0, 3.0, steps + 1)  # never reaches the zone
-    both = np.stack([np.stack([r, human], axis=1) for r in (early, tie, late)])
-    assert [r["first"] for r in measure(sc, both).records()] == ["robot", "tie", "human"]
-    nobody = np.stack([late, human * [1, 0, 1, 1] + [0, 1.0, 0, 0]], axis=1)[None]  # y = 1
-    assert measure(sc, nobody).records()[0]["first"] == "none"
+
+
+def test_drone_first_through_the_crossing_is_whoever_entered_its_zone_first():
+    sc = scenarios.get("drone")
+    x0, y0, x1, y1 = sc.conflict.params
+    t = np.arange(31)
+
+    def person(enters: int) -> np.ndarray:
+        """Walking +x through the zone's middle, 0.1 m a step: 5 cm inside at step ``enters``."""
+        s = np.zeros((31, 4))
+        s[:, 0], s[:, 1], s[:, 2] = x0 + 0.05 + 0.1 * (t - enters), (y0 + y1) / 2, 1.0
+        return s
+
+    def drone(enters: int) -> np.ndarray:
+        s = np.zeros((31, 4))
+        s[:, 0], s[:, 1], s[:, 3] = (x0 + x1) / 2, y0 + 0.05 + 0.1 * (t - enters), 1.0
+        return s
+
+    # By hand: one step before its entry step each is 5 cm short of the zone's edge.
+    cases = [(drone(10), person(14)), (drone(20), person(14)), (drone(14), person(14)),
+             (drone(99), person(99))]  # fmt: skip
+    out = measure(sc, np.stack([np.stack(c, axis=1) for c in cases]))
+    assert [r["first"] for r in out.records()] == ["robot", "human", "tie", "none"]
 
 
 def test_pair_rollout_scores_every_pair_like_single_rollouts():

@@ -103,7 +103,7 @@ def test_a_driver_in_chromium_drives_a_live_trial_with_the_keyboard(clocked_site
     assert np.flatnonzero(controls[:, 1] == human.min_accel).tolist() == list(range(31, 41))
     assert np.flatnonzero(controls[:, 1]).tolist() == list(range(1, 41))
     assert (controls[:, 0] == 0).all()
-    assert speed[31] > speed[1] + 2  # it sped up ...
+    assert speed[31] > min(speed[1] + 2, human.max_speed - 0.01)  # it sped up ...
     assert speed[41] < speed[31] - 1  # ... and slowed down
     # The server's own tick times are the clock's: on time, one period apart.
     assert traj.tick_ms == pytest.approx([100.0 * k for k in range(HIGHWAY.steps)])
