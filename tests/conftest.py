@@ -10,6 +10,7 @@ import uuid
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 import httpx
 import psycopg
@@ -18,6 +19,7 @@ import uvicorn
 from playwright.sync_api import Browser, BrowserContext, Page, sync_playwright
 
 from server.api.app import create_app
+from server.api.limits import UVICORN
 from server.bots import free_port
 
 PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
@@ -49,11 +51,13 @@ def db_url(request: pytest.FixtureRequest, tmp_path) -> Iterator[str]:
 class LiveServer:
     """uvicorn serving the app in a background thread, on a free loopback port."""
 
-    def __init__(self, db_url: str) -> None:
+    def __init__(self, db_url: str, **app_options: Any) -> None:
         self.db_url = db_url
         self.port = free_port()
-        self.app = create_app(db_url)
-        config = uvicorn.Config(self.app, host="127.0.0.1", port=self.port, log_level="warning")
+        self.app = create_app(db_url, **app_options)
+        config = uvicorn.Config(
+            self.app, host="127.0.0.1", port=self.port, log_level="warning", **UVICORN
+        )
         self.server = uvicorn.Server(config)
         self.thread = threading.Thread(target=self.server.run, daemon=True)
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from server import planners
-from server.planners import PlannerConfig, restore_rng
-from server.planners.belief_entropy import entropy
+from server.planners import PlannerConfig, belief, restore_rng
+from server.planners.belief_entropy import entropy, normalise_log
 from server.planners.candidates import ManeuverTable, generate
 from server.sim import dynamics, geometry, scenarios, world
 from server.sim.agents import HUMAN, ROBOT
@@ -261,21 +261,96 @@ def test_belief_update_matches_eq4_by_hand():
     np.testing.assert_allclose(pl.belief(mem2), again / again.sum(), rtol=1e-12)
 
 
-def _belief_run(lam, interactions=10, steps=30):
+def _by_hand_bonus(k: int, m: int, pairs, mem, cfg, manoeuvres: int) -> float:
+    """Eq. (5)'s bonus for pair (k, m), in plain Python from the pairs' states.
+
+    R_theta of a robot trajectory against the human's response m over the look-ahead is
+    the robot's task (-v_H a step, eq. U1) plus -10 a step the bodies are within the
+    hypothesis' radius (each may grow less than r/2 before they touch). The human judges
+    the robot's choice against its manoeuvres (the first ``manoeuvres`` trajectories)
+    with the choice probability exp(beta R) / sum exp(beta R) (the pair itself among the
+    alternatives); eq. (4) multiplies that into the belief; the bonus is lambda H.
+    """
+    ro = pairs.rollout
+    radii = (cfg.coop_radius, cfg.aggressive_radius)
+
+    def value(j: int, theta: int) -> float:
+        total = 0.0
+        for t in range(cfg.horizon):
+            total += -float(ro.human_states[0, m, t + 1, 3])
+            total += -10.0 * float(ro.separation[0, j, m, t] < radii[theta] / 2)
+        return cfg.belief_beta * total
+
+    logs = []
+    for theta in (0, 1):
+        alternatives = [value(j, theta) for j in range(manoeuvres)] + [value(k, theta)]
+        top = max(alternatives)
+        z = top + np.log(sum(np.exp(a - top) for a in alternatives))
+        logs.append(mem["log_belief"][theta] + mem["evidence"][theta] + value(k, theta) - z)
+    top = max(logs)
+    p = [np.exp(x - top) for x in logs]
+    p = [q / sum(p) for q in p]
+    return cfg.belief_lambda * -sum(q * np.log(q) for q in p if q > 0)
+
+
+def test_belief_entropy_scores_plans_as_stackelberg_does_plus_the_bonus_worked_out_by_hand():
+    cfg = PlannerConfig(ce_iterations=0, belief_beta=0.05, rewards="paper")
+    be = planners.make("belief-entropy", HIGHWAY, cfg)
+    st = planners.make("stackelberg", HIGHWAY, cfg)
+    state = HIGHWAY.sample_initial(np.random.default_rng(12))
+    state[HUMAN, :2] = state[ROBOT, :2] + [-9.0, -6.0]  # merging close behind the robot
+    mem = {**be.initial_memory(), "log_belief": np.log([0.7, 0.3]).tolist(),
+           "evidence": [-1.0, 0.0]}  # fmt: skip
+    robot, human = generate(be.model, be.tables, state[None], cfg.horizon, be.human_delay)
+    pairs = be.score(robot.states, human)
+    k_all = robot.states.shape[1]
+    context = be.prepare(pairs.robots(k_all), [mem])
+    bonus = np.asarray(be.robot_bonus(pairs, [mem], context))[0]
+    hand = np.array([
+        [_by_hand_bonus(k, m, pairs, mem, cfg, k_all) for m in range(bonus.shape[1])]
+        for k in range(bonus.shape[0])
+    ])  # fmt: skip
+    np.testing.assert_allclose(bonus, hand, rtol=1e-9, atol=1e-9)
+    assert np.ptp(hand) > 1.0  # some plans leave the human surer than others
+    assert st.robot_bonus(pairs, [st.initial_memory()], None) == 0.0
+
+    # The same candidates on the same state: Stackelberg's value is the robot's return at
+    # the human's best response; Belief Entropy's adds the bonus at its human model's
+    # response, which pays a collision only with the belief's probability of aggression.
+    j_r = (
+        pairs.rollout.robot_return
+        - cfg.robot_off_road_penalty * pairs.robot_off_road.sum(-1)[..., None]
+        + cfg.robot_progress_weight * st.robot_progress(pairs.rollout.robot_states)[..., None]
+    )[0]
+    k = np.arange(len(j_r))
+    v_st, resp_st = st.leader_values(pairs, [st.initial_memory()])
+    np.testing.assert_array_equal(resp_st[0], pairs.rollout.human_return[0].argmax(axis=1))
+    np.testing.assert_allclose(v_st[0], j_r[k, resp_st[0]])
+    collisions = pairs.rollout.collision[0].sum(axis=-1)
+    j_h = pairs.rollout.human_return[0] + 100.0 * (1 - 0.3) * collisions
+    v_be, resp_be = be.leader_values(pairs, [mem], context)
+    np.testing.assert_array_equal(resp_be[0], j_h.argmax(axis=1))
+    np.testing.assert_allclose(v_be[0], j_r[k, resp_be[0]] + hand[k, resp_be[0]])
+
+
+def _belief_run(robot: str, interactions: int = 10, steps: int = 30) -> np.ndarray:
+    """The entropy of a believing human's belief after each interaction with ``robot``.
+
+    The literal eq. (4) with the earlier 5 m / 1 m hypotheses (test_belief.py covers the
+    normalised update).
+    """
     sc = dataclasses.replace(HIGHWAY, steps=steps, clip_steps=10)
-    # The literal update with the earlier 5 m / 1 m hypotheses (test_belief.py covers the
-    # normalised one).
     cfg = PlannerConfig(
-        belief_lambda=lam, rewards="paper", belief_update="literal", coop_radius=5.0,
+        belief_beta=0.05, rewards="paper", belief_update="literal", coop_radius=5.0,
         aggressive_radius=1.0,
     )  # fmt: skip
-    pl = planners.make("belief-entropy", sc, cfg)
+    pl = planners.make(robot, sc, cfg)
     mem, rng = pl.initial_memory(), np.random.default_rng(0)
-    human_log_b = np.asarray(mem["log_belief"])
+    human_log_b = np.log(np.asarray(cfg.belief_prior))
     entropies = []
 
     def believer(pl, s, plan):
-        # Best-responds to the expected robot reaction under its own belief (eq. 4 updated).
+        # Best-responds to the robot's plan, paying a collision with its belief's p(aggressive).
         human, pr = _human_response(pl, s, plan)
         p_aggressive = np.exp(human_log_b)[1]
         value = pr.human_return[0] + 100 * (1 - p_aggressive) * pr.collision[0].sum(-1)
@@ -291,14 +366,19 @@ def _belief_run(lam, interactions=10, steps=30):
             s = world.step_worlds(sc, s, np.stack([plan.actions[0], believer(pl, s, plan)]))
             traj.append(s)
         mem = pl.end_interaction(mem, np.array(traj))
-        human_log_b = np.asarray(mem["log_belief"])  # the human updates its belief by eq. 4
+        human_log_b = normalise_log(
+            human_log_b + belief.literal_loglik(sc, None, cfg, np.array(traj))
+        )
         entropies.append(float(entropy(human_log_b)))
     return np.array(entropies)
 
 
-def test_belief_entropy_keeps_the_humans_belief_more_uncertain():
-    plain, entropic = _belief_run(0.0), _belief_run(100.0)
-    assert entropic.mean() > plain.mean()
+def test_belief_entropy_keeps_the_humans_belief_more_uncertain_than_stackelberg():
+    stackelberg, entropic = _belief_run("stackelberg"), _belief_run("belief-entropy")
+    # The same starts and the same human: the Stackelberg robot's close merges convince it
+    # that the robot is aggressive; the Belief Entropy robot withholds that evidence.
+    assert (entropic >= stackelberg - 1e-12).all()
+    assert entropic[-1] > stackelberg[-1] + 0.3
 
 
 @pytest.mark.parametrize("name", planners.names())

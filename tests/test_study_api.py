@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import itertools
-import time
 from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import pytest
 from sqlalchemy import func, select
 
+from server.clock import ManualClock
 from server.sim import scenarios
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Event, Participant, QuestionResponse, Study, Trial
@@ -88,29 +88,34 @@ def test_concurrent_starts_are_balanced_across_conditions(http, live):
         assert arrivals == list(range(120))
 
 
-def test_a_dropouts_slot_is_reissued_after_the_timeout(http, live):
-    conditions = [ConditionConfig(name="c1"), ConditionConfig(name="c2")]
-    _make_study(live.db_url, name="drop", conditions=conditions, timeout_minutes=0.01)
-    a, b, c = (Walker(http, "drop", PROLIFIC_PID=n) for n in "abc")
-    assert [w.state["status"] for w in (a, b, c)] == ["started"] * 3
-    time.sleep(1.0)  # a (c1) goes quiet past the 0.6 s timeout; b and c come back
-    b.consent()
-    c.consent()
-    d = Walker(http, "drop", PROLIFIC_PID="d")
-    with _sessions(live.db_url)() as s:
-        by_ext = {p.external_id: p for p in s.scalars(select(Participant)).all()}
-        names = {p.external_id: p.condition.name for p in by_ext.values()}
-        assert by_ext["prolific:a"].status == "timed-out"
-        assert names == {
-            "prolific:a": "c1",
-            "prolific:b": "c2",
-            "prolific:c": "c1",
-            "prolific:d": "c1",
-        }
-        assert (
-            s.scalar(select(func.count()).select_from(Event).where(Event.kind == "timed-out")) == 1
-        )
-    assert d.state["status"] == "started"
+def test_a_dropouts_slot_is_reissued_after_the_timeout(db_url):
+    clock = ManualClock()
+    with LiveServer(db_url, clock=clock) as live, httpx.Client(base_url=live.url) as http:
+        conditions = [ConditionConfig(name="c1"), ConditionConfig(name="c2")]
+        _make_study(live.db_url, name="drop", conditions=conditions, timeout_minutes=30)
+        a, b, c = (Walker(http, "drop", PROLIFIC_PID=n) for n in "abc")
+        assert [w.state["status"] for w in (a, b, c)] == ["started"] * 3
+        clock.advance(29 * 60)  # b and c come back within the timeout ...
+        b.consent()
+        c.consent()
+        clock.advance(2 * 60)  # ... a (c1) has been quiet for 31 minutes
+        d = Walker(http, "drop", PROLIFIC_PID="d")
+        with _sessions(live.db_url)() as s:
+            by_ext = {p.external_id: p for p in s.scalars(select(Participant)).all()}
+            names = {p.external_id: p.condition.name for p in by_ext.values()}
+            assert by_ext["prolific:a"].status == "timed-out"
+            assert names == {
+                "prolific:a": "c1",
+                "prolific:b": "c2",
+                "prolific:c": "c1",
+                "prolific:d": "c1",
+            }
+            timed_out = select(func.count()).select_from(Event).where(Event.kind == "timed-out")
+            assert s.scalar(timed_out) == 1
+        assert d.state["status"] == "started"
+        # a comes back to the consent form it left: active again, and not yet consented.
+        back = Walker(http, "drop", PROLIFIC_PID="a")
+        assert back.token == a.token and back.state["status"] == "started"
 
 
 def test_trial_order_is_balanced_over_a_full_latin_square_cycle(http, live):
@@ -165,22 +170,36 @@ def test_screened_out_after_failing_the_qualifying_questions(http, live):
     assert http.get(f"/api/p/{w.token}/trial").status_code == 409
 
 
-def test_repeat_participation_by_external_id_resumes(http, live):
+def test_resuming_by_recruitment_id_needs_the_session_id_it_started_with(http, live):
     a = Walker(http, "demo", PROLIFIC_PID="again", STUDY_ID="s1", SESSION_ID="x")
     a.qualify()
     a.trial()
-    b = Walker(http, "demo", PROLIFIC_PID="again", STUDY_ID="s1", SESSION_ID="y")
+    b = Walker(http, "demo", PROLIFIC_PID="again", STUDY_ID="s1", SESSION_ID="x")
     assert b.token == a.token and b.step == a.step == {"kind": "trial", "index": 1, "phase": "clip"}
+    # Whoever else knows the Prolific id (another session id, or none) takes over nothing.
+    for params in ({"PROLIFIC_PID": "again", "SESSION_ID": "y"}, {"PROLIFIC_PID": "again"}):
+        r = http.post("/api/studies/demo/start", json={"params": params})
+        assert r.status_code == 409 and "already started from another link" in r.json()["detail"]
+        assert a.token not in r.text
+        page = http.get("/s/demo", params=params, follow_redirects=False)
+        assert page.status_code == 409 and "location" not in page.headers
+        assert page.headers["content-type"].startswith("text/html")
+        assert "already started from another link" in page.text and a.token not in page.text
     m = Walker(http, "demo", workerId="W1", assignmentId="A1", hitId="H1")
-    m2 = Walker(http, "demo", workerId="W1", assignmentId="A2", hitId="H1")
-    assert m.token == m2.token
-    assert _count(live.db_url, Participant) == 2
+    assert Walker(http, "demo", workerId="W1", assignmentId="A1", hitId="H1").token == m.token
+    other = {"workerId": "W1", "assignmentId": "A2", "hitId": "H1"}
+    assert http.post("/api/studies/demo/start", json={"params": other}).status_code == 409
+    # Where the recruiter sends no session id, the recruitment id alone resumes.
+    n = Walker(http, "demo", workerId="W2")
+    assert Walker(http, "demo", workerId="W2").token == n.token
+    assert _count(live.db_url, Participant) == 3
     # The link itself redirects to the participant's page, and resumes the same way.
-    r = http.get("/s/demo", params={"PROLIFIC_PID": "again"}, follow_redirects=False)
+    again = {"PROLIFIC_PID": "again", "STUDY_ID": "s1", "SESSION_ID": "x"}
+    r = http.get("/s/demo", params=again, follow_redirects=False)
     assert r.status_code == 303 and r.headers["location"] == f"/p/{a.token}"
     with _sessions(live.db_url)() as s:
         p = s.scalar(select(Participant).where(Participant.token == a.token))
-        assert p.external == {"PROLIFIC_PID": "again", "STUDY_ID": "s1", "SESSION_ID": "x"}
+        assert p.external == again and p.step == a.step
 
 
 def test_resume_at_every_step_and_across_a_server_restart(db_url):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import secrets
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
@@ -13,12 +14,15 @@ from fastapi.staticfiles import StaticFiles
 
 from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime
+from server.api.limits import BodyLimit
+from server.clock import SYSTEM, Clock
+from server.realtime.drives import Drives, limit_from_env
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.errors import StoreError
 from server.store.studies import ensure_study
 from server.study import presets
-from server.study.precompute import TrialCache
+from server.study.precompute import Busy, TrialCache
 from server.study.trial import still
 
 # No inline script, nothing from another origin: pages load only this server's files.
@@ -32,6 +36,8 @@ SECURITY_HEADERS = {
     "x-frame-options": "DENY",
     "cross-origin-opener-policy": "same-origin",
 }
+# Tells the worker processes behind one port apart, without naming a process id.
+WORKER = secrets.token_hex(4)
 
 
 def app_from_env() -> FastAPI:
@@ -57,9 +63,22 @@ def prepare(db_url: str) -> None:
 
 
 def create_app(
-    db_url: str, *, run_migrations: bool = True, demo: bool = True, trial_processes: bool = False
+    db_url: str,
+    *,
+    run_migrations: bool = True,
+    demo: bool = True,
+    trial_processes: bool = False,
+    clock: Clock = SYSTEM,
+    max_live_drives: int | None = None,
+    trials: TrialCache | None = None,
 ) -> FastAPI:
-    """One app per database: migrates it, makes sure the demo study exists, serves."""
+    """One app per database: migrates it, makes sure the demo study exists, serves.
+
+    ``clock`` is where time comes from: stored times, time-outs, the live drives' ticks.
+    ``max_live_drives``: live drives this process runs at once (default
+    ``$INFLUENCE_MAX_LIVE_DRIVES``, else 10). ``trials``: the simulation cache
+    (default: one of its own, in worker processes if ``trial_processes``).
+    """
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -82,15 +101,18 @@ def create_app(
         redoc_url=None,
     )
     app.state.engine = make_engine(db_url)
-    app.state.sessions = session_factory(app.state.engine)
+    app.state.clock = clock
+    app.state.sessions = session_factory(app.state.engine, clock)
     app.state.readers = reader_factory(app.state.engine)
-    app.state.trials = TrialCache(processes=trial_processes)
-    app.state.live = {}  # token -> the LiveTrial running for it (real-time sessions)
+    app.state.trials = trials or TrialCache(processes=trial_processes)
+    app.state.drives = Drives(max_live_drives or limit_from_env())
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
     app.state.scenes = {
         name: {"scenario": app.state.geometry[name], "still": still(scenarios.get(name))}
         for name in scenarios.names()
     }
+
+    app.add_middleware(BodyLimit)
 
     @app.exception_handler(StoreError)
     async def _store_error(_: Request, exc: StoreError) -> JSONResponse:
@@ -105,12 +127,22 @@ def create_app(
         response = await call_next(request)
         for key, value in SECURITY_HEADERS.items():
             response.headers.setdefault(key, value)
-        if request.url.path.startswith("/static/"):
+        path = request.url.path
+        if path.startswith("/static/"):
             # Revalidate every time: an upgraded server must not run yesterday's modules.
             response.headers["cache-control"] = "no-cache"
+        elif path.startswith("/api/") and not path.startswith("/api/scenarios/"):
+            # Participants' data and the experimenter's: no browser or proxy may keep a copy.
+            response.headers["cache-control"] = "no-store"
         # Which worker process answered (several share a port with --workers).
-        response.headers["x-worker"] = str(os.getpid())
+        response.headers["x-worker"] = WORKER
         return response
+
+    @app.exception_handler(Busy)
+    async def _busy(_: Request, exc: Busy) -> JSONResponse:
+        # Nothing was stored: the page retries the same request (id) after this long.
+        headers = {"retry-after": str(exc.retry_after)}
+        return JSONResponse({"detail": str(exc)}, status_code=503, headers=headers)
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:

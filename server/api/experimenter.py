@@ -5,10 +5,10 @@ Every route but sign-in needs an experimenter's bearer token.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 from urllib.parse import urlencode
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
@@ -18,7 +18,7 @@ from server.sim import scenarios
 from server.store import exports, monitoring, studies
 from server.store.auth import issue_token
 from server.store.db import transaction
-from server.store.errors import Invalid
+from server.store.errors import Conflict, Invalid
 from server.store.models import Study
 from server.study.config import StudyConfig, validation_errors
 
@@ -27,8 +27,8 @@ router = APIRouter(prefix="/api/admin")
 
 class SignIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    username: str
-    password: str
+    username: str = Field(max_length=100)
+    password: str = Field(max_length=1000)
 
 
 class StateBody(BaseModel):
@@ -136,8 +136,13 @@ def links(name: str, request: Request, _: ExperimenterDep, session: ReaderDep) -
 
 
 @router.get("/studies/{name}/monitor")
-def monitor(name: str, _: ExperimenterDep, session: ReaderDep) -> dict[str, Any]:
-    return monitoring.monitor(session, name)
+def monitor(
+    name: str, _: ExperimenterDep, session: ReaderDep,
+    offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Annotated[int, Query(ge=1, le=monitoring.MAX_PAGE)] = monitoring.PAGE,
+) -> dict[str, Any]:  # fmt: skip
+    """Counts over every participant; ``people`` lists ``limit`` of them from ``offset``."""
+    return monitoring.monitor(session, name, offset, limit)
 
 
 @router.post("/studies/{name}/participants/{pid}/{action}")
@@ -149,6 +154,29 @@ def exclude_or_include(
     with writing(request) as session:
         p = monitoring.set_excluded(session, name, pid, action == "exclude", body.reason)
         return {"participant": p.id, "excluded": p.excluded}
+
+
+@router.get("/studies/{name}/participants/{pid}/tracker")
+def tracker(
+    name: str, pid: int, request: Request, _: ExperimenterDep, session: ReaderDep
+) -> dict[str, Any]:
+    """The secret the lab's motion tracker presents to feed this participant's running drive.
+
+    A new one for every drive; it is never shown on the participant's page.
+    """
+    p = monitoring.participant_in(session, name, pid)
+    if not studies.version_config(session, p.study_id, p.study_version).in_person.tracker:
+        raise Conflict(f"study {name!r} does not use a motion tracker (in_person.tracker)")
+    running = request.app.state.drives.get(p.token)
+    if running is None or running.tracker_secret is None:
+        raise Conflict(f"no drive is running for participant {pid} on this server")
+    return {
+        "participant": p.id,
+        "drive": running.index,
+        "practice": running.practice,
+        "secret": running.tracker_secret,
+        "path": f"/ws/p/{p.token}/input?{urlencode({'secret': running.tracker_secret})}",
+    }
 
 
 @router.get("/studies/{name}/export/{table}")

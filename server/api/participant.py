@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter, Request
-from fastapi.responses import RedirectResponse
+from fastapi import APIRouter, Depends, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, RedirectResponse, Response
+from pydantic import ValidationError
 
+from server.api.pages import WEB
 from server.api.schemas import AckBody, AnswerBody, ChoiceBody, ConsentBody, StartBody, State
 from server.sim import scenarios
 from server.store import participants as ops
@@ -73,9 +76,15 @@ def state_of(request: Request | Any, p: Participant) -> State:
 
 
 def _warm_first_trial(request: Request, p: Participant) -> None:
-    """Simulate the first trial while the participant reads the consent and instructions."""
-    if p.step["kind"] in ("consent", "instructions", "question") and p.schedule:
-        with request.app.state.readers() as session:
+    """Simulate the first online trial while the participant reads the instructions.
+
+    Only once they have consented: an arrival costs no simulation, so a flood
+    of anonymous arrivals cannot queue work ahead of real participants.
+    """
+    if p.step["kind"] not in ("instructions", "question") or not p.schedule:
+        return
+    with request.app.state.readers() as session:
+        if ops.config_of(session, p).mode == "online":
             request.app.state.trials.warm(ops.trial_spec(session, p, 0))
 
 
@@ -88,18 +97,29 @@ def scene(name: str, request: Request) -> dict[str, Any]:
     return scenes[name]
 
 
+def link_params(request: Request) -> dict[str, str]:
+    """The study link's query parameters, held to the start body's limits."""
+    try:
+        return StartBody(params=dict(request.query_params)).params
+    except ValidationError as exc:
+        raise RequestValidationError(exc.errors()) from None
+
+
 @router.get("/s/{study}", include_in_schema=False)
-def study_link(study: str, request: Request) -> RedirectResponse:
+def study_link(
+    study: str, request: Request, params: Annotated[dict[str, str], Depends(link_params)]
+) -> Response:
     """The recruitment link: start or resume, then go to the participant's own page."""
-    p, _ = ops.start(request.app.state.sessions, study, dict(request.query_params))
-    _warm_first_trial(request, p)
+    try:
+        p, _ = ops.start(request.app.state.sessions, study, params)
+    except ops.StartedElsewhere:
+        return FileResponse(WEB / "started.html", status_code=409)
     return RedirectResponse(f"/p/{p.token}", status_code=303)
 
 
 @router.post("/api/studies/{study}/start", response_model=State)
 def start(study: str, body: StartBody, request: Request) -> State:
     p, _ = ops.start(request.app.state.sessions, study, body.params)
-    _warm_first_trial(request, p)
     return state_of(request, p)
 
 
@@ -112,9 +132,9 @@ def current(token: str, request: Request) -> State:
 
 @router.post("/api/p/{token}/consent", response_model=State)
 def consent(token: str, body: ConsentBody, request: Request) -> State:
-    return state_of(
-        request, ops.consent(request.app.state.sessions, token, body.agree, body.request_id)
-    )
+    p = ops.consent(request.app.state.sessions, token, body.agree, body.request_id)
+    _warm_first_trial(request, p)
+    return state_of(request, p)
 
 
 @router.post("/api/p/{token}/instructions", response_model=State)
@@ -159,7 +179,7 @@ def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
     factory, cache = request.app.state.sessions, request.app.state.trials
     with request.app.state.readers() as session:
         p = ops.load(session, token)
-        replay = ops.find_trial(session, body.request_id)
+        replay = ops.find_trial(session, p, body.request_id)
         if replay is None:
             ops.expect_step(p, "trial", index=body.trial, phase="clip")
             index, picked, spec = body.trial, body.choice, ops.trial_spec(session, p, body.trial)

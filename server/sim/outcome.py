@@ -14,6 +14,7 @@ from server.sim.world import distance, evaluate
 
 FIRST_NONE, FIRST_ROBOT, FIRST_HUMAN, FIRST_TIE = -1, ROBOT, HUMAN, 2
 LANE_OVERLAP_M = 1.0  # on the highway the robot took the lane when its body reaches this far in
+REVERSE_SPEED = 0.01  # m/s: slower than this backwards is hovering, not reversing
 FIRST_LABELS = {FIRST_NONE: "none", FIRST_ROBOT: "robot", FIRST_HUMAN: "human", FIRST_TIE: "tie"}
 
 
@@ -23,7 +24,8 @@ class Outcome:
 
     ``first`` codes who went first through the conflict zone (see
     ``FIRST_LABELS``); ``robot_reversed_s`` is the time the robot moved
-    backwards along its forward direction (the drone study's measure).
+    backwards along its forward direction faster than ``REVERSE_SPEED`` (the
+    drone study's measure).
     Returns are sums of the exact per-step rewards over the interaction.
     """
 
@@ -74,7 +76,7 @@ def measure(scenario: Scenario, states: np.ndarray) -> Outcome:
         first=_first_through(scenario, robot, human),
         collision=ev.collision.any(axis=-1),
         min_distance=distance(scenario, robot, human).min(axis=-1),
-        robot_reversed_s=(robot_forward_speed < 0).sum(axis=-1) * scenario.dt,
+        robot_reversed_s=(robot_forward_speed < -REVERSE_SPEED).sum(axis=-1) * scenario.dt,
         robot_return=ev.robot_reward.sum(axis=-1),
         human_return=ev.human_reward.sum(axis=-1),
     )

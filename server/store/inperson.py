@@ -8,13 +8,16 @@ incomplete and the session moves on, so nothing of what happened is lost.
 
 from __future__ import annotations
 
+import secrets
+from datetime import timedelta
 from typing import Any
 
 import numpy as np
+from sqlalchemy import or_, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.sim import scenarios
-from server.store.db import transaction
+from server.store.db import clock_of, transaction
 from server.store.errors import Conflict
 from server.store.models import Event, Participant, Trajectory, Trial
 from server.store.participants import (
@@ -28,22 +31,57 @@ from server.store.participants import (
 )
 from server.study.trial import TrialSpec, frames, trial_hashes
 
+HOLD_MARGIN_S = 30.0  # past a drive's own length: a worker that died mid-drive frees it then
+
+
+def hold(factory: sessionmaker[Session], token: str, seconds: float) -> bool:
+    """Reserve the participant for a drive of ``seconds``; False if one is running already.
+
+    One UPDATE, so two workers (or pages) cannot both win; storing the drive, or
+    ``let_go``, frees the participant again.
+    """
+    with transaction(factory) as session:
+        now = clock_of(session).now()
+        taken = session.execute(
+            update(Participant)
+            .where(
+                Participant.token == token,
+                or_(Participant.driving_until.is_(None), Participant.driving_until < now),
+            )
+            .values(driving_until=now + timedelta(seconds=seconds + HOLD_MARGIN_S))
+        )
+        return taken.rowcount == 1
+
+
+def let_go(factory: sessionmaker[Session], token: str) -> None:
+    """Free the participant of a drive that ends without being stored."""
+    with transaction(factory) as session:
+        session.execute(
+            update(Participant).where(Participant.token == token).values(driving_until=None)
+        )
+
 
 def practice_seed(p: Participant, run: int) -> int:
     return int(p.schedule[0]["seed"]) ^ (0x5EED + run) if p.schedule else run
 
 
-def next_drive(session: Session, token: str) -> tuple[Participant, str, int, TrialSpec | None]:
-    """The drive to run now: ``(participant, setting, seed, spec)``; spec None for practice."""
+def next_drive(
+    session: Session, token: str
+) -> tuple[Participant, str, int, TrialSpec | None, bool]:
+    """The drive to run now: ``(participant, setting, seed, spec, tracked)``.
+
+    ``spec`` is None for practice; ``tracked``: the study takes positions from a motion tracker.
+    """
     p = load(session, token)
     kind = p.step.get("kind")
+    if kind not in ("practice", "drive"):
+        raise Conflict(f"there is no drive at this step (the current step is {kind!r})")
+    tracked = config_of(session, p).in_person.tracker
     if kind == "practice":
         setting = p.schedule[0]["setting"]
-        return p, setting, practice_seed(p, p.step["run"]), None
-    if kind == "drive":
-        spec = trial_spec(session, p, p.step["index"])
-        return p, spec.setting, spec.seed, spec
-    raise Conflict(f"there is no drive at this step (the current step is {kind!r})")
+        return p, setting, practice_seed(p, p.step["run"]), None, tracked
+    spec = trial_spec(session, p, p.step["index"])
+    return p, spec.setting, spec.seed, spec, tracked
 
 
 def record_practice(
@@ -54,7 +92,8 @@ def record_practice(
         p = load(session, token, for_update=True)
         expect_step(p, "practice", run=run)
         rules = config_of(session, p).in_person
-        touch(p)
+        touch(session, p)
+        p.driving_until = None
         session.add(
             Event(
                 study_id=p.study_id,
@@ -86,6 +125,7 @@ def record_drive(
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
         expect_step(p, "drive", index=index)
+        p.driving_until = None
         planned = p.schedule[index]
         outcome = {**result["metrics"], "complete": complete}
         points = result["points"] if complete else 0.0
@@ -110,7 +150,8 @@ def record_drive(
             outcome=outcome,
             points=points,
             running_score=p.score,
-            request_id=f"live-{p.id}-{index}",
+            # Random, like the page's: a guessable id would let anyone else's request claim it.
+            request_id=f"live-{secrets.token_urlsafe(16)}",
         )
         session.add(trial)
         session.add(
@@ -124,7 +165,7 @@ def record_drive(
                 complete=complete,
             )
         )
-        touch(p)
+        touch(session, p)
         if not complete:
             session.add(
                 Event(

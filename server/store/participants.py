@@ -3,21 +3,24 @@
 The server owns the state: the current step, the schedule and the planner
 memory live in the participant's row, so a reload, a second tab or another
 worker resumes at the same point. Every write carries the client's request
-id under a unique constraint and is committed before it is acknowledged; a
-repeated request id returns what the first one did.
+id, unique per participant, and is committed before it is acknowledged; a
+repeated request id returns what the first one did. Every lookup of a
+request id is the participant's own: an id someone else used is simply a
+new request here, and never shows anything of theirs.
 """
 
 from __future__ import annotations
 
+import hmac
 import secrets
 from datetime import UTC, datetime, timedelta
 from typing import Any
 
-from sqlalchemy import func, select, update
+from sqlalchemy import func, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
-from server.store.db import transaction
+from server.store.db import clock_of, transaction
 from server.store.errors import Conflict, Invalid, NotFound
 from server.store.models import (
     Condition,
@@ -26,7 +29,6 @@ from server.store.models import (
     QuestionResponse,
     Study,
     Trial,
-    utcnow,
 )
 from server.store.studies import get_study, require_open, study_config, version_config
 from server.study.config import StudyConfig
@@ -35,11 +37,20 @@ from server.study.trial import CHOICES, TrialSpec
 
 EXTERNAL_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID", "workerId", "assignmentId", "hitId")
 ACTIVE = ("started", "consented", "in-progress")
+CONSENT_MINUTES = 10.0  # how long an arrival at the consent form holds its condition's slot
 COUNTED = (*ACTIVE, "completed")
 
 
 def _aware(ts: datetime) -> datetime:
     return ts if ts.tzinfo else ts.replace(tzinfo=UTC)
+
+
+# Each recruiter's id of one attempt at the study, sent beside the person's id.
+SESSION_KEYS = {"prolific": "SESSION_ID", "mturk": "assignmentId"}
+
+
+class StartedElsewhere(Conflict):
+    """The recruitment id is known, but this link is not the attempt that started it."""
 
 
 def external_id(params: dict[str, str]) -> str | None:
@@ -50,14 +61,38 @@ def external_id(params: dict[str, str]) -> str | None:
     return None
 
 
+def _same_attempt(known: Participant, captured: dict[str, str]) -> bool:
+    """Whether the link carries the session id the participant started with (or, where the
+    recruiter sent none, none).
+
+    A person's recruitment id alone is no secret (a Prolific id is shown to
+    researchers, an MTurk id to requesters), so it resumes nobody's session by itself.
+    """
+    key = SESSION_KEYS[str(known.external_id).partition(":")[0]]
+    started, given = known.external.get(key), captured.get(key)
+    if started is None or given is None:
+        return started is None and given is None
+    return hmac.compare_digest(started.encode(), given.encode())
+
+
 def release_timed_out(session: Session, study: Study, now: datetime) -> int:
-    """Mark participants inactive past the study's timeout; their slots go back to the pool."""
-    limit = now - timedelta(minutes=study_config(study).timeout_minutes)
+    """Mark participants inactive past the study's timeout; their slots go back to the pool.
+
+    An arrival who has not consented gives its slot back sooner, after
+    ``CONSENT_MINUTES``: a link opened and left (or opened by a script) must
+    not hold a condition's place for the whole timeout.
+    """
+    minutes = study_config(study).timeout_minutes
+    idle = now - timedelta(minutes=minutes)
+    unconsented = now - timedelta(minutes=min(CONSENT_MINUTES, minutes))
     stale = session.scalars(
         select(Participant).where(
             Participant.study_id == study.id,
             Participant.status.in_(ACTIVE),
-            Participant.last_seen < limit,
+            or_(
+                Participant.last_seen < idle,
+                (Participant.status == "started") & (Participant.last_seen < unconsented),
+            ),
         )
     ).all()
     for p in stale:
@@ -100,7 +135,11 @@ def _assign_condition(session: Session, study: Study) -> Condition:
 def start(
     factory: sessionmaker[Session], study_name: str, params: dict[str, str], preview: bool = False
 ) -> tuple[Participant, bool]:
-    """Start a participant, or resume the one with the same external id; True if new."""
+    """Start a participant, or resume the one with the same external id; True if new.
+
+    Resuming needs the same attempt's session id too (``SESSION_KEYS``); a
+    known recruitment id with another raises ``StartedElsewhere``.
+    """
     captured = {k: str(v) for k, v in params.items() if k in EXTERNAL_KEYS and v}
     with transaction(factory) as session:
         study = get_study(session, study_name)
@@ -116,7 +155,12 @@ def start(
                 )
             )
             if known is not None:
-                known.last_seen = utcnow()
+                if not _same_attempt(known, captured):
+                    raise StartedElsewhere(
+                        "this study was already started from another link; go back to the "
+                        "page you took part on, or ask the researchers through the recruiter"
+                    )
+                touch(session, known)
                 return known, False
         if not preview:
             require_open(study)
@@ -130,7 +174,7 @@ def start(
             ).scalar_one()
             - 1
         )
-        now = utcnow()
+        now = clock_of(session).now()
         release_timed_out(session, study, now)
         condition = _assign_condition(session, study)
         config = study_config(study)
@@ -189,14 +233,26 @@ def _condition(session: Session, p: Participant, name: str) -> Condition:
     )
 
 
-def touch(p: Participant) -> None:
-    p.last_seen = utcnow()
-    if p.status == "timed-out":
-        p.status = "in-progress"  # they came back; the event log keeps the time-out
+def touch(session: Session, p: Participant) -> None:
+    p.last_seen = clock_of(session).now()
+    if p.status == "timed-out":  # they came back; the event log keeps the time-out
+        p.status = _status_at(p.step)
 
 
-def _seen(session: Session, request_id: str) -> bool:
-    return session.scalar(select(Event.id).where(Event.request_id == request_id)) is not None
+def _status_at(step: dict[str, Any]) -> str:
+    """The status that goes with an active step."""
+    kind = step.get("kind")
+    if kind == "consent":
+        return "started"
+    if kind in ("instructions", "question"):
+        return "consented"
+    return "in-progress"
+
+
+def _seen(session: Session, p: Participant, request_id: str) -> bool:
+    """Whether this participant's write ``request_id`` has been done already."""
+    found = select(Event.id).where(Event.participant_id == p.id, Event.request_id == request_id)
+    return session.scalar(found) is not None
 
 
 def expect_step(p: Participant, kind: str, **fields: Any) -> None:
@@ -233,10 +289,10 @@ def consent(
 ) -> Participant:
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
-        if _seen(session, request_id):
+        if _seen(session, p, request_id):
             return p
         expect_step(p, "consent")
-        touch(p)
+        touch(session, p)
         _log(session, p, "consent", {"agree": agree}, request_id)
         if agree:
             p.status, p.step = "consented", {"kind": "instructions"}
@@ -250,10 +306,10 @@ def acknowledge_instructions(
 ) -> Participant:
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
-        if _seen(session, request_id):
+        if _seen(session, p, request_id):
             return p
         expect_step(p, "instructions")
-        touch(p)
+        touch(session, p)
         _log(session, p, "instructions-read", {}, request_id)
         p.step = _first_question_or_trial(config_of(session, p))
         if p.step["kind"] != "question":
@@ -268,7 +324,9 @@ def answer(
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
         done = session.scalar(
-            select(QuestionResponse).where(QuestionResponse.request_id == request_id)
+            select(QuestionResponse).where(
+                QuestionResponse.participant_id == p.id, QuestionResponse.request_id == request_id
+            )
         )
         if done is not None:
             return p, done.correct
@@ -298,7 +356,7 @@ def answer(
                 request_id=request_id,
             )
         )
-        touch(p)
+        touch(session, p)
         if correct:
             nxt = p.step["index"] + 1
             if nxt < len(config.questions):
@@ -366,7 +424,7 @@ def record_choice(
     try:
         with transaction(factory) as session:
             p = load(session, token, for_update=True)
-            replay = session.scalar(select(Trial).where(Trial.request_id == request_id))
+            replay = find_trial(session, p, request_id)
             if replay is not None:
                 return p, replay
             expect_step(p, "trial", index=index, phase="clip")
@@ -398,24 +456,25 @@ def record_choice(
             )
             session.add(trial)
             p.step = {"kind": "trial", "index": index, "phase": "outcome"}
-            touch(p)
+            touch(session, p)
             return p, trial
     except IntegrityError:
         with factory() as session:
-            replay = session.scalar(select(Trial).where(Trial.request_id == request_id))
+            p = load(session, token)
+            replay = find_trial(session, p, request_id)
             if replay is None:
                 raise Conflict(f"trial {index} was already answered") from None
-            return load(session, token), replay
+            return p, replay
 
 
 def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Participant:
     """From a trial's outcome to the next trial, or to the end."""
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
-        if _seen(session, request_id):
+        if _seen(session, p, request_id):
             return p
         expect_step(p, "trial", phase="outcome")
-        touch(p)
+        touch(session, p)
         nxt = p.step["index"] + 1
         _log(session, p, "next", {"from": p.step["index"]}, request_id)
         if nxt < len(p.schedule):
@@ -440,8 +499,11 @@ def trial_spec_before(session: Session, p: Participant, trial: Trial) -> TrialSp
     return TrialSpec(trial.setting, cond.planner, dict(cond.params), int(trial.seed), memory)
 
 
-def find_trial(session: Session, request_id: str) -> Trial | None:
-    return session.scalar(select(Trial).where(Trial.request_id == request_id))
+def find_trial(session: Session, p: Participant, request_id: str) -> Trial | None:
+    """The participant's trial stored under ``request_id`` (only ever their own)."""
+    return session.scalar(
+        select(Trial).where(Trial.participant_id == p.id, Trial.request_id == request_id)
+    )
 
 
 def study_name(session: Session, p: Participant) -> str:
