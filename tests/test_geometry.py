@@ -89,3 +89,25 @@ def test_shapes_contain_their_points_and_reject_bad_parameters():
             assert str(exc)
         else:
             raise AssertionError(f"{kind} {params} was accepted")
+
+
+def test_separation_within_reach_is_exact_for_every_radius_it_covers():
+    from server.sim import scenarios, world
+
+    sc = scenarios.get("highway")
+    rng = np.random.default_rng(7)
+    # Robot and human states (K, 1, T, 4) x (1, M, T, 4): pairs from touching to far apart.
+    robot = rng.uniform([50, 0, 0, 0], [60, 60, 2 * np.pi, 8], (30, 1, 8, 4))
+    human = rng.uniform([50, 0, 0, 0], [60, 60, 2 * np.pi, 8], (1, 40, 8, 4))
+    reach = 0.5
+    exact = world.separation(sc, robot, human)
+    within = world.separation(sc, robot, human, reach=reach)
+    assert within.shape == exact.shape == (30, 40, 8)
+    near = exact < reach
+    assert 0.01 < near.mean() < 0.5  # the sample holds both kinds of pair
+    np.testing.assert_array_equal(within[near], exact[near])
+    # Beyond reach a lower bound that never falls below reach: no test sep < g, g <= reach, flips.
+    assert (within[~near] >= reach).all() and (within[~near] <= exact[~near]).all()
+    for g in (0.0, 0.25, reach):
+        np.testing.assert_array_equal(within < g, exact < g)
+    np.testing.assert_array_equal(world.collide(sc, robot, human, inflate=reach), exact < reach)

@@ -101,9 +101,8 @@ class SimulatedHuman:
         """
         robot = self.expected_robot(state, memory, robot_plan, rng, t)
         human = options if options is not None else self.options(state)
-        pairs = score_pairs(
-            self.model, robot[None], human.states, self.config.collision_margin, self.costs
-        )
+        margin = self.config.collision_margin
+        pairs = score_pairs(self.model, robot[None], human.states, margin, self.costs, reach=margin)
         m = self.pick(self.value(pairs, memory), memory)
         return Response(human.controls[m], human.states[m], robot, human.labels[m])
 

@@ -80,12 +80,14 @@ def radii(config: PlannerConfig) -> np.ndarray:
 
 
 def coordination(config: PlannerConfig, sep: np.ndarray) -> np.ndarray:
-    """Per-step r_coord under each hypothesis ``(..., 2)`` from body separations ``(...)``.
+    """r_coord summed over steps under each hypothesis ``(..., 2)``, from body separations
+    ``(..., T)``.
 
     ``separation`` is how far both bodies may grow on every side before they
     touch, so "the gap is below r" is ``sep < r / 2``.
     """
-    return -COLLISION_ROBOT * (sep[..., None] < radii(config) / 2).astype(float)
+    within = [(sep < r / 2).sum(axis=-1) for r in radii(config)]
+    return -COLLISION_ROBOT * np.stack(within, axis=-1).astype(float)
 
 
 def robot_task(
@@ -109,7 +111,7 @@ def returns(
 ) -> np.ndarray:
     """R_theta ``(..., 2)``: summed over steps, for robot and human states ``(..., T, 4)``."""
     task = robot_task(model, costs, robot, human).sum(axis=-1)
-    coord = coordination(config, separation(model, robot, human)).sum(axis=-2)
+    coord = coordination(config, separation(model, robot, human))
     return task[..., None] + coord
 
 

@@ -102,9 +102,11 @@ class BeliefEntropyPlanner(StackelbergPlanner):
         ro = pairs.rollout
         robot = ro.robot_states[..., :, None, 1:, :]
         human = ro.human_states[..., None, :, 1:, :]
-        task = belief.robot_task(self.model, self.costs, robot, human).sum(axis=-1)
-        coord = belief.coordination(self.config, ro.separation).sum(axis=-2)
-        return task[..., None] + coord
+        task = ro.robot_task
+        if task is None:
+            task = belief.robot_task(self.model, self.costs, robot, human)
+        coord = belief.coordination(self.config, ro.separation)
+        return task.sum(axis=-1)[..., None] + coord
 
     def prepare(self, manoeuvres: Pairs, memories: list[Memory]) -> dict[str, np.ndarray]:
         """The belief so far (B, 2) and, normalised, the log of the choice's denominator over

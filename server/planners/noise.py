@@ -26,29 +26,42 @@ class NoisePlanner(StackelbergPlanner):
     name = "noise"
 
     def constraint_holds(
-        self, actions: np.ndarray, prediction: Prediction, state: np.ndarray
+        self, actions: np.ndarray, human_states: np.ndarray, states: np.ndarray
     ) -> np.ndarray:
-        """Whether robot actions ``(..., H, 2)`` keep every predicted step's reward >= delta."""
-        xs = dynamics.rollout(state[ROBOT], actions, self.model.dt, self.model.robot)
+        """Whether robot actions ``(B, S, H, 2)`` keep every predicted step's reward >= delta,
+        ``(B, S)``, against each world's predicted human ``(B, H + 1, 4)`` from its joint
+        state ``(B, 2, 4)``."""
+        xs = dynamics.rollout(states[:, None, ROBOT], actions, self.model.dt, self.model.robot)
         ev = evaluate(
-            self.model, xs[..., 1:, :], prediction.human_states[1:], self.config.collision_margin
+            self.model, xs[..., 1:, :], human_states[:, None, 1:], self.config.collision_margin
         )
         return (ev.robot_reward >= self.config.noise_delta).all(axis=-1)
 
-    def perturb(
-        self, actions: np.ndarray, prediction: Prediction, state: np.ndarray,
-        memory: Memory, rng: np.random.Generator,
+    def perturb_batch(
+        self, actions: np.ndarray, predictions: list[Prediction], states: np.ndarray,
+        memories: list[Memory], rngs: list[np.random.Generator],
     ) -> np.ndarray:  # fmt: skip
+        """Every world's draws at one scale are checked in one call; a world whose draws
+        fall short draws again from its own generator at the next, so each world's
+        result is what it gets alone."""
         cfg = self.config
         std = np.asarray(cfg.noise_std, dtype=float)
         if not std.any():
             return actions
+        out = np.array(actions, dtype=float)
+        human = np.stack([p.human_states for p in predictions])
+        pending = np.arange(len(out))
         scale = 1.0
         for _ in range(cfg.noise_max_shrinks + 1):
-            eps = rng.normal(size=(cfg.noise_samples + 1, *actions.shape)) * (std * scale)
-            noisy = clip(actions[None] + eps, self._lo, self._hi)
-            ok = self.constraint_holds(noisy, prediction, state)
-            if ok[1:].mean() >= cfg.noise_probability:
-                return noisy[0]
+            eps = np.stack(
+                [rngs[w].normal(size=(cfg.noise_samples + 1, *out.shape[1:])) for w in pending]
+            )
+            noisy = clip(out[pending, None] + eps * (std * scale), self._lo, self._hi)
+            ok = self.constraint_holds(noisy, human[pending], states[pending])
+            met = ok[:, 1:].mean(axis=1) >= cfg.noise_probability
+            out[pending[met]] = noisy[met, 0]
+            pending = pending[~met]
+            if not len(pending):
+                break
             scale *= cfg.noise_shrink
-        return actions
+        return out  # worlds still pending keep the plain plan

@@ -70,16 +70,7 @@ class Pairs:
 
     def robots(self, k: int) -> Pairs:
         """The first ``k`` robot trajectories' pairs (the manoeuvres, without the warm start)."""
-        r = self.rollout
-        sep = None if r.separation is None else r.separation[..., :k, :, :]
-        return Pairs(
-            PairRollout(
-                r.robot_states[..., :k, :, :], r.human_states, r.collision[..., :k, :, :],
-                r.human_on_road, r.robot_reward[..., :k, :, :], r.human_reward[..., :k, :, :],
-                sep,
-            ),
-            self.robot_off_road[..., :k, :],
-        )  # fmt: skip
+        return Pairs(self.rollout.robots(k), self.robot_off_road[..., :k, :])
 
 
 def rng_state(rng: np.random.Generator) -> dict[str, Any]:
@@ -133,6 +124,11 @@ class StackelbergPlanner:
         self.model = dataclasses.replace(scenario, dt=self.config.plan_dt)
         self.tables = ManeuverTables.of(scenario)
         self.costs = scenario.reward_set(self.config.rewards)
+        # Separations are needed exactly only up to the largest radius any objective
+        # tests them against (the margin; Belief Entropy's r/2 gaps); farther pairs
+        # skip the separating-axis work.
+        cfg = self.config
+        self.reach = max(cfg.collision_margin, cfg.coop_radius / 2, cfg.aggressive_radius / 2)
         self.human_delay = min(
             round(self.config.human_reaction_time / self.config.plan_dt), self.config.horizon
         )
@@ -177,15 +173,27 @@ class StackelbergPlanner:
         self, actions: np.ndarray, prediction: Prediction, state: np.ndarray,
         memory: Memory, rng: np.random.Generator,
     ) -> np.ndarray:  # fmt: skip
-        """The actions actually executed (the plan itself here); one world at a time."""
+        """The actions ``(H, 2)`` actually executed in one world (see ``perturb_batch``)."""
+        batch = self.perturb_batch(
+            np.asarray(actions, dtype=float)[None], [prediction],
+            np.asarray(state, dtype=float)[None], [memory], [rng],
+        )  # fmt: skip
+        return batch[0]
+
+    def perturb_batch(
+        self, actions: np.ndarray, predictions: list[Prediction], states: np.ndarray,
+        memories: list[Memory], rngs: list[np.random.Generator],
+    ) -> np.ndarray:  # fmt: skip
+        """The actions ``(B, H, 2)`` executed in ``B`` worlds: the plans themselves here."""
         return actions
 
     # -- the solve --------------------------------------------------------------
     def score(self, robot_states: np.ndarray, human: Candidates) -> Pairs:
         """Pairs of robot ``(B, K, H + 1, 4)`` and human ``(B, M, H + 1, 4)`` trajectories."""
         rollout = score_pairs(
-            self.model, robot_states, human.states, self.config.collision_margin, self.costs
-        )
+            self.model, robot_states, human.states, self.config.collision_margin, self.costs,
+            reach=self.reach,
+        )  # fmt: skip
         return Pairs(rollout, ~on_road(self.model, robot_states[..., 1:, :]))
 
     def robot_progress(self, robot_states: np.ndarray) -> np.ndarray:
@@ -297,22 +305,25 @@ class StackelbergPlanner:
             mean = samples[worlds[:, None], elites].mean(axis=1)
             std = std * 0.5
 
-        plans = []
-        for w in range(b):
-            prediction = Prediction(
+        predictions = [
+            Prediction(
                 human_actions=human.controls[w, best_m[w]],
                 human_states=human.states[w, best_m[w]],
                 robot_states=best_x[w],
                 label=human.labels[best_m[w]],
             )
-            mem, rng = mems[w], rngs[w]
-            actions = self.perturb(best_u[w], prediction, states[w], mem, rng)
+            for w in range(b)
+        ]
+        executed = self.perturb_batch(best_u, predictions, states, mems, rngs)
+        plans = []
+        for w in range(b):
+            mem = mems[w]
             mem["prev"] = best_u[w].tolist()
             mem["step"] = int(mem.get("step", 0)) + advance
             mem["advance"] = advance
-            mem["rng"] = rng_state(rng)
+            mem["rng"] = rng_state(rngs[w])
             options = [h.world(w) for h in humans[1:]]
-            plans.append(Plan(actions, prediction, mem, options))
+            plans.append(Plan(executed[w], predictions[w], mem, options))
         return plans
 
 

@@ -10,6 +10,7 @@ of the smallest such distance.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -19,6 +20,26 @@ from server.planners.stackelberg import Memory, Pairs, StackelbergPlanner
 
 class StateEntropyPlanner(StackelbergPlanner):
     name = "state-entropy"
+
+    _CACHED_BUFFERS = 64  # interactions' buffers held as arrays (a few worlds each)
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # A buffer is plain data in memory (lists); converting it at every plan costs
+        # more than the planning, so each buffer list seen is converted once.
+        self._arrays: OrderedDict[int, tuple[list[Any], np.ndarray]] = OrderedDict()
+
+    def _past(self, buffer: list[Any]) -> np.ndarray:
+        """The buffer ``(N, T + 1, 2, 2)`` as an array, converted once per list object."""
+        hit = self._arrays.get(id(buffer))
+        if hit is not None and hit[0] is buffer:
+            self._arrays.move_to_end(id(buffer))
+            return hit[1]
+        past = np.asarray(buffer, dtype=float)
+        self._arrays[id(buffer)] = (buffer, past)  # holding the list keeps its id unique
+        if len(self._arrays) > self._CACHED_BUFFERS:
+            self._arrays.popitem(last=False)
+        return past
 
     def initial_memory(self) -> Memory:
         return {**super().initial_memory(), "buffer": []}
@@ -35,7 +56,7 @@ class StateEntropyPlanner(StackelbergPlanner):
         buffer = memory.get("buffer") or []
         if not buffer:
             return None
-        past = np.asarray(buffer, dtype=float)  # (N, T + 1, 2, 2)
+        past = self._past(buffer)  # (N, T + 1, 2, 2)
         t = int(memory.get("step", 0))
         idx = np.minimum(t + self.stride * np.arange(self.config.horizon + 1), past.shape[1] - 1)
         return past[:, idx]

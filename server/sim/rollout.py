@@ -7,6 +7,7 @@ agent rollouts, and the ``K x M`` pairs are scored by broadcasting.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -16,7 +17,14 @@ from server.sim import dynamics
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.scenarios.base import Scenario
 from server.sim.shaped import ShapedCosts
-from server.sim.world import evaluate, separation, step_worlds
+from server.sim.world import (
+    centre_distance,
+    collide,
+    evaluate,
+    on_road,
+    separation,
+    step_worlds,
+)
 
 
 @dataclass(frozen=True)
@@ -33,6 +41,8 @@ class PairRollout:
     human_on_road : (..., M, T) bool.
     robot_reward, human_reward : (..., K, M, T) per-step rewards after each step.
     separation : (..., K, M, T) body separation (see ``world.separation``), when computed.
+    robot_task : (..., K, M, T) under shaped costs, the robot's reward without its
+        coordination (near) term, which Belief Entropy's hypotheses need.
     """
 
     robot_states: np.ndarray
@@ -42,6 +52,23 @@ class PairRollout:
     robot_reward: np.ndarray
     human_reward: np.ndarray
     separation: np.ndarray | None = None
+    robot_task: np.ndarray | None = None
+
+    def robots(self, k: int) -> PairRollout:
+        """The pairs of the first ``k`` robot trajectories."""
+
+        def first(a: np.ndarray | None) -> np.ndarray | None:
+            return None if a is None else a[..., :k, :, :]
+
+        return dataclasses.replace(
+            self,
+            robot_states=first(self.robot_states),
+            collision=first(self.collision),
+            robot_reward=first(self.robot_reward),
+            human_reward=first(self.human_reward),
+            separation=first(self.separation),
+            robot_task=first(self.robot_task),
+        )
 
     @property
     def robot_return(self) -> np.ndarray:
@@ -77,6 +104,7 @@ def score_pairs(
     human: np.ndarray,
     inflate: float = 0.0,
     costs: ShapedCosts | None = None,
+    reach: float | None = None,
 ) -> PairRollout:
     """Score every pair of robot ``(..., K, T + 1, 4)`` and human ``(..., M, T + 1, 4)``
     trajectories (leading axes ``...``: worlds scored side by side, each its own pairs).
@@ -84,22 +112,33 @@ def score_pairs(
     With ``inflate > 0`` (a planner's safety margin) the pairwise body
     separation is kept on the result, so further radii cost no more geometry.
     The rewards are the paper's, or with ``costs`` a planner's shaped ones
-    (see ``server.sim.shaped``); contact is found either way.
+    (see ``server.sim.shaped``); contact is found either way. With ``reach``
+    (at least ``inflate``) the separation kept is exact only up to ``reach`` and a
+    lower bound beyond (see ``world.separation``), which is all a caller needs
+    that only tests it against radii within reach; without it, it is exact.
     """
+    if reach is not None and reach < inflate:
+        raise ValueError(f"reach {reach} must cover the margin {inflate}")
     r, h = robot[..., :, None, 1:, :], human[..., None, :, 1:, :]
-    sep = separation(scenario, r, h) if inflate > 0 else None
-    ev = evaluate(scenario, r, h, collision=None if sep is None else sep < inflate)
-    r_r, r_h = ev.robot_reward, ev.human_reward
-    if costs is not None:
-        r_r, r_h = costs.rewards(r, h, scenario.robot, scenario.human)
+    centre = centre_distance(r, h) if costs is not None or reach is not None else None
+    sep = separation(scenario, r, h, reach=reach, centre=centre) if inflate > 0 else None
+    collision = collide(scenario, r, h) if sep is None else sep < inflate
+    if costs is None:
+        ev = evaluate(scenario, r, h, collision=collision)
+        r_r, r_h, human_on_road = ev.robot_reward, ev.human_reward, ev.human_on_road[..., 0, :, :]
+        task = None
+    else:  # the paper's rewards would go unused: only contact and the road are needed
+        r_r, r_h, task = costs.rewards(r, h, scenario.robot, scenario.human, centre)
+        human_on_road = on_road(scenario, human[..., 1:, :])
     return PairRollout(
         robot_states=robot,
         human_states=human,
-        collision=ev.collision,
-        human_on_road=ev.human_on_road[..., 0, :, :],
+        collision=collision,
+        human_on_road=human_on_road,
         robot_reward=r_r,
         human_reward=r_h,
         separation=sep,
+        robot_task=task,
     )
 
 

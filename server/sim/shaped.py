@@ -77,25 +77,33 @@ class AgentCosts:
     ) -> np.ndarray:
         """Per-second cost ``(...)`` of states ``own``, ``other`` ``(..., 4)`` (broadcast);
         ``near=False`` leaves out the near term (the task alone)."""
-        total = np.zeros(distance.shape)
-        if self.near_weight and near:
-            gap = np.maximum(0.0, self.near_radius - distance)
-            total = total + self.near_weight * (
-                gap if self.near_power == 1 else gap**self.near_power
-            )
+        task = self.task_cost(own, other, spec, distance.shape)
+        return task + self.near_cost(distance) if near and self.near_weight else task
+
+    def near_cost(self, distance: np.ndarray) -> np.ndarray:
+        """The near term alone, ``(...)`` like ``distance``."""
+        gap = np.maximum(0.0, self.near_radius - distance)
+        return self.near_weight * (gap if self.near_power == 1 else gap**self.near_power)
+
+    def task_cost(
+        self, own: np.ndarray, other: np.ndarray, spec: AgentSpec, shape: tuple[int, ...]
+    ) -> np.ndarray:
+        """Every term but the near one, ``shape`` (the broadcast of the states' batch axes)."""
+        # The agent's own terms first, at its own (smaller) shape; the pair term after.
+        total: np.ndarray | float = 0.0
         if self.speed_weight:
             v = dynamics.velocity(own, spec) * self.speed_scale
             along = v[..., 0] * self.speed_axis[0] + v[..., 1] * self.speed_axis[1]
             total = total - self.speed_weight * (along if self.speed_power == 1 else along * along)
-        if self.align_weight:
-            total = total + self.align_weight * (other[..., 0] - own[..., 0]) ** 2
         if self.heading_weight:
             total = total + self.heading_weight * (self.heading_target - own[..., 2]) ** 2
         if any(self.target_weights):
             wx, wy = self.target_weights
             tx, ty = self.target
             total = total + wx * (own[..., 0] - tx) ** 2 + wy * (own[..., 1] - ty) ** 2
-        return total
+        if self.align_weight:
+            total = total + self.align_weight * (other[..., 0] - own[..., 0]) ** 2
+        return np.broadcast_to(total, shape)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -110,18 +118,26 @@ class ShapedCosts:
     source: str
 
     def rewards(
-        self, robot: np.ndarray, human: np.ndarray, robot_spec: AgentSpec, human_spec: AgentSpec
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Per-step rewards ``(r_R, r_H)`` (minus the per-second costs) of states ``(..., 4)``."""
-        d = norm2(human[..., :2] - robot[..., :2])
-        r_r = -self.robot.cost(robot, human, robot_spec, d)
+        self,
+        robot: np.ndarray,
+        human: np.ndarray,
+        robot_spec: AgentSpec,
+        human_spec: AgentSpec,
+        distance: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-step rewards ``(r_R, r_H)`` (minus the per-second costs) of states ``(..., 4)``,
+        and the robot's task reward (``r_R`` without its near term); ``distance`` is the
+        centres' (``world.centre_distance``) when the caller has it."""
+        d = norm2(human[..., :2] - robot[..., :2]) if distance is None else distance
+        task = -self.robot.task_cost(robot, human, robot_spec, d.shape)
+        r_r = task - self.robot.near_cost(d) if self.robot.near_weight else task
         r_h = -self.human.cost(human, robot, human_spec, d)
-        return r_r, r_h
+        return r_r, r_h, task
 
     def robot_task(self, robot: np.ndarray, human: np.ndarray, robot_spec: AgentSpec) -> np.ndarray:
         """The robot's per-step reward without its coordination (near) term, ``(...)``."""
-        d = norm2(human[..., :2] - robot[..., :2])
-        return -self.robot.cost(robot, human, robot_spec, d, near=False)
+        shape = np.broadcast_shapes(robot.shape[:-1], human.shape[:-1])
+        return -self.robot.task_cost(robot, human, robot_spec, shape)
 
     def to_dict(self) -> dict[str, Any]:
         return {"robot": self.robot.to_dict(), "human": self.human.to_dict(), "source": self.source}

@@ -37,6 +37,13 @@ class RouteSet:
         self.points = np.stack(
             [np.concatenate([d, np.repeat(d[-1:], longest - len(d), axis=0)]) for d in dense]
         )
+        # Coordinate tables, flat too: gathering with flat indices (np.take) costs a
+        # fraction of 2-D fancy indexing at these sizes.
+        self.x, self.y = (
+            np.ascontiguousarray(self.points[..., 0]),
+            np.ascontiguousarray(self.points[..., 1]),
+        )
+        self.flat_x, self.flat_y = self.x.ravel(), self.y.ravel()
 
     @classmethod
     def concat(cls, a: RouteSet, b: RouteSet) -> RouteSet:
@@ -44,41 +51,48 @@ class RouteSet:
         return cls([*a.routes, *b.routes], a.spacing)
 
     def select(self, idx: np.ndarray) -> _Selected:
-        """The routes of ``K`` manoeuvres, gathered once for a whole rollout."""
-        return _Selected(self.points[np.asarray(idx)], self.spacing)
+        """The routes of ``K`` manoeuvres, for a whole rollout."""
+        return _Selected(self, np.asarray(idx))
 
 
 class _Selected:
-    """Per-manoeuvre route samples ``(K, P, 2)`` and where each manoeuvre is along its route.
+    """Where each of ``K`` manoeuvres is along its route.
 
-    The first look-up searches every sample; later ones search a window
-    around the last nearest sample, wide enough for ``window_m`` metres of
-    travel between look-ups, which keeps a step's cost independent of the
-    route's length. The default 3 m covers a car at 8 m/s over a 0.3 s
-    planning step (2.4 m).
+    The first look-up searches every sample, once per distinct route and position
+    (a planner's candidates share a handful); later ones search a window around
+    the last nearest sample, wide enough for ``window_m`` metres of travel between
+    look-ups, which keeps a step's cost independent of the route's length. The
+    default 3 m covers a car at 8 m/s over a 0.3 s planning step (2.4 m).
     """
 
-    def __init__(self, points: np.ndarray, spacing: float, window_m: float = 3.0) -> None:
-        self.points = points
-        self.spacing = spacing
-        self.rows = np.arange(points.shape[0])
-        half = int(np.ceil(window_m / spacing))
+    def __init__(self, routes: RouteSet, idx: np.ndarray, window_m: float = 3.0) -> None:
+        self.routes = routes
+        self.idx = idx
+        self.last = routes.points.shape[1] - 1
+        self._base = idx * routes.points.shape[1]
+        half = int(np.ceil(window_m / routes.spacing))
         self._offsets = np.arange(-half, half + 1)
         self._nearest: np.ndarray | None = None
 
     def lookahead_points(self, pos: np.ndarray, ahead: float) -> np.ndarray:
         """Points ``(K, 2)`` about ``ahead`` metres past each position's nearest route sample."""
-        last = self.points.shape[1] - 1
+        rs, last = self.routes, self.last
         if self._nearest is None:
-            gap = self.points - pos[:, None, :]
-            nearest = (gap * gap).sum(-1).argmin(axis=1)
+            key = np.concatenate([self.idx[:, None].astype(float), pos], axis=1)
+            distinct, back = np.unique(key, axis=0, return_inverse=True)
+            route = distinct[:, 0].astype(int)
+            gx, gy = rs.x[route] - distinct[:, 1:2], rs.y[route] - distinct[:, 2:3]
+            nearest = (gx * gx + gy * gy).argmin(axis=1)[back.reshape(-1)]
         else:
-            cols = np.clip(self._nearest[:, None] + self._offsets, 0, last)
-            gap = self.points[self.rows[:, None], cols] - pos[:, None, :]
-            nearest = cols[self.rows, (gap * gap).sum(-1).argmin(axis=1)]
+            cols = clip(self._nearest[:, None] + self._offsets, 0, last)
+            flat = cols + self._base[:, None]
+            gx = np.take(rs.flat_x, flat) - pos[:, 0:1]
+            gy = np.take(rs.flat_y, flat) - pos[:, 1:2]
+            best = self._offsets[(gx * gx + gy * gy).argmin(axis=1)]
+            nearest = clip(self._nearest + best, 0, last)
         self._nearest = nearest
-        j = np.minimum(nearest + round(ahead / self.spacing), last)
-        return self.points[self.rows, j]
+        j = np.minimum(nearest + round(ahead / rs.spacing), last) + self._base
+        return np.stack([np.take(rs.flat_x, j), np.take(rs.flat_y, j)], axis=-1)
 
 
 def track(

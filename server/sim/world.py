@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from server.sim import dynamics, geometry, rewards
-from server.sim.agents import HUMAN, ROBOT
+from server.sim.agents import HUMAN, ROBOT, AgentSpec
 from server.sim.scenarios.base import Scenario
 
 
@@ -41,21 +41,50 @@ def collide(
             robot[..., :2], robot[..., 2], r.length, r.width,
             human[..., :2], human[..., 2], h.length, h.width,
         )  # fmt: skip
-    return separation(scenario, robot, human) < inflate
+    return separation(scenario, robot, human, reach=inflate if inflate > 0 else None) < inflate
 
 
-def separation(scenario: Scenario, robot: np.ndarray, human: np.ndarray) -> np.ndarray:
+def centre_distance(robot: np.ndarray, human: np.ndarray) -> np.ndarray:
+    """Distance between the agents' centres, ``(...)``, for states ``(..., 4)`` (broadcast).
+
+    The coordinates are taken out contiguously first: a broadcast subtraction of
+    strided views costs several times more at a planner's sizes.
+    """
+    gx = np.ascontiguousarray(human[..., 0]) - np.ascontiguousarray(robot[..., 0])
+    gy = np.ascontiguousarray(human[..., 1]) - np.ascontiguousarray(robot[..., 1])
+    return np.sqrt(gx * gx + gy * gy)
+
+
+def separation(
+    scenario: Scenario,
+    robot: np.ndarray,
+    human: np.ndarray,
+    reach: float | None = None,
+    centre: np.ndarray | None = None,
+) -> np.ndarray:
     """How far both bodies may grow on every side before they touch, ``(...)``.
 
     Negative when they overlap; ``collide(..., inflate=g)`` is ``separation < g``.
     For cars see :func:`geometry.box_separation`; for discs it is half the gap.
+
+    With ``reach``, car pairs too far apart for bodies grown by ``reach`` to touch
+    get ``reach`` itself, a lower bound, so every test ``separation < g`` with
+    ``g <= reach`` is exact while the separating-axis work is done only for pairs
+    within reach: a body grown by g lies inside its circumscribed circle grown
+    by g * sqrt(2), so bodies whose centres are farther apart than the two
+    radii plus 2 sqrt(2) g cannot touch. ``centre`` is ``centre_distance`` when the
+    caller has it already.
     """
     r, h = scenario.robot, scenario.human
     if r.kind == "car" and h.kind == "car":
-        return geometry.box_separation(
-            robot[..., :2], robot[..., 2], r.length, r.width,
-            human[..., :2], human[..., 2], h.length, h.width,
-        )  # fmt: skip
+        if reach is None or robot.ndim == human.ndim == 1:  # one pair: nothing to skip
+            return geometry.box_separation(
+                robot[..., :2], robot[..., 2], r.length, r.width,
+                human[..., :2], human[..., 2], h.length, h.width,
+            )  # fmt: skip
+        if centre is None:
+            centre = centre_distance(robot, human)
+        return _separation_within(r, h, robot, human, reach, centre)
     if r.kind == "point" and h.kind == "point":
         return 0.5 * geometry.disc_distance(robot[..., :2], r.radius, human[..., :2], h.radius)
     raise NotImplementedError("contact between a car and a point mass is not modelled")
@@ -122,3 +151,34 @@ def _along(vectors: np.ndarray, axis: tuple[float, float]) -> np.ndarray:
     on the batch size) touches the numbers.
     """
     return vectors[..., 0] * axis[0] + vectors[..., 1] * axis[1]
+
+
+def _separation_within(
+    r: AgentSpec,
+    h: AgentSpec,
+    robot: np.ndarray,
+    human: np.ndarray,
+    reach: float,
+    centre: np.ndarray,
+) -> np.ndarray:
+    """``separation`` exact for car pairs within ``reach``, ``reach`` for the rest."""
+    far = 0.5 * (np.hypot(r.length, r.width) + np.hypot(h.length, h.width))
+    far += 2.0 * np.sqrt(2.0) * reach
+    # A hair beyond the bound, so rounding never leaves out a pair that can touch.
+    near = centre <= far * (1.0 + 1e-9)
+    out = np.full(centre.shape, float(reach))
+    if near.any():
+        idx = np.nonzero(near)
+        rb, hb = _gather(robot, idx), _gather(human, idx)
+        out[idx] = geometry.box_separation(
+            rb[:, :2], rb[:, 2], r.length, r.width, hb[:, :2], hb[:, 2], h.length, h.width
+        )
+    return out
+
+
+def _gather(states: np.ndarray, idx: tuple[np.ndarray, ...]) -> np.ndarray:
+    """``(N, 4)`` states at ``idx``, indices into the broadcast of ``states``'s batch axes
+    (a size-1 axis is index 0 throughout, as broadcasting reads it)."""
+    own = states.shape[:-1]
+    axes = idx[len(idx) - len(own) :]
+    return states[tuple(i if n > 1 else 0 for i, n in zip(axes, own, strict=True))]
