@@ -38,6 +38,7 @@ test: venv lint chromium
 bench: venv
 	$(BIN)/influence bench sim --json
 	$(BIN)/influence bench planner --json
+	$(BIN)/influence bench simulate --json
 	$(BIN)/influence bench server --json
 	$(BIN)/influence bench realtime --json
 

@@ -411,6 +411,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from bench.realtime import run as run_realtime
 
         result = run_realtime()
+    elif args.target == "simulate":
+        from bench.simulate import run as run_simulate
+
+        result = run_simulate(
+            interactions=args.interactions, processes=args.processes,
+            progress=not args.json or sys.stderr.isatty(),
+        )  # fmt: skip
     elif args.target == "planner":
         from bench.planner import run as run_planner
 
@@ -607,7 +614,9 @@ def build_parser() -> argparse.ArgumentParser:
         "bench", help="run a benchmark against its baseline, measured in the same run"
     )
     bench.add_argument(
-        "target", choices=["sim", "planner", "server", "realtime"], help="what to benchmark"
+        "target",
+        choices=["sim", "planner", "simulate", "server", "realtime"],
+        help="what to benchmark",
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
     bench.add_argument(
@@ -619,6 +628,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--states", type=int, default=12, help="planner: sampled states per scenario (default 12)"
+    )
+    bench.add_argument(
+        "--interactions",
+        type=int,
+        default=100,
+        help="simulate: interactions per pair of the paper's grid (default 100)",
+    )
+    bench.add_argument(
+        "--processes", type=int, help="simulate: worker processes (default: every core)"
     )
     bench.add_argument("--db", help="server: database URL (default: a fresh SQLite file)")
     bench.add_argument(
@@ -633,6 +651,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from server.sim import allocator
+
+    allocator.tune()  # before any worker forks: they inherit it
     try:
         return int(args.func(args) or 0)
     except Exception as exc:

@@ -29,7 +29,7 @@ import numpy as np
 from server import humans, planners
 from server.humans.episode import run_batch
 from server.planners.config import PlannerConfig
-from server.sim import scenarios
+from server.sim import allocator, scenarios
 from server.sim.outcome import measure
 
 SETTING = "highway"
@@ -110,6 +110,7 @@ def run_group(
     Every pair keeps its own planner memory, human memory and generators, so
     each pair's interactions are exactly what ``run_pair`` gives it alone.
     """
+    allocator.tune()  # a Dask worker or a library caller may not have yet
     sc = scenarios.get(setting)
     config = PlannerConfig.from_dict(params or {})
     planner = planners.make(robot, sc, config)

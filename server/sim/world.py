@@ -47,12 +47,14 @@ def collide(
 def centre_distance(robot: np.ndarray, human: np.ndarray) -> np.ndarray:
     """Distance between the agents' centres, ``(...)``, for states ``(..., 4)`` (broadcast).
 
-    The coordinates are taken out contiguously first: a broadcast subtraction of
-    strided views costs several times more at a planner's sizes.
+    Written in place: at a planner's sizes the temporaries cost more than the arithmetic.
     """
-    gx = np.ascontiguousarray(human[..., 0]) - np.ascontiguousarray(robot[..., 0])
-    gy = np.ascontiguousarray(human[..., 1]) - np.ascontiguousarray(robot[..., 1])
-    return np.sqrt(gx * gx + gy * gy)
+    gx = np.subtract(human[..., 0], robot[..., 0])
+    gy = np.subtract(human[..., 1], robot[..., 1])
+    gx *= gx
+    gy *= gy
+    gx += gy
+    return np.sqrt(gx, out=gx)
 
 
 def separation(

@@ -22,6 +22,7 @@ import threading
 from collections import OrderedDict
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 
+from server.sim import allocator
 from server.study.trial import CHOICES, Clip, Outcome, TrialSpec, digest, run_clip, run_outcome
 
 SimulatedTrial = tuple[Clip, dict[str, Outcome]]
@@ -59,7 +60,9 @@ class TrialCache:
         elif processes:
             # spawn: forking a process that runs server threads can copy held locks.
             ctx = multiprocessing.get_context("spawn")
-            self._pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+            self._pool = ProcessPoolExecutor(
+                max_workers=workers, mp_context=ctx, initializer=allocator.tune
+            )
         else:
             self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="trial")
         self._workers = workers
