@@ -17,6 +17,7 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from analysis import stats
@@ -67,6 +68,8 @@ def long_term(data: pd.DataFrame, interactions: int) -> list[dict[str, Any]]:
     """Lane progress over the first vs the last ``k`` interactions of every pair (paired t).
 
     Learning to pass the robot raises it: ``last_mean > first_mean`` is decay of influence.
+    Beside the paper's test, the least-squares slope of lane progress over every
+    interaction (m per interaction) and its p: a trend, not only two blocks.
     """
     k = min(BLOCK, interactions // 2)
     if k < 2:
@@ -74,14 +77,24 @@ def long_term(data: pd.DataFrame, interactions: int) -> list[dict[str, Any]]:
     rows = []
     for (h, r), own in data.groupby(["human", "robot"], sort=False):
         own = own.sort_values("interaction")
-        first, last = own.lane_progress_m.to_numpy()[:k], own.lane_progress_m.to_numpy()[-k:]
+        progress = own.lane_progress_m.to_numpy()
+        first, last = progress[:k], progress[-k:]
         rows.append(
             {
                 "human": h, "robot": r, "k": k, "first_mean": float(first.mean()),
                 "last_mean": float(last.mean()), **_paired(first, last),
+                **_trend(own.interaction.to_numpy(), progress),
             }
         )  # fmt: skip
     return rows
+
+
+def _trend(x: np.ndarray, y: np.ndarray) -> dict[str, float | None]:
+    try:
+        fit = stats.trend(x, y)
+    except ValueError:
+        return {"slope_m_per_interaction": None, "slope_p": None}
+    return {"slope_m_per_interaction": fit.slope, "slope_p": fit.p}
 
 
 def reverse_time(data: pd.DataFrame, humans: list[str]) -> list[dict[str, Any]]:

@@ -61,6 +61,17 @@ class RMAnova:
 
 
 @dataclass(frozen=True)
+class Trend:
+    """Least-squares line of y on x, and the t test of a zero slope (df = n - 2)."""
+
+    slope: float
+    intercept: float
+    r: float
+    p: float
+    n: int
+
+
+@dataclass(frozen=True)
 class Comparison:
     a: str
     b: str
@@ -146,6 +157,18 @@ def paired_t(x: object, y: object) -> PairedT:
         mean,
         (float(mean - half), float(mean + half)),
         mean / sd,
+    )
+
+
+def trend(x: object, y: object) -> Trend:
+    x, y = _paired(x, y)
+    if len(x) < 3:
+        raise ValueError("a trend needs at least three points")
+    if np.ptp(x) == 0 or np.ptp(y) == 0:
+        raise ValueError("x or y is constant: the slope's test is undefined")
+    fit = sps.linregress(x, y)
+    return Trend(
+        float(fit.slope), float(fit.intercept), float(fit.rvalue), float(fit.pvalue), len(x)
     )
 
 

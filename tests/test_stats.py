@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from scipy import stats as sps
 from statsmodels.stats.anova import AnovaRM
 
-from analysis.stats import adjust, apa, paired_t, pairwise, rm_anova, wilcoxon
+from analysis.stats import adjust, apa, paired_t, pairwise, rm_anova, trend, wilcoxon
 
 
 def test_published_values():
@@ -137,3 +137,19 @@ def test_rm_anova_with_two_subjects_and_two_levels_has_huynh_feldt_one():
     res = rm_anova(df, "y", "c", "s")
     assert res.hf_epsilon == 1.0 and res.gg_epsilon == pytest.approx(1.0)
     assert res.p_hf == pytest.approx(res.p)
+
+
+def test_trend_matches_statsmodels_ols_and_refuses_constant_series():
+    import statsmodels.api as sm
+
+    rng = np.random.default_rng(3)
+    x = np.arange(1, 101, dtype=float)
+    y = 0.05 * x + rng.normal(0, 5, size=100)
+    fit = trend(x, y)
+    ols = sm.OLS(y, sm.add_constant(x)).fit()
+    assert fit.slope == pytest.approx(ols.params[1], rel=1e-10)
+    assert fit.intercept == pytest.approx(ols.params[0], rel=1e-10)
+    assert fit.p == pytest.approx(ols.pvalues[1], rel=1e-8)
+    assert fit.n == 100
+    with pytest.raises(ValueError, match="constant"):
+        trend(x, np.full(100, 2.0))
