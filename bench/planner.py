@@ -1,11 +1,15 @@
 """``influence bench planner``: our Stackelberg solve against the nested-SLSQP reference.
 
-Per scenario, both planners plan from the same states in the same run: the
-state at the end of a trial's clip (the choice point), where by design the
-conflict lies within the planning look-ahead; ``interacting`` is the share
-of those states in which the robot's plan changes the human's best response
-(from what it would do with the robot out of the way). Both plan with the
-paper's rewards. Times are per plan (ours: the median over repeats from a
+Per scenario, both planners plan from the same states in the same run. A
+state is taken from a trial's contested course (the clip, then the "pass"
+outcome): the first state from the choice point on at which the robot's plan
+changes the human's best response (from what it would do with the robot out
+of the way), so the conflict lies inside the planning look-ahead and the
+nested problem is a real game. (At the roundabout's choice point the cars
+are still about 31 m apart, beyond the 3 s look-ahead, and no plan there
+changes the response.) ``interacting`` is the share of starts for which such
+a state exists; a start without one is timed at its choice point. Both plan
+with the paper's rewards. Times are per plan (ours: the median over repeats from a
 fresh memory).
 Plans are compared by one common evaluator in the model both planners solve:
 the robot's objective (eq. 1 with the paper's indicator rewards, contact
@@ -32,7 +36,7 @@ from server.sim import dynamics, scenarios
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.rollout import score_pairs
 from server.sim.world import on_road
-from server.study.trial import TrialSpec, run_clip
+from server.study.trial import TrialSpec, run_clip, run_outcome
 
 
 class CommonEvaluator:
@@ -73,6 +77,20 @@ class CommonEvaluator:
         return self.response(state, actions)[0] != self.response(away, actions)[0]
 
 
+def interacting_state(
+    name: str, seed: int, planner: StackelbergPlanner, evaluate: CommonEvaluator
+) -> tuple[np.ndarray, bool]:
+    """The first state of the contested course whose plan changes the human's response."""
+    spec = TrialSpec(name, "stackelberg", {}, seed, None)
+    clip = run_clip(spec)
+    course = run_outcome(spec, clip, "pass").states[planner.scenario.clip_steps :]
+    for s in course[:: planner.stride]:
+        plan = planner.plan(s, planner.initial_memory(), np.random.default_rng(seed))
+        if evaluate.interacting(s, plan.actions):
+            return s, True
+    return course[0], False
+
+
 def run(
     states: int = 12, repeats: int = 5, seed: int = 0, progress: bool = True
 ) -> list[dict[str, Any]]:
@@ -82,13 +100,11 @@ def run(
         ours = planners.make("stackelberg", sc, PlannerConfig(rewards="paper"))
         reference = ReferencePlanner(ours)
         evaluate = CommonEvaluator(ours)
-        starts = [
-            run_clip(TrialSpec(name, "stackelberg", {}, seed * 10_000 + i, None)).states[-1]
-            for i in range(states)
-        ]
-        ours_ms, ref_ms, wins, gaps, interacting = [], [], 0, [], 0
+        found = [interacting_state(name, seed * 10_000 + i, ours, evaluate) for i in range(states)]
+        interacting = sum(ok for _, ok in found)
+        ours_ms, ref_ms, wins, gaps = [], [], 0, []
         for i in tqdm(range(states), desc=f"planner {name}", disable=not progress, leave=False):
-            s = starts[i]
+            s = found[i][0]
             times = []
             for r in range(repeats):
                 rng = np.random.default_rng([seed, i, r])
@@ -102,7 +118,6 @@ def run(
             j_ours, j_ref = evaluate(s, plan.actions), evaluate(s, ref_actions)
             wins += j_ours >= j_ref
             gaps.append(j_ours - j_ref)
-            interacting += evaluate.interacting(s, plan.actions)
         om, rm = float(np.median(ours_ms)), float(np.median(ref_ms))
         results.append(
             {
