@@ -223,7 +223,7 @@ def bars(
     bw, gap = 22, 26
     gw = bw * len(conditions) + gap
     m = {"l": 52, "r": 10, "t": 24, "b": 44}
-    sig = [c for c in posthoc if c["p_adj"] < 0.05]
+    sig = [c for c in posthoc if c["pvalue_adj"] < 0.05]
     per_group = {g: sum(1 for c in sig if c["group"] == g) for g in groups}
     width = max(360, m["l"] + m["r"] + gw * max(1, len(groups)))
     gap = (width - m["l"] - m["r"]) / max(1, len(groups)) - bw * len(conditions)

@@ -159,8 +159,8 @@ def html(
         ("apa", "test"),
         ("partial_eta_sq", "partial η²"),
         ("gg_epsilon", "GG ε"),
-        ("p_gg", "p (GG)"),
-        ("mauchly_p", "Mauchly p"),
+        ("pvalue_gg", "p (GG)"),
+        ("mauchly_pvalue", "Mauchly p"),
         ("n", "n"),
         ("note", "note"),
     ]
@@ -169,8 +169,8 @@ def html(
         ("a", "a"),
         ("b", "b"),
         ("statistic", "t"),
-        ("p", "p"),
-        ("p_adj", "p (Holm)"),
+        ("pvalue", "p"),
+        ("pvalue_adj", "p (Holm)"),
     ]
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8">

@@ -33,6 +33,13 @@ from analysis.figures import (
 from analysis.report import json_ready
 
 ADAPTIVE = ("memory", "belief")
+# results.json kept the names the paper prints (t, F, p) when the statistics
+# took scipy's (statistic, pvalue): its fields are a published contract that
+# readers' scripts and the sweep rely on, so they are mapped here, explicitly.
+_PRINTED = {
+    "pvalue": "p", "pvalue_gg": "p_gg", "pvalue_hf": "p_hf", "mauchly_pvalue": "mauchly_p",
+    "pvalue_adj": "p_adj",
+}  # fmt: skip
 BLOCK = 10  # first vs last BLOCK interactions; curves average blocks of interactions / BLOCK
 
 
@@ -94,7 +101,7 @@ def _trend(x: np.ndarray, y: np.ndarray) -> dict[str, float | None]:
         fit = stats.trend(x, y)
     except ValueError:
         return {"slope_m_per_interaction": None, "slope_p": None}
-    return {"slope_m_per_interaction": fit.slope, "slope_p": fit.p}
+    return {"slope_m_per_interaction": fit.slope, "slope_p": fit.pvalue}
 
 
 def reverse_time(data: pd.DataFrame, humans: list[str]) -> list[dict[str, Any]]:
@@ -124,11 +131,15 @@ def _se(values: pd.Series) -> float | None:
 
 
 def _fields(result: Any) -> dict[str, Any]:
-    out = asdict(result)
+    """A test's fields under results.json's printed names (see ``_PRINTED``)."""
+    out = {_PRINTED.get(k, k): v for k, v in asdict(result).items()}
+    if "statistic" in out and not isinstance(result, stats.Comparison):
+        out["F" if isinstance(result, stats.RMAnova) else "t"] = out.pop("statistic")
     out.pop("dropped", None)
     if "ci95" in out:
         out["ci_low"], out["ci_high"] = out.pop("ci95")
-    out["apa"] = stats.apa(result)
+    if not isinstance(result, stats.Comparison):
+        out["apa"] = stats.apa(result)
     return out
 
 
@@ -169,7 +180,7 @@ def summarize(
             continue
         anova.append({"human": h, **_fields(result), "note": None})
         comparisons = stats.pairwise(of_h, "lane_progress_m", "robot", "interaction", "t", "holm")
-        posthoc += [{"human": h, **asdict(c)} for c in comparisons]
+        posthoc += [{"human": h, **_fields(c)} for c in comparisons]
         if "belief-entropy" in robots:
             means = {p["robot"]: p["lane_progress_m_mean"] for p in pairs if p["human"] == h}
             for other in ("stackelberg", "noise"):
@@ -182,8 +193,8 @@ def summarize(
                         "human": h,
                         "than": other,
                         "belief_entropy_lower": bool(lower),
-                        "p_adj": c.p_adj,
-                        "significantly_lower": bool(lower and c.p_adj < 0.05),
+                        "p_adj": c.pvalue_adj,
+                        "significantly_lower": bool(lower and c.pvalue_adj < 0.05),
                     }
                 )
     size = max(1, round(interactions / BLOCK))
@@ -255,7 +266,10 @@ def _figure4_parts(results: dict[str, Any], examples: list[dict]) -> tuple[str, 
         }
         for p in results["pairs"]
     ]
-    marks = [{"group": c["human"], **c} for c in results["posthoc"]]
+    marks = [
+        {"group": c["human"], "a": c["a"], "b": c["b"], "pvalue_adj": c["p_adj"]}
+        for c in results["posthoc"]
+    ]
     return bars(rows, marks, palette), trajectories(examples, palette), legend(palette)
 
 

@@ -1,7 +1,8 @@
 """The paper's statistics, with the numbers a paper prints.
 
-Every result is a frozen dataclass whose fields are named as in the
-literature. numpy and scipy only; the tests check each function against
+Every result is a frozen dataclass whose fields are named as scipy names
+them (``statistic``, ``pvalue``, ``df`` where there is one), with the extra
+numbers a paper prints beside them. numpy and scipy only; the tests check each function against
 scipy, statsmodels and pingouin (test-only oracles) and published values.
 """
 
@@ -22,7 +23,7 @@ class Wilcoxon:
 
     statistic: float  # the smaller of the two rank sums
     z: float  # from the smaller rank sum, so <= 0
-    p: float  # two-sided
+    pvalue: float  # two-sided
     n: int  # pairs with a non-zero difference
     n_zero: int
     rank_sum_pos: float
@@ -33,9 +34,9 @@ class Wilcoxon:
 
 @dataclass(frozen=True)
 class PairedT:
-    t: float
+    statistic: float  # t
     df: int
-    p: float
+    pvalue: float
     mean_diff: float
     ci95: tuple[float, float]
     dz: float  # mean difference / SD of the differences
@@ -45,17 +46,17 @@ class PairedT:
 class RMAnova:
     """One-way repeated-measures ANOVA with sphericity diagnostics."""
 
-    F: float
+    statistic: float  # F
     df1: int
     df2: int
-    p: float
+    pvalue: float
     partial_eta_sq: float
     gg_epsilon: float
-    p_gg: float
+    pvalue_gg: float
     hf_epsilon: float
-    p_hf: float
+    pvalue_hf: float
     mauchly_w: float
-    mauchly_p: float
+    mauchly_pvalue: float
     n: int  # subjects used
     dropped: tuple[str, ...] = ()  # subjects left out for missing cells (drop_incomplete=True)
 
@@ -66,8 +67,8 @@ class Trend:
 
     slope: float
     intercept: float
-    r: float
-    p: float
+    rvalue: float
+    pvalue: float
     n: int
 
 
@@ -76,8 +77,8 @@ class Comparison:
     a: str
     b: str
     statistic: float
-    p: float
-    p_adj: float
+    pvalue: float
+    pvalue_adj: float
 
 
 def _paired(x: object, y: object) -> tuple[np.ndarray, np.ndarray]:
@@ -303,7 +304,7 @@ def pairwise(
     results = []
     for a, b in pairs:
         r = paired_t(wide[a], wide[b]) if test == "t" else wilcoxon(wide[a], wide[b])
-        results.append((str(a), str(b), r.t if test == "t" else r.statistic, r.p))
+        results.append((str(a), str(b), r.statistic, r.pvalue))
     p_adj = adjust([r[3] for r in results], correction)
     return [
         Comparison(a, b, s, p, float(q)) for (a, b, s, p), q in zip(results, p_adj, strict=True)
@@ -319,9 +320,9 @@ def _p(p: float) -> str:
 def apa(result: Wilcoxon | PairedT | RMAnova) -> str:
     """The string a paper prints, e.g. ``t(29) = -5.95, p < .001``."""
     if isinstance(result, Wilcoxon):
-        return f"Z = {result.z:.2f}, {_p(result.p)}"
+        return f"Z = {result.z:.2f}, {_p(result.pvalue)}"
     if isinstance(result, PairedT):
-        return f"t({result.df}) = {result.t:.2f}, {_p(result.p)}"
+        return f"t({result.df}) = {result.statistic:.2f}, {_p(result.pvalue)}"
     if isinstance(result, RMAnova):
-        return f"F({result.df1}, {result.df2}) = {result.F:.2f}, {_p(result.p)}"
+        return f"F({result.df1}, {result.df2}) = {result.statistic:.2f}, {_p(result.pvalue)}"
     raise TypeError(f"no APA form for {type(result).__name__}")

@@ -67,25 +67,23 @@ def test_the_paper_analyses_match_scipy_and_statsmodels(seed):
         own = kept[(kept["condition"] == row["condition"]) & (kept["setting"] == row["setting"])]
         x, y = firstlast(own, "lane_progress_m")
         oracle = sps.ttest_rel(x, y)
-        assert row["t"] == pytest.approx(oracle.statistic) and row["p"] == pytest.approx(
-            oracle.pvalue
-        )
+        assert row["statistic"] == pytest.approx(oracle.statistic)
+        assert row["pvalue"] == pytest.approx(oracle.pvalue)
     for row in results["wilcoxon_first_last"]:
         if row["setting"] == "all" or row["note"]:
             continue
         own = kept[(kept["condition"] == row["condition"]) & (kept["setting"] == row["setting"])]
         x, y = firstlast(own, "passed")
         oracle = sps.wilcoxon(x, y, zero_method="wilcox", correction=False, method="approx")
-        assert row["p"] == pytest.approx(oracle.pvalue)
+        assert row["pvalue"] == pytest.approx(oracle.pvalue)
     # The ANOVA across the robots, per setting: statsmodels on each participant's mean.
     for row in results["anova"]:
         own = kept if row["group"] == "all" else kept[kept["setting"] == row["group"]]
         cell = own.groupby(["participant", "condition"])["lane_progress_m"].mean().reset_index()
         fit = AnovaRM(cell, "lane_progress_m", "participant", within=["condition"]).fit()
         table = fit.anova_table.iloc[0]
-        assert row["F"] == pytest.approx(table["F Value"]) and row["p"] == pytest.approx(
-            table["Pr > F"]
-        )
+        assert row["statistic"] == pytest.approx(table["F Value"])
+        assert row["pvalue"] == pytest.approx(table["Pr > F"])
     # The pooled pass curve counts participants, each averaged over the settings.
     pooled = [r for r in results["pass_by_interaction"] if r["setting"] == "all"]
     assert all(r["n"] == 11 for r in pooled)
@@ -210,20 +208,20 @@ def test_the_drone_analyses_match_scipy():
     (robots,) = results["robots"]
     oracle = sps.ttest_rel(means["belief-entropy"], means["stackelberg"])
     assert (robots["a"], robots["b"]) == ("belief-entropy", "stackelberg")
-    assert robots["t"] == pytest.approx(oracle.statistic) and robots["df"] == 7
+    assert robots["statistic"] == pytest.approx(oracle.statistic) and robots["df"] == 7
     (pooled,) = results["robots_by_interaction"]
     wide = data.pivot_table(
         index=["participant", "interaction"], columns="condition", values="robot_reversed_s"
     )
     assert pooled["df"] == 8 * 25 - 1
-    assert pooled["t"] == pytest.approx(
+    assert pooled["statistic"] == pytest.approx(
         sps.ttest_rel(wide["belief-entropy"], wide["stackelberg"]).statistic
     )
     halves = {r["condition"]: r for r in results["first_last"]}
     own = data[data.condition == "stackelberg"]
     first = own[own.interaction <= 8].groupby("participant").robot_reversed_s.mean()
     last = own[own.interaction > 17].groupby("participant").robot_reversed_s.mean()
-    assert halves["stackelberg"]["t"] == pytest.approx(sps.ttest_rel(first, last).statistic)
+    assert halves["stackelberg"]["statistic"] == pytest.approx(sps.ttest_rel(first, last).statistic)
     # An incomplete drive is left out of everything.
     cut = data.copy()
     cut.loc[0, "complete"] = 0

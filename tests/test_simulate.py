@@ -91,7 +91,7 @@ def test_a_run_stored_in_sqlite_and_in_postgresql_exports_the_same_rows(tmp_path
         "--json",
     )
     assert r.returncode == 0, r.stderr
-    reported = {x["group"]: x["F"] for x in json.loads(r.stdout)["anova"]}
+    reported = {x["group"]: x["statistic"] for x in json.loads(r.stdout)["anova"]}
     simulated = json.loads((tmp_path / "o" / "results.json").read_text())
     assert reported == pytest.approx({x["human"]: x["F"] for x in simulated["anova"]})
     # A second run under the same name is refused before it starts.

@@ -17,12 +17,12 @@ def test_published_values():
     x = [0.7, -1.6, -0.2, -1.2, -0.1, 3.4, 3.7, 0.8, 0.0, 2.0]
     y = [1.9, 0.8, 1.1, 0.1, -0.1, 4.4, 5.5, 1.6, 4.6, 3.4]
     t = paired_t(x, y)
-    assert (round(t.t, 4), t.df, round(t.p, 6)) == (-4.0621, 9, 0.002833)
+    assert (round(t.statistic, 4), t.df, round(t.pvalue, 6)) == (-4.0621, 9, 0.002833)
     assert (round(t.ci95[0], 4), round(t.ci95[1], 4)) == (-2.4599, -0.7001)
     assert apa(t) == "t(9) = -4.06, p = .003"
     # Wilcoxon's 1945 example.
     w = wilcoxon([209, 200, 177, 169, 159, 169, 187, 198], [151, 168, 147, 164, 166, 163, 176, 188])
-    assert (w.statistic, round(w.z, 4), round(w.p, 4)) == (3, -2.1004, 0.0357)
+    assert (w.statistic, round(w.z, 4), round(w.pvalue, 4)) == (3, -2.1004, 0.0357)
     assert (w.rank_sum_pos, w.rank_sum_neg, w.direction) == (33, 3, "x>y")
     assert apa(w) == "Z = -2.10, p = .036"
 
@@ -49,7 +49,7 @@ def test_wilcoxon_matches_scipy_normal_approximation(data):
                 x, y, zero_method=zero_method, correction=correction, method="approx"
             )
             assert ours.statistic == pytest.approx(ref.statistic)
-            assert ours.p == pytest.approx(ref.pvalue, rel=1e-9, abs=1e-12)
+            assert ours.pvalue == pytest.approx(ref.pvalue, rel=1e-9, abs=1e-12)
             assert ours.z <= 0
 
 
@@ -60,7 +60,8 @@ def test_paired_t_matches_scipy(data):
     if np.std(x - y) == 0:
         return
     ours, ref = paired_t(x, y), sps.ttest_rel(x, y)
-    assert ours.t == pytest.approx(ref.statistic) and ours.p == pytest.approx(ref.pvalue)
+    assert ours.statistic == pytest.approx(ref.statistic)
+    assert ours.pvalue == pytest.approx(ref.pvalue)
     ci = ref.confidence_interval(0.95)
     assert ours.ci95 == pytest.approx((ci.low, ci.high))
 
@@ -86,7 +87,8 @@ def test_rm_anova_matches_statsmodels_and_pingouin(seed, n, k):
     df = _dataset(seed, n, k)
     ours = rm_anova(df, "dv", "robot", "subject")
     sm = AnovaRM(df, "dv", "subject", within=["robot"]).fit().anova_table.iloc[0]
-    assert ours.F == pytest.approx(sm["F Value"]) and ours.p == pytest.approx(sm["Pr > F"])
+    assert ours.statistic == pytest.approx(sm["F Value"])
+    assert ours.pvalue == pytest.approx(sm["Pr > F"])
     assert (ours.df1, ours.df2) == (sm["Num DF"], sm["Den DF"])
     pgr = pg.rm_anova(
         df, dv="dv", within="robot", subject="subject", correction=True, detailed=False
@@ -94,9 +96,9 @@ def test_rm_anova_matches_statsmodels_and_pingouin(seed, n, k):
     row = pgr.iloc[0]
     assert ours.gg_epsilon == pytest.approx(row["eps"])
     if k > 2:
-        assert ours.p_gg == pytest.approx(row["p_GG_corr"])
+        assert ours.pvalue_gg == pytest.approx(row["p_GG_corr"])
         assert ours.mauchly_w == pytest.approx(row["W_spher"])
-        assert ours.mauchly_p == pytest.approx(row["p_spher"])
+        assert ours.mauchly_pvalue == pytest.approx(row["p_spher"])
     hf = pg.epsilon(df, dv="dv", within="robot", subject="subject", correction="hf")
     assert ours.hf_epsilon == pytest.approx(min(1.0, hf))
 
@@ -109,9 +111,11 @@ def test_pairwise_holm_matches_pingouin(seed, n, k):
     ref = pg.pairwise_tests(df, dv="dv", within="robot", subject="subject", padjust="holm")
     assert [(c.a, c.b) for c in ours] == list(zip(ref["A"], ref["B"], strict=True))
     assert [c.statistic for c in ours] == pytest.approx(list(ref["T"]))
-    assert [c.p_adj for c in ours] == pytest.approx(list(ref["p_corr"]))
+    assert [c.pvalue_adj for c in ours] == pytest.approx(list(ref["p_corr"]))
     bonf = pairwise(df, "dv", "robot", "subject", correction="bonferroni")
-    assert [c.p_adj for c in bonf] == pytest.approx(np.minimum(1, [c.p * len(bonf) for c in bonf]))
+    assert [c.pvalue_adj for c in bonf] == pytest.approx(
+        np.minimum(1, [c.pvalue * len(bonf) for c in bonf])
+    )
 
 
 def test_rm_anova_refuses_missing_and_unbalanced_cells_naming_subjects():
@@ -136,7 +140,7 @@ def test_rm_anova_with_two_subjects_and_two_levels_has_huynh_feldt_one():
     df = pd.DataFrame({"s": [1, 1, 2, 2], "c": ["a", "b", "a", "b"], "y": [1.0, 3.0, 2.0, 3.5]})
     res = rm_anova(df, "y", "c", "s")
     assert res.hf_epsilon == 1.0 and res.gg_epsilon == pytest.approx(1.0)
-    assert res.p_hf == pytest.approx(res.p)
+    assert res.pvalue_hf == pytest.approx(res.pvalue)
 
 
 def test_trend_matches_statsmodels_ols_and_refuses_constant_series():
@@ -149,7 +153,7 @@ def test_trend_matches_statsmodels_ols_and_refuses_constant_series():
     ols = sm.OLS(y, sm.add_constant(x)).fit()
     assert fit.slope == pytest.approx(ols.params[1], rel=1e-10)
     assert fit.intercept == pytest.approx(ols.params[0], rel=1e-10)
-    assert fit.p == pytest.approx(ols.pvalues[1], rel=1e-8)
+    assert fit.pvalue == pytest.approx(ols.pvalues[1], rel=1e-8)
     assert fit.n == 100
     with pytest.raises(ValueError, match="constant"):
         trend(x, np.full(100, 2.0))
