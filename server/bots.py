@@ -25,6 +25,8 @@ from typing import Any
 import httpx
 import numpy as np
 
+from server.registry import Registry, UnknownName
+
 Policy = Callable[[dict[str, Any], random.Random], str]
 READING_S = 10.0  # a watching bot's time on the consent form and instructions (people take longer)
 
@@ -33,16 +35,17 @@ def _always(choice: str) -> Policy:
     return lambda clip, rng: choice
 
 
-POLICIES: dict[str, Policy] = {
-    "always-yield": _always("yield"),
-    "always-pass": _always("pass"),
-    "random": lambda clip, rng: rng.choice(["yield", "pass"]),
-}
+POLICIES: Registry[Policy] = Registry("bot policy")
 
 
-def register_policy(name: str, policy: Policy) -> None:
+def register_policy(name: str, policy: Policy) -> Policy:
     """A stateless policy: ``(clip, rng) -> "yield" | "pass"``."""
-    POLICIES[name] = policy
+    return POLICIES.register(name, policy)
+
+
+register_policy("always-yield", _always("yield"))
+register_policy("always-pass", _always("pass"))
+register_policy("random", lambda clip, rng: rng.choice(["yield", "pass"]))
 
 
 class _Stateless:
@@ -59,13 +62,13 @@ class _Stateless:
 def policy_names() -> list[str]:
     from server import humans
 
-    return [*POLICIES, *humans.names()]
+    return [*POLICIES.names(), *humans.names()]
 
 
 def make_player(name: str) -> Any:
     """A bot's chooser: a stateless policy, or a simulated human that learns as it goes."""
     if name in POLICIES:
-        return _Stateless(POLICIES[name])
+        return _Stateless(POLICIES.get(name))
     from server.humans.online import Player
 
     return Player(name)
@@ -254,7 +257,7 @@ def run_bots(
     (1.0 = real time, 0 = not at all).
     """
     if policy not in policy_names():
-        raise ValueError(f"unknown policy {policy!r}; choose from {', '.join(policy_names())}")
+        raise UnknownName(f"unknown bot policy {policy!r}; registered: {', '.join(policy_names())}")
     tally = Tally()
     headers = {"authorization": f"Bearer {token}"} if token else {}
     limits = httpx.Limits(

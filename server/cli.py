@@ -356,13 +356,14 @@ def _cmd_migrate(args: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from server.registry import UnknownName
     from server.sim import scenarios
 
     if args.name:
         try:
             print(json.dumps(scenarios.get(args.name).to_dict(), indent=2))
-        except KeyError as exc:
-            print(f"error: {exc.args[0]}", file=sys.stderr)
+        except UnknownName as exc:
+            print(f"error: {exc}", file=sys.stderr)
             return 2
         return 0
     for name in scenarios.names():

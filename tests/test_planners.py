@@ -11,6 +11,7 @@ from server import planners
 from server.planners import PlannerConfig, belief, restore_rng
 from server.planners.belief_entropy import entropy, normalise_log
 from server.planners.candidates import ManeuverTable, generate
+from server.registry import UnknownName
 from server.sim import dynamics, geometry, scenarios, world
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.outcome import measure
@@ -420,7 +421,7 @@ def test_config_is_validated_and_settable_from_a_condition():
         PlannerConfig(noise_probability=1.5)
     with pytest.raises(ValueError, match="whole multiple"):
         planners.make("stackelberg", HIGHWAY, PlannerConfig(plan_dt=0.25))
-    with pytest.raises(KeyError, match="unknown planner 'greedy'"):
+    with pytest.raises(UnknownName, match="unknown planner 'greedy'"):
         planners.make("greedy", HIGHWAY)
     assert ManeuverTable.of(HIGHWAY, "human").labels[0] == "own_lane@0"
 

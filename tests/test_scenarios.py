@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 
+from server.registry import UnknownName
 from server.sim import scenarios
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.scenarios.base import Scenario
@@ -79,7 +80,7 @@ def test_registry_refuses_conflicts_and_names_what_it_has():
         scenarios.register("highway", dataclasses.replace(sc, title="Other"))
     with pytest.raises(ValueError, match="named"):
         scenarios.register("merge", sc)
-    with pytest.raises(KeyError, match=r"registered: .*highway"):
+    with pytest.raises(UnknownName, match=r"registered: .*highway"):
         scenarios.get("merge")
     with pytest.raises(ValueError, match="unknown scenario fields"):
         Scenario.from_dict({**sc.to_dict(), "lanes": 3})

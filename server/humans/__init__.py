@@ -13,24 +13,27 @@ from server.humans.cloning import ClonedHuman, shipped
 from server.humans.memory import MemoryHuman
 from server.humans.stackelberg import StackelbergHuman
 from server.planners.config import PlannerConfig
+from server.registry import Registry
 from server.sim.scenarios.base import Scenario
 
 Factory = Callable[[Scenario, PlannerConfig | None], SimulatedHuman]
-_REGISTRY: dict[str, Factory] = {}
+_REGISTRY: Registry[Factory] = Registry("simulated human")
 
 
-def register(name: str, factory: Factory) -> None:
-    _REGISTRY[name] = factory
+def register(name: str, factory: Factory) -> Factory:
+    return _REGISTRY.register(name, factory)
+
+
+def get(name: str) -> Factory:
+    return _REGISTRY.get(name)
 
 
 def names() -> list[str]:
-    return list(_REGISTRY)
+    return _REGISTRY.names()
 
 
 def make(name: str, scenario: Scenario, config: PlannerConfig | None = None) -> SimulatedHuman:
-    if name not in _REGISTRY:
-        raise ValueError(f"unknown simulated human {name!r}; choose from {', '.join(_REGISTRY)}")
-    return _REGISTRY[name](scenario, config)
+    return _REGISTRY.get(name)(scenario, config)
 
 
 def _cloned(model: str) -> Factory:

@@ -41,8 +41,7 @@ class Player:
     """One simulated human of type ``name`` answering trial after trial."""
 
     def __init__(self, name: str) -> None:
-        if name not in humans.names():
-            raise ValueError(f"unknown simulated human {name!r}")
+        humans.get(name)  # an unknown name fails here, as for every registry
         self.name = name
         self.people: dict[str, Any] = {}
         self.memories: dict[str, dict[str, Any]] = {}

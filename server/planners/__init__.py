@@ -11,28 +11,26 @@ from server.planners.config import PlannerConfig
 from server.planners.noise import NoisePlanner
 from server.planners.stackelberg import Plan, Prediction, StackelbergPlanner, restore_rng
 from server.planners.state_entropy import StateEntropyPlanner
+from server.registry import Registry
 from server.sim.scenarios.base import Scenario
 
-_REGISTRY: dict[str, type[StackelbergPlanner]] = {}
+_REGISTRY: Registry[type[StackelbergPlanner]] = Registry("planner")
 
 
 def register(name: str, cls: type[StackelbergPlanner]) -> type[StackelbergPlanner]:
-    if name in _REGISTRY and _REGISTRY[name] is not cls:
-        raise ValueError(f"a different planner is already registered as {name!r}")
-    _REGISTRY[name] = cls
-    return cls
+    return _REGISTRY.register(name, cls)
+
+
+def get(name: str) -> type[StackelbergPlanner]:
+    return _REGISTRY.get(name)
 
 
 def names() -> list[str]:
-    return list(_REGISTRY)
+    return _REGISTRY.names()
 
 
 def make(name: str, scenario: Scenario, config: PlannerConfig | None = None) -> StackelbergPlanner:
-    try:
-        cls = _REGISTRY[name]
-    except KeyError:
-        raise KeyError(f"unknown planner {name!r}; registered: {', '.join(names())}") from None
-    return cls(scenario, config)
+    return _REGISTRY.get(name)(scenario, config)
 
 
 for _cls in (StackelbergPlanner, NoisePlanner, StateEntropyPlanner, BeliefEntropyPlanner):
@@ -46,6 +44,7 @@ __all__ = [
     "Prediction",
     "StackelbergPlanner",
     "StateEntropyPlanner",
+    "get",
     "make",
     "names",
     "register",

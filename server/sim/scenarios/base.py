@@ -13,6 +13,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from server.registry import Registry
 from server.sim.agents import AGENTS, HUMAN, ROBOT, AgentSpec
 from server.sim.geometry import Shape
 from server.sim.shaped import ShapedCosts
@@ -316,25 +317,22 @@ def arc(center: Point, radius: float, start_deg: float, end_deg: float, n: int =
     )
 
 
-_REGISTRY: dict[str, Scenario] = {}
+def _named_as_registered(name: str, scenario: Scenario) -> None:
+    if name != scenario.name:
+        raise ValueError(f"scenario registered as {name!r} is named {scenario.name!r}")
+
+
+_REGISTRY: Registry[Scenario] = Registry("scenario", _named_as_registered)
 
 
 def register(name: str, scenario: Scenario) -> Scenario:
     """Make ``scenario`` available under ``name`` to the CLI, studies and pages."""
-    if name != scenario.name:
-        raise ValueError(f"scenario registered as {name!r} is named {scenario.name!r}")
-    if name in _REGISTRY and _REGISTRY[name] != scenario:
-        raise ValueError(f"a different scenario is already registered as {name!r}")
-    _REGISTRY[name] = scenario
-    return scenario
+    return _REGISTRY.register(name, scenario)
 
 
 def get(name: str) -> Scenario:
-    try:
-        return _REGISTRY[name]
-    except KeyError:
-        raise KeyError(f"unknown scenario {name!r}; registered: {', '.join(names())}") from None
+    return _REGISTRY.get(name)
 
 
 def names() -> list[str]:
-    return list(_REGISTRY)
+    return _REGISTRY.names()
