@@ -12,6 +12,7 @@ from fastapi import APIRouter, Query, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from analysis.curves import pass_by_interaction, records
 from server import planners
 from server.api.deps import ExperimenterDep, ReaderDep, writing
 from server.sim import scenarios
@@ -141,8 +142,10 @@ def monitor(
     offset: Annotated[int, Query(ge=0)] = 0,
     limit: Annotated[int, Query(ge=1, le=monitoring.MAX_PAGE)] = monitoring.PAGE,
 ) -> dict[str, Any]:  # fmt: skip
-    """Counts over every participant; ``people`` lists ``limit`` of them from ``offset``."""
-    return monitoring.monitor(session, name, offset, limit)
+    """Counts over every participant; ``people`` lists ``limit`` of them from ``offset``;
+    ``curves`` the pass % by interaction number per setting and condition."""
+    watched = monitoring.monitor(session, name, offset, limit)
+    return {**watched, "curves": records(pass_by_interaction(monitoring.choices(session, name)))}
 
 
 @router.post("/studies/{name}/participants/{pid}/{action}")

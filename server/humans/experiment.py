@@ -31,6 +31,7 @@ from server.humans.episode import run_batch
 from server.planners.config import PlannerConfig
 from server.sim import allocator, scenarios
 from server.sim.outcome import measure
+from server.sim.records import Interaction
 
 SETTING = "highway"
 KEPT_MEMORY = ("planner", "interactions", "log_belief")  # what a trial row keeps of the memories
@@ -44,22 +45,6 @@ DEFAULT_HUMANS = {
     "highway": ("bc-first4", "bc-last4", "stackelberg", "memory", "belief"),
     "drone": ("stackelberg", "memory", "belief"),
 }
-
-
-@dataclass(frozen=True)
-class Interaction:
-    """One simulated interaction: what a trial row and a trajectory row store."""
-
-    robot: str
-    human: str
-    number: int  # from 1
-    seed: int
-    states: list[Any]  # (T + 1, 2, 4), rounded
-    controls: list[Any]  # (T, 2, 2)
-    metrics: dict[str, Any]
-    robot_memory: dict[str, Any]  # after the interaction (the parts worth keeping)
-    human_memory: dict[str, Any]
-    setting: str = SETTING
 
 
 def _tag(*names: str) -> int:

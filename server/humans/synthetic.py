@@ -16,12 +16,12 @@ import numpy as np
 import pandas as pd
 
 from server.humans.base import Memory, Response, SimulatedHuman
+from server.humans.scripted import ScriptedHuman
 from server.planners.candidates import Candidates
 from server.planners.stackelberg import Prediction, StackelbergPlanner
 from server.sim import scenarios
 from server.sim.agents import HUMAN
 from server.sim.controllers import follow_route
-from server.study.maneuvers import ScriptedHuman
 
 YIELD_SHARE = {"first4": 0.75, "last4": 0.20}
 NOISE = np.array([0.02, 0.25])  # steering (rad), acceleration (m/s^2), per step

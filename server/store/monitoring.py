@@ -9,7 +9,6 @@ import pandas as pd
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from analysis.curves import pass_by_interaction, records
 from server.store.errors import Invalid, NotFound
 from server.store.models import PARTICIPANT_STATUSES, Condition, Event, Participant, Trial
 from server.store.studies import get_study
@@ -92,20 +91,27 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
         "excluded": excluded,
         "people": people,
         "page": {"offset": offset, "limit": min(limit, MAX_PAGE), "total": total},
-        "curves": _curves(session, study.id),
     }
 
 
-def _curves(session: Session, study_id: int) -> list[dict[str, Any]]:
-    """Pass % by interaction number per setting and condition, excluded participants left out."""
+def choices(session: Session, name: str) -> pd.DataFrame:
+    """Every counted choice of study ``name`` (excluded and preview participants left out).
+
+    Columns: participant, setting, condition, interaction, choice, passed (0/1): what
+    ``analysis.curves`` draws the monitor's pass % curves from.
+    """
+    study_id = get_study(session, name).id
     rows = session.execute(
-        select(Trial.setting, Trial.condition, Trial.interaction, Trial.choice)
+        select(
+            Trial.participant_id, Trial.setting, Trial.condition, Trial.interaction, Trial.choice
+        )
         .join(Participant, Trial.participant_id == Participant.id)
         .where(Participant.study_id == study_id, ~Participant.preview, ~Participant.excluded)
     ).all()
-    frame = pd.DataFrame(rows, columns=["setting", "condition", "interaction", "choice"])
+    columns = ["participant", "setting", "condition", "interaction", "choice"]
+    frame = pd.DataFrame(rows, columns=columns)
     frame["passed"] = (frame["choice"] == "pass").astype(int)
-    return records(pass_by_interaction(frame))
+    return frame
 
 
 def set_excluded(

@@ -15,8 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 from sqlalchemy.orm import Session
 
-from server.humans.experiment import Interaction
 from server.sim import scenarios
+from server.sim.records import Interaction
 from server.store.models import Event, Participant, Study, Trajectory, Trial
 from server.store.studies import create_study
 from server.study.config import ConditionConfig, StudyConfig

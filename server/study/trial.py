@@ -15,12 +15,12 @@ from typing import Any
 import numpy as np
 
 from server import planners
+from server.humans.scripted import ScriptedHuman
 from server.planners.config import PlannerConfig
 from server.sim import controllers, dynamics, scenarios, world
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.outcome import measure
 from server.sim.scenarios.base import Scenario
-from server.study.maneuvers import ScriptedHuman
 
 CHOICES = ("yield", "pass")
 

@@ -47,7 +47,7 @@ class Maneuver:
     the robot is ahead in its path. ``then_speed`` takes over once the robot
     has cleared the conflict zone, or after ``patience_s`` seconds of waiting.
     Whatever the manoeuvre, a last-moment emergency response avoids contact
-    where it can (see ``server.study.maneuvers``).
+    where it can (see ``server.humans.scripted``).
     """
 
     speed: float

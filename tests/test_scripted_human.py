@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
+from server.humans import scripted as maneuvers
+from server.humans.scripted import ScriptedHuman
 from server.sim import scenarios
 from server.sim.agents import ROBOT
-from server.study import maneuvers
-from server.study.maneuvers import ScriptedHuman
 
 HIGHWAY = scenarios.get("highway")
 INTERSECTION = scenarios.get("intersection")
