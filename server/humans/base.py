@@ -20,7 +20,7 @@ from server.planners.config import PlannerConfig
 from server.planners.stackelberg import Prediction, StackelbergPlanner
 from server.sim import dynamics
 from server.sim.agents import ROBOT
-from server.sim.outcome import measure
+from server.sim.outcome import choice_from_first, measure
 from server.sim.rollout import PairRollout, score_pairs
 from server.sim.scenarios.base import Scenario
 
@@ -134,8 +134,7 @@ class SimulatedHuman:
             memory = {**memory, "gumbel": taste}
         r = self.respond(state, memory, None, rng, t)
         both = np.stack([r.robot_states, r.human_states], axis=1)
-        first = measure(self.model, both[None]).records()[0]["first"]
-        return "pass" if first == "human" else "yield"
+        return choice_from_first(measure(self.model, both[None]).records()[0]["first"])
 
     # -- shared pieces ----------------------------------------------------------------
     def options(self, state: np.ndarray) -> Candidates:

@@ -67,7 +67,7 @@ def run_batch(
     states = np.empty((b, sc.steps + 1, 2, 4))
     controls = np.empty((b, sc.steps, 2, 2))
     states[:, 0] = starts
-    memories = [{**m, "step": 0, "prev": None} for m in robot_memories]
+    memories = [planner.begin_interaction(m) for m in robot_memories]
     human_memories = list(human_memories)
     held = np.zeros((b, 2))
     for t in range(sc.steps):

@@ -139,6 +139,13 @@ class StackelbergPlanner:
     def initial_memory(self) -> Memory:
         return {"planner": self.name, "step": 0, "prev": None, "interactions": 0, "rng": None}
 
+    def begin_interaction(self, memory: Memory | None) -> Memory:
+        """The memory an interaction starts from: what was carried over (``None``: a first
+        meeting), with the step count and the warm start of the last plan cleared."""
+        start = dict(memory) if memory else self.initial_memory()
+        start.update(step=0, prev=None)
+        return start
+
     def end_interaction(self, memory: Memory, states: np.ndarray) -> Memory:
         """Carry memory over to the next interaction, given its observed (T + 1, 2, 4) states."""
         mem = dict(memory)

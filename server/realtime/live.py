@@ -18,7 +18,7 @@ import numpy as np
 from server import planners
 from server.sim import world
 from server.sim.agents import HUMAN, ROBOT
-from server.sim.outcome import measure
+from server.sim.outcome import measure, points
 from server.sim.scenarios.base import Scenario
 from server.study.trial import TrialSpec, frames
 
@@ -44,8 +44,7 @@ class LiveTrial:
             self.planner = None
         else:
             self.planner = spec.planner_for(sc)
-            self.memory = dict(spec.memory) if spec.memory else self.planner.initial_memory()
-            self.memory.update(step=0, prev=None)
+            self.memory = self.planner.begin_interaction(spec.memory)
             self.rng = planners.restore_rng(self.memory, seed)
         self.states = [self.start]
         self.controls: list[np.ndarray] = []
@@ -128,6 +127,6 @@ class LiveTrial:
             "states": states.round(4).tolist(),
             "controls": np.asarray(self.controls).reshape(-1, 2, 2).round(5).tolist(),
             "metrics": record,
-            "points": round(record["human_return"] * self.sc.dt, 1),
+            "points": points(record, self.sc.dt),
             "memory_after": memory,
         }

@@ -55,6 +55,17 @@ class Outcome:
         ]
 
 
+def points(record: dict[str, Any], dt: float) -> float:
+    """A participant's points for one interaction: the human's own reward (eq. U2) summed
+    in reward-seconds (progress earns; leaving the road and contact cost), one decimal."""
+    return round(record["human_return"] * dt, 1)
+
+
+def choice_from_first(first: str) -> str:
+    """The yield / pass choice an interaction amounts to: "pass" when the human went first."""
+    return "pass" if first == "human" else "yield"
+
+
 def measure(scenario: Scenario, states: np.ndarray) -> Outcome:
     """Measure trajectories ``(B, T + 1, 2, 4)`` (index 0 of axis 1 the start)."""
     states = np.asarray(states, dtype=float)

@@ -17,6 +17,7 @@ from sqlalchemy import or_, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.sim import scenarios
+from server.sim.outcome import choice_from_first
 from server.store.db import clock_of, transaction
 from server.store.errors import Conflict
 from server.store.models import Event, Participant, Trajectory, Trial
@@ -145,7 +146,7 @@ def record_drive(
             memory_after=result["memory_after"],
             clip_hash=clip_hash,
             outcome_hash=outcome_hash,
-            choice="pass" if result["metrics"]["first"] == "human" else "yield",
+            choice=choice_from_first(result["metrics"]["first"]),
             reaction_ms=0.0,
             outcome=outcome,
             points=points,

@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 from sqlalchemy.orm import Session
 
-from server.sim import scenarios
+from server.sim import outcome, scenarios
 from server.sim.records import Interaction
 from server.store.models import Event, Participant, Study, Trajectory, Trial
 from server.store.studies import create_study
@@ -79,7 +79,7 @@ def store_run(
         session.flush()
         score = 0.0
         for k, x in enumerate(own):
-            points = round(x.metrics["human_return"] * sc.dt, 1)
+            points = outcome.points(x.metrics, sc.dt)
             score = round(score + points, 1)
             clip_hash, outcome_hash = trial_hashes(sc, frames(sc, np.asarray(x.states)))
             trial = Trial(
@@ -94,7 +94,7 @@ def store_run(
                 memory_after={"robot": x.robot_memory, "human": x.human_memory},
                 clip_hash=clip_hash,
                 outcome_hash=outcome_hash,
-                choice="pass" if x.metrics["first"] == "human" else "yield",
+                choice=outcome.choice_from_first(x.metrics["first"]),
                 reaction_ms=0.0,
                 outcome=x.metrics,
                 points=points,

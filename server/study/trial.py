@@ -19,7 +19,7 @@ from server.humans.scripted import ScriptedHuman
 from server.planners.config import PlannerConfig
 from server.sim import controllers, dynamics, scenarios, world
 from server.sim.agents import HUMAN, ROBOT
-from server.sim.outcome import measure
+from server.sim.outcome import measure, points
 from server.sim.scenarios.base import Scenario
 
 CHOICES = ("yield", "pass")
@@ -95,8 +95,7 @@ def run_clip(spec: TrialSpec) -> Clip:
     sc = scenarios.get(spec.setting)
     start = sc.sample_initial(np.random.default_rng(spec.seed))
     planner = spec.planner_for(sc)
-    memory = dict(spec.memory) if spec.memory else planner.initial_memory()
-    memory.update(step=0, prev=None)
+    memory = planner.begin_interaction(spec.memory)
     rng = planners.restore_rng(memory, spec.seed)
     nominal = sc.nominal.get("human")
     route = sc.route("human", nominal.route if nominal else None)
@@ -136,7 +135,4 @@ def run_outcome(spec: TrialSpec, clip: Clip, choice: str) -> Outcome:
     traj = np.array(states)
     memory_after = planner.end_interaction(memory, traj)
     record = measure(sc, traj[None]).records()[0]
-    # The score is the human's own reward (eq. U2), in reward-seconds: progress
-    # earns, leaving the road and contact cost.
-    points = round(record["human_return"] * sc.dt, 1)
-    return Outcome(choice, traj, memory_after, record, points)
+    return Outcome(choice, traj, memory_after, record, points(record, sc.dt))
