@@ -14,9 +14,9 @@ from typing import Any
 import numpy as np
 
 from server.humans.base import SimulatedHuman
-from server.planners.stackelberg import StackelbergPlanner
-from server.sim import world
-from server.sim.agents import HUMAN, ROBOT
+from server.planners.policy import Replanning
+from server.planners.stackelberg import Plan, StackelbergPlanner
+from server.sim.episode import closed_loop
 from server.sim.scenarios.base import Scenario
 
 
@@ -47,6 +47,30 @@ def run(
     )[0]  # fmt: skip
 
 
+class People:
+    """Simulated humans, one per world, each with its own memory and generator, as one
+    human policy of the closed loop: each sees the plan the robot made at that step,
+    with its own manoeuvres from the state tracked in the planner's call."""
+
+    def __init__(
+        self,
+        people: list[SimulatedHuman],
+        memories: list[dict[str, Any]],
+        rngs: list[np.random.Generator],
+    ) -> None:
+        self.people, self.memories, self.rngs = people, list(memories), rngs
+
+    def act(self, states: np.ndarray, t: int, plans: list[Plan] | None) -> np.ndarray:
+        u = np.empty((len(states), 2))
+        for w, person in enumerate(self.people):
+            plan = plans[w] if plans is not None else None
+            u[w], self.memories[w] = person.act(
+                states[w], self.memories[w], plan and plan.prediction, self.rngs[w], t,
+                plan.options[0] if plan is not None else None,
+            )  # fmt: skip
+        return u
+
+
 def run_batch(
     sc: Scenario,
     starts: np.ndarray,
@@ -63,31 +87,15 @@ def run_batch(
     in between (as online trials do); each human sees the plan made at that
     step, with its own manoeuvres from the state tracked in the planner's call.
     """
-    b = len(starts)
-    states = np.empty((b, sc.steps + 1, 2, 4))
-    controls = np.empty((b, sc.steps, 2, 2))
-    states[:, 0] = starts
-    memories = [planner.begin_interaction(m) for m in robot_memories]
-    human_memories = list(human_memories)
-    held = np.zeros((b, 2))
-    for t in range(sc.steps):
-        s = states[:, t]
-        plans = None
-        if t % planner.stride == 0:
-            plans = planner.plan_batch(s, memories, robot_rngs, planner.stride, human_delays=(0,))
-            memories = [p.memory for p in plans]
-            held = np.stack([p.actions[0] for p in plans])
-        controls[:, t, ROBOT] = held
-        for w, person in enumerate(people):
-            plan = plans[w] if plans is not None else None
-            u, human_memories[w] = person.act(
-                s[w], human_memories[w], plan and plan.prediction, human_rngs[w], t,
-                plan.options[0] if plan is not None else None,
-            )  # fmt: skip
-            controls[:, t, HUMAN][w] = u
-        states[:, t + 1] = world.step_worlds(sc, s, controls[:, t])
+    robot = Replanning(
+        planner, [planner.begin_interaction(m) for m in robot_memories], robot_rngs,
+        human_delays=(0,),
+    )  # fmt: skip
+    human = People(people, human_memories, human_rngs)
+    states, controls = closed_loop(sc, starts, robot, human, 0, sc.steps)
+    memories, human_memories = robot.memories, human.memories
     episodes = []
-    for w in range(b):
+    for w in range(len(starts)):
         robot_after = planner.end_interaction(memories[w], states[w])
         human_after = people[w].end_interaction(human_memories[w], states[w])
         episodes.append(Episode(states[w], controls[w], robot_after, human_after))

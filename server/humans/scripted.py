@@ -62,11 +62,35 @@ def _distance_to(route: np.ndarray, point: np.ndarray) -> float:
     return float(norm2(a + t[:, None] * ab - point).min())
 
 
-class ScriptedHuman:
-    """The human car carrying out one choice from the moment it is made (joint state (2, 4))."""
+class Nominal:
+    """The human on its own, as the clip shows it: its nominal route at its cruise speed
+    (the scenario's nominal speed, else its speed at ``start`` ``(2, 4)``). A policy for
+    ``server.sim.episode``."""
 
-    def __init__(self, sc: Scenario, choice: str, state: np.ndarray) -> None:
+    def __init__(self, sc: Scenario, start: np.ndarray) -> None:
+        nominal = sc.nominal.get("human")
+        self.sc = sc
+        self.route = sc.route("human", nominal.route if nominal else None)
+        if nominal is not None and nominal.speed is not None:
+            self.cruise = nominal.speed
+        elif sc.human.kind == "car":
+            self.cruise = float(start[HUMAN, 3])
+        else:
+            self.cruise = float(np.hypot(*start[HUMAN, 2:]))
+
+    def act(self, states: np.ndarray, t: int, plans: object) -> np.ndarray:
+        return controllers.follow_route(states[:, HUMAN], self.route, self.cruise, self.sc.human)
+
+
+class ScriptedHuman:
+    """The human car carrying out one choice from the moment it is made (joint state (2, 4)).
+
+    As a policy for ``server.sim.episode`` (one world), it acts from step ``chosen_at``.
+    """
+
+    def __init__(self, sc: Scenario, choice: str, state: np.ndarray, chosen_at: int = 0) -> None:
         self.sc, self.maneuver = sc, maneuver(sc, choice)
+        self.chosen_at = chosen_at
         self.route = human_route(sc, choice, state)
         self.robot_route = self.exit_s = None
         if sc.conflict is not None and sc.first_rule == "zone" and "robot" in sc.nominal:
@@ -80,6 +104,9 @@ class ScriptedHuman:
             return False
         along = float(controllers.project(robot[None, :2], self.robot_route)[0])
         return along > self.exit_s + self.sc.robot.length / 2
+
+    def act(self, states: np.ndarray, t: int, plans: object) -> np.ndarray:
+        return self.control(states[0], (t - self.chosen_at) * self.sc.dt)[None]
 
     def control(self, state: np.ndarray, waited_s: float) -> np.ndarray:
         """The control ``(2,)`` at joint state ``(2, 4)``, ``waited_s`` after choosing."""

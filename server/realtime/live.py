@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from server import planners
+from server.planners.policy import Replanning
 from server.sim import world
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.outcome import measure, points
@@ -44,8 +45,10 @@ class LiveTrial:
             self.planner = None
         else:
             self.planner = spec.planner_for(sc)
-            self.memory = self.planner.begin_interaction(spec.memory)
-            self.rng = planners.restore_rng(self.memory, seed)
+            memory = self.planner.begin_interaction(spec.memory)
+            # A fresh plan every control step: a person's input can change at any tick.
+            rng = planners.restore_rng(memory, seed)
+            self.robot = Replanning(self.planner, [memory], [rng], stride=1)
         self.states = [self.start]
         self.controls: list[np.ndarray] = []
         self.tick_ms: list[float] = []
@@ -87,9 +90,8 @@ class LiveTrial:
         """The robot's control now: a fresh plan every control step (none in practice)."""
         if self.planner is None:
             return np.zeros(2)
-        plan = self.planner.plan(self.states[-1], self.memory, self.rng, advance=1)
-        self.memory = plan.memory
-        return np.asarray(plan.actions[0], dtype=float)
+        u, _ = self.robot.act(np.asarray(self.states[-1])[None], self.step_index)
+        return u[0].copy()
 
     def human_control(self) -> np.ndarray:
         s = self.states[-1][HUMAN]
@@ -103,7 +105,7 @@ class LiveTrial:
         """Advance one control step; returns the new frame for the page."""
         s = self.states[-1]
         u = np.stack([u_robot, self.human_control()])
-        nxt = world.step_worlds(self.sc, s, u)
+        nxt = world.step_worlds(self.sc, s, u)  # the live loop's step: its robot acted already
         if self.tracked is not None:  # the tracker's position replaces the simulated one
             x, y = self.tracked
             v = (np.array([x, y]) - s[HUMAN, :2]) / self.sc.dt
@@ -122,7 +124,9 @@ class LiveTrial:
         """What a stored trial keeps: states, controls, metrics, points, robot memory after."""
         states = np.asarray(self.states)
         record = measure(self.sc, states[None]).records()[0]
-        memory = self.planner.end_interaction(self.memory, states) if self.planner else {}
+        memory = {}
+        if self.planner is not None:
+            memory = self.planner.end_interaction(self.robot.memories[0], states)
         return {
             "states": states.round(4).tolist(),
             "controls": np.asarray(self.controls).reshape(-1, 2, 2).round(5).tolist(),

@@ -15,10 +15,12 @@ from typing import Any
 import numpy as np
 
 from server import planners
-from server.humans.scripted import ScriptedHuman
+from server.humans.scripted import Nominal, ScriptedHuman
 from server.planners.config import PlannerConfig
-from server.sim import controllers, dynamics, scenarios, world
+from server.planners.policy import Replanning
+from server.sim import dynamics, scenarios
 from server.sim.agents import HUMAN, ROBOT
+from server.sim.episode import closed_loop
 from server.sim.outcome import measure, points
 from server.sim.scenarios.base import Scenario
 
@@ -80,15 +82,6 @@ def trial_hashes(sc: Scenario, shown: list[Any]) -> tuple[str, str]:
     return digest(shown[: sc.clip_steps + 1]), digest(shown)
 
 
-def _robot_step(planner, state, memory, rng, t: int, held: np.ndarray | None):  # type: ignore[no-untyped-def]
-    """The robot's control at step ``t``: it replans every planning step (every ``stride``
-    control steps) and holds the plan's first action in between, as its plan assumes."""
-    if t % planner.stride == 0 or held is None:
-        plan = planner.plan(state, memory, rng, advance=planner.stride)
-        return plan.actions[0], plan.memory
-    return held, memory
-
-
 def run_clip(spec: TrialSpec) -> Clip:
     """The start of the interaction: the robot plans, the human car keeps to its nominal
     route and speed (what it would do on its own)."""
@@ -96,23 +89,10 @@ def run_clip(spec: TrialSpec) -> Clip:
     start = sc.sample_initial(np.random.default_rng(spec.seed))
     planner = spec.planner_for(sc)
     memory = planner.begin_interaction(spec.memory)
-    rng = planners.restore_rng(memory, spec.seed)
-    nominal = sc.nominal.get("human")
-    route = sc.route("human", nominal.route if nominal else None)
-    cruise = (
-        float(start[HUMAN, 3]) if sc.human.kind == "car" else float(np.hypot(*start[HUMAN, 2:]))
-    )
-    if nominal is not None and nominal.speed is not None:
-        cruise = nominal.speed
-    states = [start]
-    s = start
-    u_r = None
-    for t in range(sc.clip_steps):
-        u_r, memory = _robot_step(planner, s, memory, rng, t, u_r)
-        u_h = controllers.follow_route(s[None, HUMAN], route, cruise, sc.human)[0]
-        s = world.step_worlds(sc, s, np.stack([u_r, u_h]))
-        states.append(s)
-    return Clip(start, np.array(states), memory, u_r)
+    robot = Replanning(planner, [memory], [planners.restore_rng(memory, spec.seed)])
+    states, _ = closed_loop(sc, start[None], robot, Nominal(sc, start), 0, sc.clip_steps)
+    assert robot.held is not None  # the clip is at least one step long
+    return Clip(start, states[0], robot.memories[0], robot.held[0])
 
 
 def run_outcome(spec: TrialSpec, clip: Clip, choice: str) -> Outcome:
@@ -123,16 +103,12 @@ def run_outcome(spec: TrialSpec, clip: Clip, choice: str) -> Outcome:
     planner = spec.planner_for(sc)
     memory = dict(clip.memory)
     rng = planners.restore_rng(memory, spec.seed)
-    s = clip.states[-1]
-    human = ScriptedHuman(sc, choice, s)
-    states = list(clip.states)
-    u_r = np.asarray(clip.robot_action)
-    for k in range(sc.steps - sc.clip_steps):
-        u_r, memory = _robot_step(planner, s, memory, rng, sc.clip_steps + k, u_r)
-        u_h = human.control(s, k * sc.dt)
-        s = world.step_worlds(sc, s, np.stack([u_r, u_h]))
-        states.append(s)
-    traj = np.array(states)
-    memory_after = planner.end_interaction(memory, traj)
+    robot = Replanning(planner, [memory], [rng], held=np.asarray(clip.robot_action)[None])
+    human = ScriptedHuman(sc, choice, clip.states[-1], chosen_at=sc.clip_steps)
+    rest, _ = closed_loop(
+        sc, clip.states[-1][None], robot, human, sc.clip_steps, sc.steps - sc.clip_steps
+    )
+    traj = np.concatenate([clip.states, rest[0, 1:]])
+    memory_after = planner.end_interaction(robot.memories[0], traj)
     record = measure(sc, traj[None]).records()[0]
     return Outcome(choice, traj, memory_after, record, points(record, sc.dt))
