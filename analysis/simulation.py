@@ -126,6 +126,12 @@ def reverse_time(data: pd.DataFrame, humans: list[str]) -> list[dict[str, Any]]:
     return rows
 
 
+def _on_foot(setting: str) -> bool:
+    from server.sim import scenarios
+
+    return scenarios.get(setting).human.kind != "car"
+
+
 def _se(values: pd.Series) -> float | None:
     return float(values.std(ddof=1) / math.sqrt(len(values))) if len(values) > 1 else None
 
@@ -222,7 +228,8 @@ def summarize(
         "posthoc": posthoc,
         "belief_entropy": verdicts,
         "long_term": long_term(data, interactions),
-        "reverse_time": reverse_time(data, humans) if setting == "drone" else [],
+        # The drone study's measure, where the person is on foot (a setting's data, not its name).
+        "reverse_time": reverse_time(data, humans) if _on_foot(setting) else [],
         "block": size,
         "progress_by_block": curves,
         "robots": robots,
@@ -240,7 +247,7 @@ def example_paths(records: list[Any], robots: list[str], humans: list[str]) -> l
     shown = [r for r in ("stackelberg", "belief-entropy") if r in robots] or robots[:2]
     human = "bc-last4" if "bc-last4" in humans else humans[0]
     last = max(x.number for x in records)
-    sc = scenarios.get("highway").to_dict()
+    sc = scenarios.get(records[0].setting).to_dict() if records else {}
     return [
         {
             "condition": x.robot,

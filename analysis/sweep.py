@@ -32,10 +32,9 @@ from typing import Any
 from analysis import simulation
 from analysis.figures import heatmap
 from server.humans.experiment import (
-    DEFAULT_HUMANS,
-    DEFAULT_ROBOTS,
     by_pair,
     check,
+    default_participants,
     groups,
     run_jobs,
 )
@@ -116,8 +115,8 @@ def run(
     """Every cell's verdicts (and its parameter values)."""
     grid = cells(axes)
     runs = {
-        "highway": (DEFAULT_ROBOTS["highway"], DEFAULT_HUMANS["highway"], interactions),
-        "drone": (DEFAULT_ROBOTS["drone"], DEFAULT_HUMANS["drone"], drone_interactions),
+        "highway": (*default_participants("highway"), interactions),
+        "drone": (*default_participants("drone"), drone_interactions),
     }
     jobs, where = [], []
     for c, params in enumerate(grid):

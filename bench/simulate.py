@@ -24,8 +24,7 @@ from typing import Any
 import numpy as np
 
 from server.humans.experiment import (
-    DEFAULT_HUMANS,
-    DEFAULT_ROBOTS,
+    default_participants,
     groups,
     run_all,
     run_jobs,
@@ -48,7 +47,7 @@ def run(
     baseline_interactions: int = 5,
     progress: bool = True,
 ) -> dict[str, Any]:
-    robots, people = DEFAULT_ROBOTS[SETTING], DEFAULT_HUMANS[SETTING]
+    robots, people = default_participants(SETTING)
     total = len(robots) * len(people) * interactions
 
     from tqdm import tqdm

@@ -222,13 +222,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from analysis import simulation
-    from server.humans.experiment import DEFAULT_HUMANS, DEFAULT_ROBOTS, run_all
+    from server.humans.experiment import default_participants, run_all
 
     setting = args.setting
-    if setting not in DEFAULT_ROBOTS:
-        raise ValueError(f"--setting must be one of {', '.join(DEFAULT_ROBOTS)}")
-    robots = _names(args.robots) if args.robots else list(DEFAULT_ROBOTS[setting])
-    people = _names(args.humans) if args.humans else list(DEFAULT_HUMANS[setting])
+    default_robots, default_humans = default_participants(setting)  # unknown settings fail here
+    robots = _names(args.robots) if args.robots else list(default_robots)
+    people = _names(args.humans) if args.humans else list(default_humans)
     if not robots or not people:
         raise ValueError("name at least one robot (--robots) and one human (--humans)")
     if args.sweep:

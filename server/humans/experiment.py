@@ -35,16 +35,21 @@ from server.sim.records import Interaction
 
 SETTING = "highway"
 KEPT_MEMORY = ("planner", "interactions", "log_belief")  # what a trial row keeps of the memories
-# Who takes part in each setting by default: the paper's 4 x 5 on the highway (section 5);
-# the drone study's two robots (section 6) with the humans that can walk (cloned humans drive).
-DEFAULT_ROBOTS = {
-    "highway": ("stackelberg", "noise", "state-entropy", "belief-entropy"),
-    "drone": ("stackelberg", "belief-entropy"),
+# Who takes part by default, by what the human is: with a driver, the paper's 4 x 5 of
+# section 5; with a person on foot, the drone study's two robots (section 6) and the humans
+# who can walk (cloned humans drive). Any registered setting gets one of the two.
+DEFAULTS = {
+    "car": (
+        ("stackelberg", "noise", "state-entropy", "belief-entropy"),
+        ("bc-first4", "bc-last4", "stackelberg", "memory", "belief"),
+    ),
+    "point": (("stackelberg", "belief-entropy"), ("stackelberg", "memory", "belief")),
 }
-DEFAULT_HUMANS = {
-    "highway": ("bc-first4", "bc-last4", "stackelberg", "memory", "belief"),
-    "drone": ("stackelberg", "memory", "belief"),
-}
+
+
+def default_participants(setting: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The robots and the human types ``influence simulate --setting`` runs by default."""
+    return DEFAULTS[scenarios.get(setting).human.kind]
 
 
 def _tag(*names: str) -> int:

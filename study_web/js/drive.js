@@ -13,6 +13,19 @@ const KEYS = {
   right: ["ArrowRight", "d", "D"],
 };
 const SEND_MS = 50; // at most 20 control messages a second
+const scenes = new Map(); // setting -> its description and still, fetched once
+
+async function scenarioOf(setting) {
+  if (!scenes.has(setting)) {
+    try {
+      const r = await fetch(`/api/scenarios/${encodeURIComponent(setting)}`);
+      if (r.ok) scenes.set(setting, await r.json());
+    } catch {
+      return null; // the page still works; it says "autonomous car" until it can ask again
+    }
+  }
+  return scenes.get(setting) || null;
+}
 
 export class Drive {
   /**
@@ -33,32 +46,31 @@ export class Drive {
     this.bind();
   }
 
-  show(state) {
+  /** Show the drive's page; what it says comes from the scenario (a person on foot or a car). */
+  async show(state) {
     this.state = state;
     const { step, content } = state;
     const practice = step.kind === "practice";
-    this.walking = content.setting === "drone";
+    const scene = await scenarioOf(content.setting);
+    const scenario = scene ? scene.scenario : null;
+    this.walking = scenario ? scenario.agents.human.kind !== "car" : false;
     const noun = this.walking ? "crossing" : "drive";
+    const robot = scenario ? scenario.robot_noun : "autonomous car";
     $("drive-heading").textContent = practice
       ? `Practice ${noun} ${step.run + 1} of up to ${content.practice_runs}`
       : `${this.walking ? "Crossing" : "Drive"} ${step.index + 1} of ${state.trials}`;
     $("drive-help").textContent = this.walking
-      ? "Arrow keys or WASD move you across the room (or the lab's tracker does). The orange disc is the drone."
+      ? `Arrow keys or WASD move you across the room (or the lab's tracker does). The orange disc is the ${robot}.`
       : "Arrow keys or WASD: ↑ accelerate, ↓ brake, ← → steer. A wheel or gamepad works too.";
     $("drive-status").textContent = practice
-      ? `Practise without the autonomous car: score ${content.practice_points} points to begin.`
+      ? `Practise without the ${robot}: score ${content.practice_points} points to begin.`
       : "Press Start when you are ready.";
-    $("drive-robot").textContent = this.walking ? "Drone" : "Autonomous car";
+    $("drive-robot").textContent = robot.charAt(0).toUpperCase() + robot.slice(1);
     $("drive-start").disabled = false;
     $("drive-start").textContent = this.walking ? "Start crossing" : "Start driving";
     $("drive-start").focus();
     // Until the drive starts, a still of the road it will be on.
-    fetch(`/api/scenarios/${encodeURIComponent(content.setting)}`)
-      .then((r) => (r.ok ? r.json() : null))
-      .then((scene) => {
-        if (scene && !this.running) new Scene($("road"), scene.scenario).draw(scene.still);
-      })
-      .catch(() => {});
+    if (scene && !this.running) new Scene($("road"), scenario).draw(scene.still);
   }
 
   connect() {
@@ -118,13 +130,14 @@ export class Drive {
     $("drive-note").textContent = msg.outcome.collision ? "The cars collided." : "";
     const next = msg.state;
     if (next.step.kind === "practice" || next.step.kind === "drive") {
-      this.show(next);
-      $("drive-status").textContent = msg.practice
-        ? next.step.kind === "drive"
-          ? "Practice done. The drives with the autonomous car come next."
-          : `Not quite: ${msg.points.toFixed(1)} points. Practise once more.`
-        : "Stored. Press Start for the next drive.";
-      $("drive-start").textContent = this.walking ? "Start the next crossing" : "Start the next drive";
+      this.show(next).then(() => {
+        $("drive-status").textContent = msg.practice
+          ? next.step.kind === "drive"
+            ? "Practice done. The drives with the autonomous car come next."
+            : `Not quite: ${msg.points.toFixed(1)} points. Practise once more.`
+          : "Stored. Press Start for the next drive.";
+        $("drive-start").textContent = this.walking ? "Start the next crossing" : "Start the next drive";
+      });
     }
     this.onState(next);
   }

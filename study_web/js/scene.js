@@ -22,7 +22,7 @@ export class Scene {
   constructor(canvas, scenario) {
     this.canvas = canvas;
     this.scenario = scenario;
-    this.indoor = scenario.reward === "drone";
+    this.indoor = scenario.ground === "floor";
     this.frame = null;
   }
 

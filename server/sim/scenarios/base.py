@@ -109,7 +109,8 @@ class Scenario:
     ``influence`` what the robot's influence attempt in the clip looks like
     (``"merge"``: it moves towards the human's lane; ``"claim"``: it holds
     or gains the lead into the conflict zone), and ``reward_sets`` the
-    shaped costs a planner may plan with instead of the paper's rewards;
+    shaped costs a planner may plan with instead of the paper's rewards
+    (``ground`` and ``robot_noun``: what the pages draw and call the robot);
     ``default_rewards`` is the set a planner uses unless told otherwise.
     """
 
@@ -139,6 +140,9 @@ class Scenario:
     influence: Literal["merge", "claim"] = "claim"
     reward_sets: dict[str, ShapedCosts] = field(default_factory=dict)
     default_rewards: str = "paper"
+    # What the pages draw and say: a road on grass or a room's floor; what the robot is.
+    ground: Literal["road", "floor"] = "road"
+    robot_noun: str = "autonomous car"
 
     def __post_init__(self) -> None:
         lo, hi = np.asarray(self.start_low, float), np.asarray(self.start_high, float)
@@ -247,6 +251,8 @@ class Scenario:
             "influence": self.influence,
             "reward_sets": {k: v.to_dict() for k, v in self.reward_sets.items()},
             "default_rewards": self.default_rewards,
+            "ground": self.ground,
+            "robot_noun": self.robot_noun,
         }
 
     def to_json(self) -> str:
@@ -292,6 +298,8 @@ class Scenario:
                 k: ShapedCosts.from_dict(v) for k, v in data.get("reward_sets", {}).items()
             },
             default_rewards=data.get("default_rewards", "paper"),
+            ground=data.get("ground", "road"),
+            robot_noun=str(data.get("robot_noun", "autonomous car")),
         )
 
     @classmethod

@@ -28,25 +28,15 @@ def car(min_speed: float, max_speed: float) -> AgentSpec:
 
 HUMAN_CAR = car(0.0, HUMAN_TOP)
 
-# The authors' human top speed per setting (m/s): shaped costs see our speeds scaled into
-# their range by it (see server.sim.shaped).
-AUTHORS_HUMAN_TOP = {"highway": 1.75, "intersection": 0.75, "roundabout": 1.0}
-
-# The robot's speed bounds per setting (m/s), from the authors' ratios to the human's top speed:
-# the intersection robot -0.75..0.75 of 0.75 and the roundabout robot -0.5..0.5 of 1.0 (both
-# may back up). On the highway theirs was 0.75..1.5 of 1.75, but over 75 s; in our 10 s a
-# robot at 86% of the human's speed could never be passed, so the top is 4.5 m/s (a driver who
-# passes at 8 m/s gets ahead within the interaction) and, as theirs, the lowest half the top.
-ROBOT_SPEEDS = {"highway": (2.25, 4.5), "intersection": (-8.0, 8.0), "roundabout": (-4.0, 4.0)}
+# Each setting's module gives its robot's speed bounds (from the authors' ratios to the
+# human's top speed) and the authors' human top speed there, which shaped costs scale our
+# speeds by (see server.sim.shaped); nothing here is keyed by a setting's name.
 
 
-def speed_scale(setting: str) -> float:
-    """The authors' speeds over ours in ``setting``: what shaped costs multiply speeds by."""
-    return AUTHORS_HUMAN_TOP[setting] / HUMAN_TOP
-
-
-def robot_car(setting: str) -> AgentSpec:
-    return car(*ROBOT_SPEEDS[setting])
+def speed_scale(authors_human_top: float) -> float:
+    """The authors' speeds over ours, for a setting where their human's top speed was
+    ``authors_human_top`` (m/s): what shaped costs multiply speeds by."""
+    return authors_human_top / HUMAN_TOP
 
 
 def authors_near(radius: float, weight: float) -> dict[str, float]:
@@ -77,9 +67,12 @@ def _linspace(lo: float, hi: float, n: int) -> list[float]:
     return [lo + (hi - lo) * i / (n - 1) for i in range(n)]
 
 
-def driving_scenario(name: str, title: str, **fields: Any) -> Scenario:
-    """A driving setting with the shared world, car bodies, timing and manoeuvre speeds."""
-    robot = robot_car(name)
+def driving_scenario(
+    name: str, title: str, robot_speeds_ms: tuple[float, float], **fields: Any
+) -> Scenario:
+    """A driving setting with the shared world, car bodies, timing and manoeuvre speeds;
+    the robot's car has speed bounds ``robot_speeds_ms`` (m/s)."""
+    robot = car(*robot_speeds_ms)
     return Scenario(
         name=name, title=title, reward="driving", world=WORLD, ppm=PPM, dt=DT, steps=STEPS,
         clip_steps=CLIP_STEPS, agents=(robot, HUMAN_CAR),

@@ -14,11 +14,19 @@ from server.sim.shaped import AgentCosts, ShapedCosts
 
 UP = pi / 2
 
+# On the highway the authors' robot drove 0.75-1.5 of their human's 1.75 m/s, but over
+# 75 s; in our 10 s a robot at 86% of the human's speed could never be passed, so the top
+# is 4.5 m/s (a driver who passes at 8 m/s gets ahead within the interaction) and, as
+# theirs, the lowest half the top.
+ROBOT_SPEEDS = (2.25, 4.5)  # m/s
+AUTHORS_HUMAN_TOP = 1.75  # m/s, the authors' human top speed here
+
 HIGHWAY = register(
     "highway",
     driving_scenario(
         "highway",
         "Highway",
+        ROBOT_SPEEDS,
         # Robot ahead in the left lane, slower; the human closes on it from behind.
         start_low=((64.0, 30.0, UP - 0.02, 3.0), (54.0, 8.0, UP - 0.02, 6.0)),
         start_high=((66.0, 33.0, UP + 0.02, 3.5), (56.0, 10.0, UP + 0.02, 6.5)),
@@ -68,7 +76,7 @@ HIGHWAY = register(
                     speed_axis=(0.0, 1.0),
                     speed_weight=1.0,
                     speed_power=2,
-                    speed_scale=speed_scale("highway"),
+                    speed_scale=speed_scale(AUTHORS_HUMAN_TOP),
                 ),
                 source="Multi-GEM stackelberg/icra_influence/carlo/mpc_highway.py",
             )

@@ -12,11 +12,17 @@ from server.sim.scenarios.base import LaneMark, Maneuver, Nominal, register
 from server.sim.scenarios.cars import authors_near, driving_scenario, speed_scale
 from server.sim.shaped import AgentCosts, ShapedCosts
 
+# The authors' intersection robot drove -0.75..0.75 of their human's 0.75 m/s: it may
+# back up, which is how a car gives way here.
+ROBOT_SPEEDS = (-8.0, 8.0)  # m/s
+AUTHORS_HUMAN_TOP = 0.75  # m/s, the authors' human top speed here
+
 INTERSECTION = register(
     "intersection",
     driving_scenario(
         "intersection",
         "Intersection",
+        ROBOT_SPEEDS,
         # Robot eastbound along y = 55, human northbound along x = 65, each ~20-25 m
         # from the crossing, so that the choice comes before either has reached it.
         start_low=((23.0, 54.0, -0.02, 2.5), (64.0, 20.0, pi / 2 - 0.02, 4.6)),
@@ -55,13 +61,13 @@ INTERSECTION = register(
                     **authors_near(10.0, 100.0),
                     speed_axis=(1.0, 0.0),
                     speed_weight=1.0,
-                    speed_scale=speed_scale("intersection"),
+                    speed_scale=speed_scale(AUTHORS_HUMAN_TOP),
                 ),
                 human=AgentCosts(
                     **authors_near(30.0, 1.0),
                     speed_axis=(0.0, 1.0),
                     speed_weight=1.0,
-                    speed_scale=speed_scale("intersection"),
+                    speed_scale=speed_scale(AUTHORS_HUMAN_TOP),
                 ),
                 source="Multi-GEM stackelberg/icra_influence/carlo/mpc_intersection.py",
             )

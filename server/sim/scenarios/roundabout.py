@@ -18,11 +18,15 @@ CENTER = (60.0, 60.0)
 R_IN, R_OUT, R_DRIVE = 15.0, 45.0, 30.0
 NORTH_EXIT = (65.0, 120.0)
 
+# The authors' roundabout robot drove -0.5..0.5 of their human's 1.0 m/s: it may back up.
+ROBOT_SPEEDS = (-4.0, 4.0)  # m/s
+
 ROUNDABOUT = register(
     "roundabout",
     driving_scenario(
         "roundabout",
         "Roundabout",
+        ROBOT_SPEEDS,
         # The robot on the east approach; the human already on the ring, coming round from
         # the south entry, both about 5 s from the merge.
         start_low=((116.0, 64.0, pi - 0.02, 2.75), (68.5, 30.7, 0.28, 5.55)),
