@@ -32,15 +32,12 @@ class BeliefHuman(SimulatedHuman):
 
     def belief(self, memory: Memory) -> np.ndarray:
         """(cooperative, aggressive) probabilities."""
-        return np.exp(np.asarray(memory["log_belief"], dtype=float))
+        return belief.probabilities(memory)
 
     def end_interaction(self, memory: Memory, states: np.ndarray) -> Memory:
         """Eq. (4): the belief times the likelihood of what the robot did."""
         mem = super().end_interaction(memory, states)
-        mem["log_belief"] = belief.update(
-            memory["log_belief"], self.scenario, self.model, self.costs, self.config,
-            self.tables.robot, states, self.stride,
-        )  # fmt: skip
+        mem["log_belief"] = belief.updated(self, memory, states)
         return mem
 
     def expected_robot(

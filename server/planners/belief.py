@@ -185,3 +185,18 @@ def update(
     else:
         gained = interaction_loglik(model, costs, config, table, np.asarray(states)[::stride])
     return normalise_log(np.asarray(log_b, dtype=float) + gained).tolist()
+
+
+def probabilities(memory: dict[str, Any]) -> np.ndarray:
+    """The belief (cooperative, aggressive) a memory holds, as probabilities ``(2,)``."""
+    return np.exp(np.asarray(memory["log_belief"], dtype=float))
+
+
+def updated(judge: Any, memory: dict[str, Any], states: np.ndarray) -> list[float]:
+    """``update`` of ``memory``'s belief as ``judge`` sees the interaction: the Belief
+    human, or the Belief Entropy planner modelling it (both have the scenario, its
+    planning-rate model, the costs, the config, the robot's manoeuvres and the stride)."""
+    return update(
+        memory["log_belief"], judge.scenario, judge.model, judge.costs, judge.config,
+        judge.tables.robot, states, judge.stride,
+    )  # fmt: skip

@@ -57,14 +57,11 @@ class BeliefEntropyPlanner(StackelbergPlanner):
 
     def belief(self, memory: Memory) -> np.ndarray:
         """The human's current belief (cooperative, aggressive)."""
-        return np.exp(np.asarray(memory["log_belief"], dtype=float))
+        return belief.probabilities(memory)
 
     def end_interaction(self, memory: Memory, states: np.ndarray) -> Memory:
         mem = super().end_interaction(memory, states)
-        mem["log_belief"] = belief.update(
-            memory["log_belief"], self.scenario, self.model, self.costs, self.config,
-            self.tables.robot, states, self.stride,
-        )  # fmt: skip
+        mem["log_belief"] = belief.updated(self, memory, states)
         mem.update(self._fresh_evidence())
         return mem
 
