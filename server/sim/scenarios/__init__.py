@@ -1,10 +1,16 @@
-"""Registered scenarios. Importing this package registers the built-in four.
+"""Registered scenarios: every module of this package that calls ``register``.
 
-A new setting is one module that builds a :class:`Scenario` and calls
-``register(name, scenario)``; import it here.
+A new setting is one module here that builds a :class:`Scenario` (data only)
+and calls ``register(name, scenario)``; it is found and imported on start,
+in the order of the modules' names.
 """
 
-from server.sim.scenarios import drone, highway, intersection, roundabout  # noqa: F401
+import importlib
+import pkgutil
+
 from server.sim.scenarios.base import LaneMark, Scenario, get, names, register
+
+for _module in sorted(m.name for m in pkgutil.iter_modules(__path__)):
+    importlib.import_module(f"{__name__}.{_module}")
 
 __all__ = ["LaneMark", "Scenario", "get", "names", "register"]
