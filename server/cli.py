@@ -40,38 +40,59 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     import os
 
     import uvicorn
+    from pydantic import ValidationError
 
     from server.api.app import create_app, prepare
     from server.api.limits import UVICORN
+    from server.settings import from_arguments
 
-    if args.workers > 1 and args.db.startswith("sqlite"):
+    try:
+        settings = from_arguments(args)
+    except ValidationError as exc:
+        for e in exc.errors():
+            field = ".".join(str(p) for p in e["loc"])
+            print(f"error: {field}: {e['msg']}", file=sys.stderr)
+        return 2
+    if settings.workers > 1 and settings.db.startswith("sqlite"):
         print(
             "error: --workers > 1 needs PostgreSQL (--db postgresql+psycopg://...): SQLite "
             "allows one writer at a time and its file cannot be shared safely by many servers",
             file=sys.stderr,
         )
         return 2
-    base = f"http://{args.host}:{args.port}"
-    print(f"influence-study {__version__} serving {args.db} with {args.workers} worker(s)")
+    base = f"http://{settings.host}:{settings.port}"
+    print(
+        f"influence-study {__version__} serving {_without_password(settings.db)} with "
+        f"{settings.workers} worker(s)"
+    )
     print(f"demo study participant link: {base}/s/demo")
     prolific = "PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}"
     print(f"  Prolific: {base}/s/demo?{prolific}")
     print(f"in-person demos: {base}/s/demo-driving (drive live), {base}/s/demo-drone (a drone)")
     print(f"experimenter pages: {base}/admin (accounts: influence admin create)")
     sys.stdout.flush()
-    if args.max_live_drives is not None:
-        os.environ["INFLUENCE_MAX_LIVE_DRIVES"] = str(args.max_live_drives)  # for every worker
-    if args.workers == 1:
-        app = create_app(args.db, trial_processes=True)
-        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, **UVICORN)
+    server = {
+        "host": settings.host, "port": settings.port, "log_level": settings.log_level,
+        "forwarded_allow_ips": settings.forwarded_allow_ips, **UVICORN,
+    }  # fmt: skip
+    if settings.workers == 1:
+        app = create_app(settings.db, settings=settings, trial_processes=True)
+        uvicorn.run(app, **server)
         return 0
-    prepare(args.db)  # once, before the workers start
-    os.environ["INFLUENCE_DB"] = args.db
-    uvicorn.run(
-        "server.api.app:app_from_env", factory=True, host=args.host, port=args.port,
-        workers=args.workers, log_level=args.log_level, **UVICORN,
-    )  # fmt: skip
+    prepare(settings.db)  # once, before the workers start
+    os.environ.update(settings.environment())  # each worker reads the same settings
+    uvicorn.run("server.api.app:app_from_env", factory=True, workers=settings.workers, **server)
     return 0
+
+
+def _without_password(url: str) -> str:
+    """The database URL as it may be printed (a log must not carry the password)."""
+    from sqlalchemy.engine import make_url
+
+    try:
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # an unparsable URL fails loudly at connect time instead
+        return "(database URL)"
 
 
 def _sessions(url: str):  # type: ignore[no-untyped-def]
@@ -442,22 +463,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"influence-study {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    serve = sub.add_parser("serve", help="migrate the database and serve the studies over HTTP")
-    serve.add_argument("--db", default=DEFAULT_URL, help=f"database URL (default {DEFAULT_URL})")
-    serve.add_argument(
-        "--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)"
+    serve = sub.add_parser(
+        "serve",
+        help="migrate the database and serve the studies over HTTP",
+        description="Migrate the database and serve the studies over HTTP. Every setting "
+        "can also come from the environment (INFLUENCE_<NAME>) or an env file; an option "
+        "given here wins.",
     )
-    serve.add_argument("--port", type=int, default=8000, help="port (default 8000)")
-    serve.add_argument(
-        "--workers", type=int, default=1, help="worker processes (PostgreSQL for > 1)"
-    )
-    serve.add_argument("--log-level", default="info", help="uvicorn log level (default info)")
-    serve.add_argument(
-        "--max-live-drives",
-        type=int,
-        help="live (in-person) drives each worker runs at once "
-        "(default $INFLUENCE_MAX_LIVE_DRIVES, else 10)",
-    )
+    from server.settings import add_arguments
+
+    add_arguments(serve)
     serve.set_defaults(func=_cmd_serve)
 
     admin = sub.add_parser("admin", help="experimenter accounts")

@@ -9,6 +9,7 @@ from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
+from fastapi.middleware.cors import CORSMiddleware
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
@@ -16,7 +17,8 @@ from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime
 from server.api.limits import BodyLimit
 from server.clock import SYSTEM, Clock
-from server.realtime.drives import Drives, limit_from_env
+from server.realtime.drives import Drives
+from server.settings import Settings
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.errors import StoreError
@@ -45,8 +47,9 @@ def app_from_env() -> FastAPI:
 
     The parent process has migrated the database and created the demo study.
     """
+    settings = Settings()  # the parent put its settings in the environment
     return create_app(
-        os.environ["INFLUENCE_DB"], run_migrations=False, demo=False, trial_processes=True
+        settings.db, settings=settings, run_migrations=False, demo=False, trial_processes=True
     )
 
 
@@ -68,16 +71,18 @@ def create_app(
     run_migrations: bool = True,
     demo: bool = True,
     trial_processes: bool = False,
+    settings: Settings | None = None,
     clock: Clock = SYSTEM,
     max_live_drives: int | None = None,
     trials: TrialCache | None = None,
 ) -> FastAPI:
     """One app per database: migrates it, makes sure the demo study exists, serves.
 
-    ``clock`` is where time comes from: stored times, time-outs, the live drives' ticks.
-    ``max_live_drives``: live drives this process runs at once (default
-    ``$INFLUENCE_MAX_LIVE_DRIVES``, else 10). ``trials``: the simulation cache
-    (default: one of its own, in worker processes if ``trial_processes``).
+    ``settings``: token lifetime, sign-in limit, allowed origins (default: the
+    environment's). ``clock`` is where time comes from: stored times, time-outs,
+    the live drives' ticks. ``max_live_drives``: live drives this process runs at
+    once (default: the settings'). ``trials``: the simulation cache (default: one
+    of its own, in worker processes if ``trial_processes``).
     """
 
     @asynccontextmanager
@@ -100,12 +105,14 @@ def create_app(
         docs_url=None,
         redoc_url=None,
     )
+    settings = settings or Settings(db=db_url)
+    app.state.settings = settings
     app.state.engine = make_engine(db_url)
     app.state.clock = clock
     app.state.sessions = session_factory(app.state.engine, clock)
     app.state.readers = reader_factory(app.state.engine)
     app.state.trials = trials or TrialCache(processes=trial_processes)
-    app.state.drives = Drives(max_live_drives or limit_from_env())
+    app.state.drives = Drives(max_live_drives or settings.max_live_drives)
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
     app.state.scenes = {
         name: {"scenario": app.state.geometry[name], "still": still(scenarios.get(name))}
@@ -113,6 +120,15 @@ def create_app(
     }
 
     app.add_middleware(BodyLimit)
+    if settings.allowed_origins:
+        # Pages of these origins may call the API with a bearer token (never cookies).
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.allowed_origins,
+            allow_methods=["GET", "POST", "PUT", "DELETE"],
+            allow_headers=["authorization", "content-type"],
+            expose_headers=["retry-after", "content-disposition"],
+        )
 
     @app.exception_handler(StoreError)
     async def _store_error(_: Request, exc: StoreError) -> JSONResponse:

@@ -13,7 +13,6 @@ enough to feed positions into anyone's drive.
 from __future__ import annotations
 
 import hmac
-import os
 import secrets
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,10 +24,6 @@ DEFAULT_LIMIT = 10  # what two cores keep on time (see `influence bench realtime
 ALREADY_DRIVING = (
     "a drive is already running for this participant on another page or device; it goes on there"
 )
-
-
-def limit_from_env() -> int:
-    return int(os.environ.get("INFLUENCE_MAX_LIVE_DRIVES", DEFAULT_LIMIT))
 
 
 class Busy(StoreError):
