@@ -104,28 +104,36 @@ def _sessions(url: str):  # type: ignore[no-untyped-def]
 
 def _cmd_admin(args: argparse.Namespace) -> int:
     import getpass
+    from datetime import UTC, datetime
 
-    from server.store.auth import create_experimenter
+    from server.store.auth import create_experimenter, revoke_all
     from server.store.db import transaction
 
+    if args.admin_action == "revoke":
+        with transaction(_sessions(args.db)) as session:
+            n = revoke_all(session, args.username, datetime.now(UTC))
+        print(f"revoked {n} token(s) of {args.username!r}")
+        return 0
     if args.password_stdin:
         password = sys.stdin.readline().rstrip("\n")
     else:
         password = getpass.getpass(f"password for {args.username}: ")
     with transaction(_sessions(args.db)) as session:
-        create_experimenter(session, args.username, password)
-    print(f"experimenter {args.username!r} created")
+        create_experimenter(session, args.username, password, admin=args.admin)
+    kind = "admin" if args.admin else "experimenter"
+    print(f"{kind} {args.username!r} created")
     return 0
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from server.store import studies
+    from server.store import audit, deletion, roles, studies
     from server.store.db import transaction
     from server.study.config import StudyConfig, validation_errors
 
     factory = _sessions(args.db)
+    actor = audit.command_line()
     with transaction(factory) as session:
         if args.action == "list":
             for s in studies.list_studies(session):
@@ -139,12 +147,39 @@ def _cmd_study(args: argparse.Namespace) -> int:
                     print(f"error: {e['field'] or 'config'}: {e['message']}", file=sys.stderr)
                 return 2
             if args.action == "create":
-                study = studies.create_study(session, config)
+                study = studies.create_study(session, config, actor)
+                if args.owner:
+                    roles.set_role(session, study, args.owner, "owner", actor)
             else:
-                study = studies.update_study(session, args.name or config.name, config)
+                study = studies.update_study(session, args.name or config.name, config, actor)
         elif args.action in ("open", "pause", "close"):
             state = {"open": "open", "pause": "paused", "close": "closed"}[args.action]
-            study = studies.set_state(session, args.name, state)
+            study = studies.set_state(session, args.name, state, actor)
+        elif args.action == "collaborators":
+            study = studies.get_study(session, args.name)
+            if args.add:
+                username, _, role = args.add.partition("=")
+                roles.set_role(session, study, username, role or "viewer", actor)
+            if args.remove:
+                roles.remove(session, study, args.remove, actor)
+            print(json.dumps(roles.collaborators(session, study), indent=2))
+            return 0
+        elif args.action == "audit":
+            study = studies.get_study(session, args.name)
+            print(json.dumps(audit.entries(session, study.id), indent=2))
+            return 0
+        elif args.action == "delete-participant":
+            if not args.yes:
+                print(
+                    "error: deleting a participant's data cannot be undone; add --yes to confirm",
+                    file=sys.stderr,
+                )
+                return 2
+            removed = deletion.delete_participant(
+                session, args.name, external_id=args.external_id, token=args.token, actor=actor
+            )
+            print(json.dumps(removed))
+            return 0
         else:
             study = studies.get_study(session, args.name)
         print(json.dumps({"name": study.name, "version": study.version, "state": study.state,
@@ -155,17 +190,24 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _cmd_export(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from server.store import audit, studies
+    from server.store.db import transaction
     from server.store.exports import ROWS, stream
 
     factory = _sessions(args.db)
     tables = list(ROWS) if args.table == "all" else [args.table]
     out = Path(args.out)
+    if args.raw_ids:
+        with transaction(factory) as session:
+            study = studies.get_study(session, args.study)
+            audit.record(session, audit.command_line(), study.id, "raw-ids-exported",
+                         table=args.table)  # fmt: skip
     if len(tables) > 1:
         out.mkdir(parents=True, exist_ok=True)
     for table in tables:
         path = out / f"{args.study}-{table}.{args.format}" if len(tables) > 1 else out
         with factory() as session, open(path, "w", newline="") as f:
-            for chunk in stream(session, args.study, table, args.format):
+            for chunk in stream(session, args.study, table, args.format, raw_ids=args.raw_ids):
                 f.write(chunk)
         print(f"wrote {path}")
     return 0
@@ -483,15 +525,36 @@ def build_parser() -> argparse.ArgumentParser:
     create.add_argument(
         "--password-stdin", action="store_true", help="read the password from stdin"
     )
-    create.set_defaults(func=_cmd_admin)
-
-    study = sub.add_parser("study", help="create, update, list, show, open, pause or close studies")
-    study.add_argument(
-        "action", choices=["create", "update", "list", "show", "open", "pause", "close"]
+    create.add_argument(
+        "--admin", action="store_true", help="an admin: creates accounts and studies, owns all"
     )
+    create.set_defaults(func=_cmd_admin)
+    revoke = admin_sub.add_parser("revoke", help="revoke every token of an account")
+    revoke.add_argument("--db", default=DEFAULT_URL, help="database URL")
+    revoke.add_argument("--username", required=True)
+    revoke.set_defaults(func=_cmd_admin)
+
+    study = sub.add_parser(
+        "study",
+        help="create, update, list, show, open, pause or close studies; collaborators, the "
+        "audit log, deleting a participant's data",
+    )
+    study.add_argument(
+        "action",
+        choices=["create", "update", "list", "show", "open", "pause", "close", "collaborators",
+                 "audit", "delete-participant"],
+    )  # fmt: skip
     study.add_argument("name", nargs="?", help="study name (all but create and list)")
     study.add_argument("--db", default=DEFAULT_URL, help="database URL")
     study.add_argument("--config", help="configuration document (JSON) for create and update")
+    study.add_argument("--owner", help="create: the account that owns the new study")
+    study.add_argument(
+        "--add", metavar="USER=ROLE", help="collaborators: give USER a role (owner, editor, viewer)"
+    )
+    study.add_argument("--remove", metavar="USER", help="collaborators: take USER's role away")
+    study.add_argument("--external-id", help="delete-participant: prolific:ID, mturk:ID or the ID")
+    study.add_argument("--token", help="delete-participant: the participant's token instead")
+    study.add_argument("--yes", action="store_true", help="delete-participant: confirm it")
     study.set_defaults(func=_cmd_study)
 
     export = sub.add_parser("export", help="write a study's data (streamed) as CSV or JSON")
@@ -505,6 +568,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="which table (default long: a row per trial); all writes every table into --out",
     )
     export.add_argument("--out", required=True, help="file (a directory with --table all)")
+    export.add_argument(
+        "--raw-ids",
+        action="store_true",
+        help="recruitment ids as recorded instead of the study's pseudonyms (audited)",
+    )
     export.set_defaults(func=_cmd_export)
 
     bots = sub.add_parser("bots", help="take a study through the HTTP API as N participants")

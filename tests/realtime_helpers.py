@@ -42,7 +42,7 @@ def participant(base: str, study: str) -> str:
 def experimenter_token(server: LiveServer, username: str = "ada") -> str:
     engine = make_engine(server.db_url)
     with transaction(session_factory(engine)) as s:
-        create_experimenter(s, username, PASSWORD)
+        create_experimenter(s, username, PASSWORD, admin=True)
     engine.dispose()
     r = httpx.post(
         f"{server.url}/api/admin/token", json={"username": username, "password": PASSWORD}

@@ -123,7 +123,7 @@ def bot_study(site):
     """A within-subject study on a live server, taken by bots: two robots, two settings."""
     engine = make_engine(site.db_url)
     with transaction(session_factory(engine)) as s:
-        create_experimenter(s, "ada", "correct horse battery")
+        create_experimenter(s, "ada", "correct horse battery", admin=True)
         create_study(s, StudyConfig(
             name="analysed", settings=["highway", "intersection"], trials_per_setting=3,
             conditions=[ConditionConfig(name="stackelberg"),

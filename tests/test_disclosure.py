@@ -24,7 +24,7 @@ PASSWORD = "correct horse battery"
 def admin(http, live) -> httpx.Client:
     engine = make_engine(live.db_url)
     with transaction(session_factory(engine)) as s:
-        create_experimenter(s, "ada", PASSWORD)
+        create_experimenter(s, "ada", PASSWORD, admin=True)
     engine.dispose()
     token = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD})
     http.headers["authorization"] = f"Bearer {token.json()['token']}"
@@ -64,7 +64,7 @@ def test_csv_cells_a_spreadsheet_would_run_are_guarded_and_read_back_exactly(adm
         w.qualify()
         w.finish()
     for table in ("long", "wide", "questions", "events"):
-        text = admin.get(f"/api/admin/studies/sheet/export/{table}").text
+        text = admin.get(f"/api/admin/studies/sheet/export/{table}?ids=raw").text
         header, *rows = list(csv.reader(io.StringIO(text)))
         kinds = dict(c[:2] for c in COLUMNS[table])
         for row in rows:
@@ -75,7 +75,9 @@ def test_csv_cells_a_spreadsheet_would_run_are_guarded_and_read_back_exactly(adm
                     float(value)  # numbers are never guarded: a negative one stays a number
         assert len(rows) >= 2
     long = admin.get("/api/admin/studies/sheet/export/long").text
-    assert "'=HYPERLINK" in long and "'@SUM" in long and "prolific:-5" in long
+    assert "'=HYPERLINK" in long and "'@SUM" in long and "prolific:" not in long
+    raw = admin.get("/api/admin/studies/sheet/export/long?ids=raw").text
+    assert "prolific:-5" in raw
     questions = admin.get("/api/admin/studies/sheet/export/questions").text
     assert ",'+1 point," in questions
     # The analysis reads the guarded CSV back to exactly what the database holds.
@@ -83,8 +85,9 @@ def test_csv_cells_a_spreadsheet_would_run_are_guarded_and_read_back_exactly(adm
     path.write_text(long)
     back, db = from_csv(path), trials(live.db_url, "sheet")
     assert set(back.condition) == set(db.condition) == set(FORMULAS)
-    assert set(back.external_id) == {"prolific:-5", "prolific:\tTab"}
     assert back.equals(db)
+    (tmp_path / "raw.csv").write_text(raw)
+    assert set(from_csv(tmp_path / "raw.csv").external_id) == {"prolific:-5", "prolific:\tTab"}
     # JSON is for programs: nothing is changed there.
     as_json = admin.get("/api/admin/studies/sheet/export/long?format=json").json()
     assert {r["condition"] for r in as_json} == set(FORMULAS)

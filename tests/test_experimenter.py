@@ -15,8 +15,8 @@ from sqlalchemy import func, select, update
 from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
-from server.store.exports import unguard
-from server.store.models import Condition, Participant, QuestionResponse, Trial
+from server.store.exports import pseudonym, unguard
+from server.store.models import Condition, Participant, QuestionResponse, Study, Trial
 from tests.conftest import LiveServer
 from tests.participant_client import Walker
 
@@ -30,7 +30,7 @@ def _sessions(url):
 @pytest.fixture
 def admin(http, live) -> httpx.Client:
     with transaction(_sessions(live.db_url)) as s:
-        create_experimenter(s, "ada", PASSWORD)
+        create_experimenter(s, "ada", PASSWORD, admin=True)
     token = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD}).json()[
         "token"
     ]
@@ -51,7 +51,7 @@ def test_every_experimenter_route_refuses_anonymous_wrong_and_participant_tokens
     for path, ops in paths.items():
         if path == "/api/admin/token":
             continue
-        url = path.format(name="demo", pid=1, table="long", action="exclude")
+        url = path.format(name="demo", pid=1, table="long", action="exclude", username="ada")
         for method in ops:
             for token in tokens:
                 headers = {"authorization": f"Bearer {token}"} if token else {}
@@ -217,6 +217,7 @@ def test_every_exported_value_is_the_database_rows_read_with_the_codebooks_types
         conditions = {c.id: c.name for c in s.scalars(select(Condition))}
         rows = s.scalars(select(Trial).order_by(Trial.participant_id, Trial.index)).all()
         responses = s.scalars(select(QuestionResponse).order_by(QuestionResponse.id)).all()
+        key = s.scalar(select(Study.pseudonym_key).where(Study.name == "small"))
     small = {pid for pid, p in people.items() if p.external_id.startswith("prolific:bot-")}
     rows = [t for t in rows if t.participant_id in small]
     assert {t.choice for t in rows} == {"yield", "pass"}  # mixed choices
@@ -226,8 +227,10 @@ def test_every_exported_value_is_the_database_rows_read_with_the_codebooks_types
     for r in long.itertuples(index=False):
         t, p = by_key[(r.participant, r.trial)], people[r.participant]
         o = t.outcome
+        # Recruitment ids leave as the study's pseudonyms (raw only on an owner's request).
         assert (r.external_id, r.condition, r.study_version, r.excluded) == (
-            p.external_id, t.condition, p.study_version, int(p.excluded))  # fmt: skip
+            pseudonym(key, p.external_id), t.condition, p.study_version,
+            int(p.excluded))  # fmt: skip
         assert (r.setting, r.interaction, r.choice, r.passed) == (
             t.setting, t.interaction, t.choice, int(t.choice == "pass"))  # fmt: skip
         assert (r.reaction_ms, r.points, r.running_score, r.seed) == (
@@ -242,7 +245,8 @@ def test_every_exported_value_is_the_database_rows_read_with_the_codebooks_types
     for r in wide.itertuples(index=False):
         p, mine = people[r.participant], [t for t in rows if t.participant_id == r.participant]
         assert (r.external_id, r.condition, r.status, r.score) == (
-            p.external_id, conditions[p.condition_id], p.status, p.score)  # fmt: skip
+            pseudonym(key, p.external_id), conditions[p.condition_id], p.status,
+            p.score)  # fmt: skip
         assert r.trials_done == len(mine) == 3
         assert r.pass_rate == pytest.approx(sum(t.choice == "pass" for t in mine) / 3)
         assert r.mean_reaction_ms == pytest.approx(sum(t.reaction_ms for t in mine) / 3)

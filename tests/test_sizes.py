@@ -27,7 +27,7 @@ PASSWORD = "correct horse battery"
 def admin(http, live) -> httpx.Client:
     engine = make_engine(live.db_url)
     with transaction(session_factory(engine)) as s:
-        create_experimenter(s, "ada", PASSWORD)
+        create_experimenter(s, "ada", PASSWORD, admin=True)
     engine.dispose()
     token = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD})
     http.headers["authorization"] = f"Bearer {token.json()['token']}"

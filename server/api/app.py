@@ -20,6 +20,7 @@ from server.clock import SYSTEM, Clock
 from server.realtime.drives import Drives
 from server.settings import Settings
 from server.sim import scenarios
+from server.store.auth import TooManyAttempts
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.errors import StoreError
 from server.store.studies import ensure_study
@@ -135,7 +136,9 @@ def create_app(
         body: dict[str, object] = {"detail": exc.message}
         if isinstance(exc, experimenter.ConfigErrors):
             body["errors"] = exc.errors
-        headers = {"www-authenticate": "Bearer"} if exc.status == 401 else None
+        headers = {"www-authenticate": "Bearer"} if exc.status == 401 else {}
+        if isinstance(exc, TooManyAttempts):
+            headers["retry-after"] = str(exc.retry_after)
         return JSONResponse(body, status_code=exc.status, headers=headers)
 
     @app.middleware("http")

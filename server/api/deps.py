@@ -1,17 +1,21 @@
-"""Request-scoped pieces: the write transaction, a read session, the signed-in experimenter."""
+"""Request-scoped pieces: the write transaction, a read session, the signed-in experimenter
+and their role in the study a route names."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager
+from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, Request
 from sqlalchemy.orm import Session
 
-from server.store.auth import authenticate
+from server.store import roles
+from server.store.audit import Actor
+from server.store.auth import Caller, authenticate
 from server.store.db import transaction
-from server.store.models import Experimenter
+from server.store.errors import Forbidden
 
 
 def writing(request: Request) -> AbstractContextManager[Session]:
@@ -35,11 +39,53 @@ def get_reader(request: Request) -> Iterator[Session]:
 ReaderDep = Annotated[Session, Depends(get_reader, scope="function")]
 
 
-def experimenter(request: Request) -> Experimenter:
+def experimenter(request: Request) -> Caller:
     header = request.headers.get("authorization", "")
     scheme, _, token = header.partition(" ")
     with request.app.state.readers() as session:
-        return authenticate(session, token.strip() if scheme.lower() == "bearer" else None)
+        return authenticate(
+            session,
+            token.strip() if scheme.lower() == "bearer" else None,
+            request.app.state.clock.now(),
+        )
 
 
-ExperimenterDep = Annotated[Experimenter, Depends(experimenter)]
+ExperimenterDep = Annotated[Caller, Depends(experimenter)]
+
+
+def admin(caller: ExperimenterDep) -> Caller:
+    if not caller.is_admin:
+        raise Forbidden("this needs an admin account (admins create accounts and studies)")
+    return caller
+
+
+AdminDep = Annotated[Caller, Depends(admin)]
+
+
+@dataclass(frozen=True)
+class Access:
+    """The caller's role in the study named by the route's ``{name}``."""
+
+    caller: Caller
+    study_id: int
+    study: str
+    role: str
+
+    @property
+    def actor(self) -> Actor:
+        return Actor(self.caller.id, self.caller.username)
+
+
+def _at_least(minimum: str) -> Callable[..., Access]:
+    def check(name: str, request: Request, caller: ExperimenterDep) -> Access:
+        with request.app.state.readers() as session:
+            study, role = roles.require(session, caller, name, minimum)
+            return Access(caller, study.id, study.name, role)
+
+    check.__name__ = f"{minimum}_role"
+    return check
+
+
+ViewerDep = Annotated[Access, Depends(_at_least("viewer"))]
+EditorDep = Annotated[Access, Depends(_at_least("editor"))]
+OwnerDep = Annotated[Access, Depends(_at_least("owner"))]

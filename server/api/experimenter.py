@@ -1,10 +1,13 @@
-"""Experimenter routes: sign in, studies, monitoring, exclusions, exports, links.
+"""Experimenter routes: sign in and out, accounts, studies, collaborators, monitoring,
+exclusions, deletion on request, exports, links, the audit log.
 
-Every route but sign-in needs an experimenter's bearer token.
+Every route but sign-in needs an experimenter's bearer token, and each one
+that names a study the caller's role in it (``server.store.roles``).
 """
 
 from __future__ import annotations
 
+from datetime import timedelta
 from typing import Annotated, Any, Literal
 from urllib.parse import urlencode
 
@@ -13,12 +16,20 @@ from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from server import planners
-from server.api.deps import ExperimenterDep, ReaderDep, writing
+from server.api.deps import (
+    AdminDep,
+    EditorDep,
+    ExperimenterDep,
+    OwnerDep,
+    ReaderDep,
+    ViewerDep,
+    writing,
+)
 from server.sim import scenarios
-from server.store import exports, monitoring, studies
-from server.store.auth import issue_token
-from server.store.db import transaction
-from server.store.errors import Conflict, Invalid
+from server.store import audit, deletion, exports, monitoring, roles, studies
+from server.store.audit import Actor
+from server.store.auth import Limit, create_experimenter, revoke_token, sign_in
+from server.store.errors import Conflict, Forbidden, Invalid
 from server.store.models import Study
 from server.study.config import StudyConfig, validation_errors
 
@@ -31,6 +42,29 @@ class SignIn(BaseModel):
     password: str = Field(max_length=1000)
 
 
+class NewAccount(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    username: str = Field(min_length=1, max_length=100, pattern=r"^\S(.*\S)?$")
+    password: str = Field(min_length=10, max_length=1000)
+    admin: bool = False
+
+
+class RoleBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    role: Literal["owner", "editor", "viewer"]
+
+
+class DeleteBody(BaseModel):
+    """Whom to delete: their recruitment id or their participant token, and a confirmation."""
+
+    model_config = ConfigDict(extra="forbid")
+    external_id: str | None = Field(None, min_length=1, max_length=200)
+    token: str | None = Field(None, min_length=1, max_length=64)
+    confirm: Literal[True] = Field(
+        description="must be true: the participant's data is gone for good"
+    )
+
+
 class StateBody(BaseModel):
     model_config = ConfigDict(extra="forbid")
     state: Literal["open", "paused", "closed"]
@@ -41,9 +75,10 @@ class ReasonBody(BaseModel):
     reason: str = Field(min_length=1, max_length=2000)
 
 
-def _summary(study: Study) -> dict[str, Any]:
+def _summary(study: Study, role: str) -> dict[str, Any]:
     return {
         "name": study.name,
+        "role": role,
         "version": study.version,
         "state": study.state,
         "conditions": [
@@ -70,10 +105,36 @@ class ConfigErrors(Invalid):
 
 
 @router.post("/token")
-def sign_in(body: SignIn, request: Request) -> dict[str, str]:
-    with transaction(request.app.state.sessions) as session:
-        token = issue_token(session, body.username, body.password)
-    return {"token": token, "token_type": "bearer"}
+def token(body: SignIn, request: Request) -> dict[str, str]:
+    """Sign in: a bearer token that ends after the configured lifetime (429 past the limit)."""
+    settings = request.app.state.settings
+    address = request.client.host if request.client else "unknown"
+    token, expires = sign_in(
+        request.app.state.sessions, body.username, body.password, address,
+        now=request.app.state.clock.now(), lifetime=timedelta(hours=settings.token_hours),
+        limit=Limit(settings.sign_in_failures, settings.sign_in_window_s),
+    )  # fmt: skip
+    return {"token": token, "token_type": "bearer", "expires_at": expires.isoformat()}
+
+
+@router.post("/sign-out")
+def sign_out(caller: ExperimenterDep, request: Request) -> dict[str, bool]:
+    """Revoke the token this request came with."""
+    with writing(request) as session:
+        revoke_token(session, caller.token_id, request.app.state.clock.now())
+    return {"revoked": True}
+
+
+@router.get("/me")
+def me(caller: ExperimenterDep) -> dict[str, Any]:
+    return {"username": caller.username, "admin": caller.is_admin}
+
+
+@router.post("/accounts", status_code=201)
+def create_account(body: NewAccount, request: Request, _: AdminDep) -> dict[str, Any]:
+    with writing(request) as session:
+        person = create_experimenter(session, body.username, body.password, admin=body.admin)
+        return {"username": person.username, "admin": person.is_admin}
 
 
 @router.get("/options")
@@ -88,39 +149,84 @@ def options(_: ExperimenterDep) -> dict[str, Any]:
 
 
 @router.get("/studies")
-def list_studies(_: ExperimenterDep, session: ReaderDep) -> list[dict[str, Any]]:
-    return [_summary(s) for s in studies.list_studies(session)]
+def list_studies(caller: ExperimenterDep, session: ReaderDep) -> list[dict[str, Any]]:
+    """The studies the caller has a role in (every study for an admin)."""
+    return [_summary(s, role) for s, role in roles.visible_studies(session, caller)]
 
 
 @router.post("/studies", status_code=201)
-def create_study(body: dict[str, Any], request: Request, _: ExperimenterDep) -> dict[str, Any]:
+def create_study(body: dict[str, Any], request: Request, caller: AdminDep) -> dict[str, Any]:
     config = _parse_config(body)
+    actor = Actor(caller.id, caller.username)
     with writing(request) as session:
-        return _summary(studies.create_study(session, config))
+        study = studies.create_study(session, config, actor)
+        roles.make_owner(session, study, actor)
+        return _summary(study, "owner")
 
 
 @router.get("/studies/{name}")
-def show_study(name: str, _: ExperimenterDep, session: ReaderDep) -> dict[str, Any]:
-    return _summary(studies.get_study(session, name))
+def show_study(name: str, access: ViewerDep, session: ReaderDep) -> dict[str, Any]:
+    return _summary(studies.get_study(session, name), access.role)
 
 
 @router.put("/studies/{name}")
 def update_study(
-    name: str, body: dict[str, Any], request: Request, _: ExperimenterDep
+    name: str, body: dict[str, Any], request: Request, access: EditorDep
 ) -> dict[str, Any]:
     config = _parse_config(body)
     with writing(request) as session:
-        return _summary(studies.update_study(session, name, config))
+        return _summary(studies.update_study(session, name, config, access.actor), access.role)
 
 
 @router.post("/studies/{name}/state")
-def set_state(name: str, body: StateBody, request: Request, _: ExperimenterDep) -> dict[str, Any]:
+def set_state(name: str, body: StateBody, request: Request, access: EditorDep) -> dict[str, Any]:
     with writing(request) as session:
-        return _summary(studies.set_state(session, name, body.state))
+        return _summary(studies.set_state(session, name, body.state, access.actor), access.role)
+
+
+@router.get("/studies/{name}/collaborators")
+def collaborators(name: str, _: OwnerDep, session: ReaderDep) -> list[dict[str, str]]:
+    return roles.collaborators(session, studies.get_study(session, name))
+
+
+@router.put("/studies/{name}/collaborators/{username}")
+def set_collaborator(
+    name: str, username: str, body: RoleBody, request: Request, access: OwnerDep
+) -> dict[str, str]:
+    """Add an account to the study with a role, or change its role."""
+    with writing(request) as session:
+        study = studies.get_study(session, name)
+        return roles.set_role(session, study, username, body.role, access.actor)
+
+
+@router.delete("/studies/{name}/collaborators/{username}")
+def remove_collaborator(
+    name: str, username: str, request: Request, access: OwnerDep
+) -> dict[str, str]:
+    with writing(request) as session:
+        roles.remove(session, studies.get_study(session, name), username, access.actor)
+    return {"removed": username}
+
+
+@router.get("/studies/{name}/audit")
+def audit_log(name: str, access: OwnerDep, session: ReaderDep) -> list[dict[str, Any]]:
+    """Who changed what, newest first (the last 1000 entries)."""
+    return audit.entries(session, access.study_id)
+
+
+@router.post("/studies/{name}/participants/delete")
+def delete_participant(
+    name: str, body: DeleteBody, request: Request, access: OwnerDep
+) -> dict[str, Any]:
+    """Delete a participant's data on request: trials, trajectories, responses, events."""
+    with writing(request) as session:
+        return deletion.delete_participant(
+            session, name, external_id=body.external_id, token=body.token, actor=access.actor
+        )
 
 
 @router.get("/studies/{name}/links")
-def links(name: str, request: Request, _: ExperimenterDep, session: ReaderDep) -> dict[str, str]:
+def links(name: str, request: Request, _: ViewerDep, session: ReaderDep) -> dict[str, str]:
     """Recruitment links; the platform captures the URL parameters they carry."""
     study = studies.get_study(session, name)
     base = str(request.base_url).rstrip("/") + f"/s/{study.name}"
@@ -137,7 +243,7 @@ def links(name: str, request: Request, _: ExperimenterDep, session: ReaderDep) -
 
 @router.get("/studies/{name}/monitor")
 def monitor(
-    name: str, _: ExperimenterDep, session: ReaderDep,
+    name: str, _: ViewerDep, session: ReaderDep,
     offset: Annotated[int, Query(ge=0)] = 0,
     limit: Annotated[int, Query(ge=1, le=monitoring.MAX_PAGE)] = monitoring.PAGE,
 ) -> dict[str, Any]:  # fmt: skip
@@ -148,17 +254,19 @@ def monitor(
 @router.post("/studies/{name}/participants/{pid}/{action}")
 def exclude_or_include(
     name: str, pid: int, action: Literal["exclude", "include"], body: ReasonBody, request: Request,
-    _: ExperimenterDep,
+    access: EditorDep,
 ) -> dict[str, Any]:  # fmt: skip
     """Exclude a participant from the analysis, or include them again; the reason is logged."""
     with writing(request) as session:
-        p = monitoring.set_excluded(session, name, pid, action == "exclude", body.reason)
+        p = monitoring.set_excluded(
+            session, name, pid, action == "exclude", body.reason, access.actor
+        )
         return {"participant": p.id, "excluded": p.excluded}
 
 
 @router.get("/studies/{name}/participants/{pid}/tracker")
 def tracker(
-    name: str, pid: int, request: Request, _: ExperimenterDep, session: ReaderDep
+    name: str, pid: int, request: Request, _: EditorDep, session: ReaderDep
 ) -> dict[str, Any]:
     """The secret the lab's motion tracker presents to feed this participant's running drive.
 
@@ -181,16 +289,24 @@ def tracker(
 
 @router.get("/studies/{name}/export/{table}")
 def export(
-    name: str, table: str, request: Request, _: ExperimenterDep, session: ReaderDep,
-    format: Literal["csv", "json"] = "csv",
+    name: str, table: str, request: Request, access: ViewerDep, session: ReaderDep,
+    format: Literal["csv", "json"] = "csv", ids: Literal["pseudonyms", "raw"] = "pseudonyms",
 ) -> StreamingResponse:  # fmt: skip
+    """A table of the study's data; recruitment ids as pseudonyms unless an owner asks for
+    ``ids=raw``, which the audit log records."""
     if table not in exports.ROWS:
         raise Invalid(f"table must be one of {list(exports.ROWS)}")
     studies.get_study(session, name)  # 404 before the stream starts
+    raw = ids == "raw"
+    if raw:
+        if roles.rank(access.role) < roles.rank("owner"):
+            raise Forbidden(f"raw recruitment ids need the owner role; you are {access.role}")
+        with writing(request) as s:
+            audit.record(s, access.actor, access.study_id, "raw-ids-exported", table=table)
 
     def chunks():  # a session of its own: the request's closes when the route returns
         with request.app.state.readers() as s:
-            yield from exports.stream(s, name, table, format)
+            yield from exports.stream(s, name, table, format, raw_ids=raw)
 
     media = "text/csv" if format == "csv" else "application/json"
     filename = f"{name}-{table}.{format}"

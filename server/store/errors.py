@@ -25,3 +25,9 @@ class Invalid(StoreError):
 
 class Closed(StoreError):
     status = 403
+
+
+class Forbidden(StoreError):
+    """Signed in, but this account's role does not allow it."""
+
+    status = 403

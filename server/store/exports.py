@@ -9,11 +9,20 @@ return is written with a leading ``'``, so that a spreadsheet shows it as
 text instead of running it as a formula (recruitment ids, condition names,
 answers and event data come from people and configurations); a cell that
 begins with ``'`` gets one too, so ``unguard`` gives back every value exactly.
+
+Recruitment ids are pseudonymous by default: ``external_id`` holds a keyed
+hash (HMAC-SHA-256 with the study's own key, which stays in the database),
+the same for a person throughout the study's exports and different in every
+other study. An owner may ask for the raw ids (``raw_ids``); the caller records
+that in the audit log. Simulated participants' ids (``sim:<human>``) name a
+model, not a person, and are never replaced.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
+import hmac
 import io
 import json
 from collections.abc import Iterator
@@ -23,7 +32,7 @@ from typing import Any
 from sqlalchemy import case, func, select
 from sqlalchemy.orm import Session
 
-from server.store.models import Condition, Event, Participant, QuestionResponse, Trial
+from server.store.models import Condition, Event, Participant, QuestionResponse, Study, Trial
 from server.store.studies import get_study, study_config
 
 BATCH = 500
@@ -31,7 +40,12 @@ BATCH = 500
 # (column, type, description); types: integer, number, string, datetime, json.
 LONG = [
     ("participant", "integer", "participant id (unique within the database)"),
-    ("external_id", "string", "recruitment id, e.g. prolific:<PROLIFIC_PID> or mturk:<workerId>"),
+    (
+        "external_id",
+        "string",
+        "pseudonym of the recruitment id (stable within the study; the raw "
+        "prolific:<PROLIFIC_PID> or mturk:<workerId> only in an owner's raw-id export)",
+    ),
     ("condition", "string", "robot condition of the trial"),
     ("study_version", "integer", "study configuration version the participant started on"),
     ("excluded", "integer", "1 if the experimenter excluded the participant, else 0"),
@@ -55,7 +69,7 @@ LONG = [
 ]
 WIDE = [
     ("participant", "integer", "participant id"),
-    ("external_id", "string", "recruitment id"),
+    ("external_id", "string", "pseudonym of the recruitment id (raw in a raw-id export)"),
     ("condition", "string", "between-subject robot condition"),
     ("study_version", "integer", "study configuration version"),
     (
@@ -123,7 +137,25 @@ def _cell(value: Any, text: bool) -> Any:
     return guard(value) if text and isinstance(value, str) else value
 
 
-def _long_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+def pseudonym(key: str, external_id: str | None) -> str | None:
+    """The study's stable pseudonym of a recruitment id (a keyed hash: no key, no way back)."""
+    if external_id is None or external_id.startswith("sim:"):
+        return external_id
+    mac = hmac.new(bytes.fromhex(key), external_id.encode(), hashlib.sha256)
+    return "pid_" + mac.hexdigest()[:24]
+
+
+class _Ids:
+    """How a study's export writes recruitment ids: pseudonyms, or raw on request."""
+
+    def __init__(self, study: Study, raw: bool) -> None:
+        self.key, self.raw = study.pseudonym_key, raw
+
+    def __call__(self, external_id: str | None) -> str | None:
+        return external_id if self.raw else pseudonym(self.key, external_id)
+
+
+def _long_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str, Any]]:
     stmt = (
         select(Trial, Participant)
         .join(Participant, Trial.participant_id == Participant.id)
@@ -134,7 +166,7 @@ def _long_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
     for t, p in session.execute(stmt):
         o = t.outcome
         yield {
-            "participant": p.id, "external_id": p.external_id, "condition": t.condition,
+            "participant": p.id, "external_id": ids(p.external_id), "condition": t.condition,
             "study_version": p.study_version, "excluded": p.excluded, "setting": t.setting,
             "trial": t.index, "interaction": t.interaction, "choice": t.choice,
             "passed": int(t.choice == "pass"), "reaction_ms": t.reaction_ms,
@@ -147,7 +179,7 @@ def _long_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
         }  # fmt: skip
 
 
-def _wide_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+def _wide_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str, Any]]:
     stats = (
         select(
             Trial.participant_id.label("pid"),
@@ -168,7 +200,7 @@ def _wide_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
     )
     for p, condition, n, rate, rt in session.execute(stmt):
         yield {
-            "participant": p.id, "external_id": p.external_id, "condition": condition,
+            "participant": p.id, "external_id": ids(p.external_id), "condition": condition,
             "study_version": p.study_version, "status": p.status, "excluded": p.excluded,
             "score": p.score, "trials_done": n or 0,
             "pass_rate": None if rate is None else float(rate),
@@ -177,7 +209,7 @@ def _wide_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
         }  # fmt: skip
 
 
-def _question_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+def _question_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str, Any]]:
     stmt = (
         select(QuestionResponse)
         .join(Participant, QuestionResponse.participant_id == Participant.id)
@@ -190,7 +222,7 @@ def _question_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
                "answer": q.answer, "correct": q.correct, "answered_at": q.created_at}  # fmt: skip
 
 
-def _event_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+def _event_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str, Any]]:
     stmt = (
         select(Event).where(Event.study_id == study_id).order_by(Event.id)
         .execution_options(yield_per=BATCH)
@@ -200,7 +232,7 @@ def _event_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
                "data": json.dumps(e.data, sort_keys=True), "created_at": e.created_at}  # fmt: skip
 
 
-def _codebook_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+def _codebook_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str, Any]]:
     for table, columns in TABLES.items():
         for column, kind, description in columns:
             yield {"table": table, "column": column, "type": kind, "description": description}
@@ -216,8 +248,13 @@ ROWS = {
 COLUMNS = {**TABLES, "codebook": CODEBOOK}
 
 
-def stream(session: Session, study: str, table: str, fmt: str) -> Iterator[str]:
-    """Chunks of the export ``table`` of ``study`` as CSV or a JSON array."""
+def stream(
+    session: Session, study: str, table: str, fmt: str, raw_ids: bool = False
+) -> Iterator[str]:
+    """Chunks of the export ``table`` of ``study`` as CSV or a JSON array.
+
+    ``raw_ids``: recruitment ids as recorded instead of pseudonyms (the caller audits it).
+    """
     if table not in ROWS:
         raise ValueError(f"table must be one of {list(ROWS)}")
     if fmt not in ("csv", "json"):
@@ -226,7 +263,7 @@ def stream(session: Session, study: str, table: str, fmt: str) -> Iterator[str]:
     study_config(s)  # a study whose configuration no longer validates is worth a loud error
     names = [c[0] for c in COLUMNS[table]]
     text = {c[0] for c in COLUMNS[table] if c[1] in ("string", "json")}
-    rows = ROWS[table](session, s.id)
+    rows = ROWS[table](session, s.id, _Ids(s, raw_ids))
     if fmt == "csv":
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")

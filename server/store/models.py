@@ -22,6 +22,7 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 STUDY_STATES = ("open", "paused", "closed")
+ROLES = ("viewer", "editor", "owner")  # each may do what the ones before it may
 PARTICIPANT_STATUSES = (
     "started", "consented", "screened-out", "in-progress", "completed", "withdrawn", "timed-out",
 )  # fmt: skip
@@ -63,6 +64,12 @@ class Study(Base):
     preview_key: Mapped[str] = mapped_column(String(64))
     # Bumped by every arrival: the row lock it takes serialises condition assignment.
     arrivals: Mapped[int] = mapped_column(Integer, default=0)
+    # Arrival numbers (Latin-square rows, seeds) of participants deleted while the study
+    # ran: the next arrivals take them again, so the counterbalancing stays complete.
+    free_arrivals: Mapped[list[Any]] = mapped_column(JSON, default=list)
+    # The key of the study's pseudonyms in exports (a keyed hash of each external id); it
+    # never leaves the database, so a pseudonym cannot be turned back into the id.
+    pseudonym_key: Mapped[str] = mapped_column(String(64))
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
     conditions: Mapped[list[Condition]] = relationship(
@@ -210,7 +217,10 @@ class Event(Base):
 
     id: Mapped[int] = mapped_column(primary_key=True)
     study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
-    participant_id: Mapped[int | None] = mapped_column(ForeignKey("participants.id"))
+    # Deleting a participant (on request) deletes their events with them.
+    participant_id: Mapped[int | None] = mapped_column(
+        ForeignKey("participants.id", ondelete="CASCADE")
+    )
     kind: Mapped[str] = mapped_column(String(50))
     data: Mapped[dict[str, Any]]
     request_id: Mapped[str | None] = mapped_column(String(64))
@@ -223,11 +233,16 @@ class Experimenter(Base):
     id: Mapped[int] = mapped_column(primary_key=True)
     username: Mapped[str] = mapped_column(String(100), unique=True)
     password_hash: Mapped[str] = mapped_column(String(200))
+    # Admins create accounts and studies, and act as the owner of every study.
+    is_admin: Mapped[bool] = mapped_column(default=False)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
 class ApiToken(Base):
-    """A bearer token of an experimenter; only its SHA-256 is stored."""
+    """A bearer token of an experimenter; only its SHA-256 is stored.
+
+    It is good until ``expires_at`` unless revoked (signing out revokes it).
+    """
 
     __tablename__ = "api_tokens"
 
@@ -235,5 +250,66 @@ class ApiToken(Base):
     experimenter_id: Mapped[int] = mapped_column(ForeignKey("experimenters.id", ondelete="CASCADE"))
     token_hash: Mapped[str] = mapped_column(String(64), unique=True)
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    expires_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    revoked_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
 
     experimenter: Mapped[Experimenter] = relationship()
+
+
+class StudyRole(Base):
+    """What one experimenter may do in one study: viewer, editor or owner."""
+
+    __tablename__ = "study_roles"
+    __table_args__ = (
+        UniqueConstraint("study_id", "experimenter_id"),
+        CheckConstraint(_in("role", ROLES), name="role"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
+    experimenter_id: Mapped[int] = mapped_column(ForeignKey("experimenters.id", ondelete="CASCADE"))
+    role: Mapped[str] = mapped_column(String(16))
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+    experimenter: Mapped[Experimenter] = relationship()
+
+
+class AuditEntry(Base):
+    """Who changed what in a study, and when: configuration, state, exclusions,
+    collaborators, deletions, raw-id exports. Written in the change's own transaction.
+
+    ``actor`` is the account's name at the time (or ``cli:<user>`` for the command
+    line), kept when the account is gone.
+    """
+
+    __tablename__ = "audit_log"
+    __table_args__ = (Index("ix_audit_log_study_id_id", "study_id", "id"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    study_id: Mapped[int | None] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
+    actor_id: Mapped[int | None] = mapped_column(
+        ForeignKey("experimenters.id", ondelete="SET NULL")
+    )
+    actor: Mapped[str] = mapped_column(String(120))
+    action: Mapped[str] = mapped_column(String(50))
+    data: Mapped[dict[str, Any]]
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+
+
+class SignInAttempt(Base):
+    """A sign-in that has not (yet) succeeded, for the per-account and per-address limit.
+
+    Written before the password is checked and removed when it matches, so
+    concurrent guesses count too; rows older than the window are pruned.
+    """
+
+    __tablename__ = "sign_in_attempts"
+    __table_args__ = (
+        Index("ix_sign_in_attempts_username_at", "username", "at"),
+        Index("ix_sign_in_attempts_address_at", "address", "at"),
+    )
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    username: Mapped[str] = mapped_column(String(100))
+    address: Mapped[str] = mapped_column(String(100))
+    at: Mapped[datetime] = mapped_column(DateTime(timezone=True))

@@ -10,6 +10,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from analysis.curves import pass_by_interaction, records
+from server.store import audit
 from server.store.errors import Invalid, NotFound
 from server.store.models import PARTICIPANT_STATUSES, Condition, Event, Participant, Trial
 from server.store.studies import get_study
@@ -109,8 +110,9 @@ def _curves(session: Session, study_id: int) -> list[dict[str, Any]]:
 
 
 def set_excluded(
-    session: Session, name: str, participant_id: int, excluded: bool, reason: str
-) -> Participant:
+    session: Session, name: str, participant_id: int, excluded: bool, reason: str,
+    actor: audit.Actor = audit.SYSTEM,
+) -> Participant:  # fmt: skip
     """Exclude (or re-include) a participant; the reason goes to the event log."""
     if not reason.strip():
         raise Invalid("give a reason: it is kept in the event log")
@@ -125,6 +127,8 @@ def set_excluded(
                 data={"reason": reason},
             )
         )
+        audit.record(session, actor, p.study_id, "excluded" if excluded else "included",
+                     participant=p.id, reason=reason)  # fmt: skip
     return p
 
 

@@ -165,15 +165,22 @@ def start(
         if not preview:
             require_open(study)
         # Taking the study row's lock serialises arrivals: counts and assignment are consistent.
-        arrival = (
+        arrival, free = session.execute(
+            update(Study)
+            .where(Study.id == study.id)
+            .values(arrivals=Study.arrivals + 1)
+            .returning(Study.arrivals, Study.free_arrivals)
+        ).one()
+        arrival -= 1
+        if free and not preview:
+            # A participant deleted while the study ran left this Latin row (and its seeds):
+            # the newcomer takes it, and the counter stays where it was.
+            arrival, rest = free[0], free[1:]
             session.execute(
                 update(Study)
                 .where(Study.id == study.id)
-                .values(arrivals=Study.arrivals + 1)
-                .returning(Study.arrivals)
-            ).scalar_one()
-            - 1
-        )
+                .values(arrivals=Study.arrivals - 1, free_arrivals=rest)
+            )
         now = clock_of(session).now()
         release_timed_out(session, study, now)
         condition = _assign_condition(session, study)

@@ -7,6 +7,7 @@ import secrets
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from server.store import audit
 from server.store.errors import Closed, Invalid, NotFound
 from server.store.models import STUDY_STATES, Condition, Event, Participant, Study, StudyVersion
 from server.study.config import StudyConfig
@@ -19,23 +20,26 @@ def _conditions(config: StudyConfig, version: int) -> list[Condition]:
     ]
 
 
-def create_study(session: Session, config: StudyConfig) -> Study:
+def create_study(session: Session, config: StudyConfig, actor: audit.Actor = audit.SYSTEM) -> Study:
     if session.scalar(select(Study.id).where(Study.name == config.name)) is not None:
         raise Invalid(f"a study named {config.name!r} exists already")
     data = config.model_dump(mode="json")
     study = Study(
         name=config.name, version=1, config=data, state="open", seed=config.seed, arrivals=0,
-        preview_key=secrets.token_urlsafe(16),
+        preview_key=secrets.token_urlsafe(16), pseudonym_key=secrets.token_hex(32),
     )  # fmt: skip
     study.conditions = _conditions(config, 1)
     session.add(study)
     session.flush()
     session.add(StudyVersion(study_id=study.id, version=1, config=data))
     session.add(Event(study_id=study.id, kind="study-created", data={"version": 1}))
+    audit.record(session, actor, study.id, "study-created", version=1)
     return study
 
 
-def update_study(session: Session, name: str, config: StudyConfig) -> Study:
+def update_study(
+    session: Session, name: str, config: StudyConfig, actor: audit.Actor = audit.SYSTEM
+) -> Study:
     """Replace the configuration; once anyone has started, as a new version.
 
     Participants keep the version (schedule, conditions, questions) they
@@ -67,15 +71,17 @@ def update_study(session: Session, name: str, config: StudyConfig) -> Study:
     study.config = data
     study.seed = config.seed
     session.add(Event(study_id=study.id, kind="study-updated", data={"version": study.version}))
+    audit.record(session, actor, study.id, "config-updated", version=study.version)
     return study
 
 
-def set_state(session: Session, name: str, state: str) -> Study:
+def set_state(session: Session, name: str, state: str, actor: audit.Actor = audit.SYSTEM) -> Study:
     if state not in STUDY_STATES:
         raise Invalid(f"state must be one of {list(STUDY_STATES)}")
     study = get_study(session, name, for_update=True)
     if study.state != state:
         session.add(Event(study_id=study.id, kind=f"study-{state}", data={"from": study.state}))
+        audit.record(session, actor, study.id, "state", before=study.state, after=state)
         study.state = state
     return study
 
