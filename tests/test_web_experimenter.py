@@ -19,7 +19,7 @@ BOTS = 4
 def test_an_experimenter_runs_a_study_from_the_browser(site, new_page, shots):
     engine = make_engine(site.db_url)
     with transaction(session_factory(engine)) as s:
-        create_experimenter(s, "ada", PASSWORD)
+        create_experimenter(s, "ada", PASSWORD, admin=True)
     engine.dispose()
     page = new_page(width=1280, height=1000, accept_downloads=True)
     page.context.grant_permissions(["clipboard-read", "clipboard-write"])
@@ -113,3 +113,94 @@ def test_an_experimenter_runs_a_study_from_the_browser(site, new_page, shots):
     assert set(long.loc[long["participant"] != int(pid), "excluded"]) == {0}
     assert set(long["condition"]) == {"stackelberg", "noise"}
     page.screenshot(path=str(shots / "3-after-exclusion.png"), full_page=True)
+
+
+def test_an_owner_adds_a_viewer_who_sees_the_monitor_but_cannot_pause_the_study(
+    site, new_page, shots
+):
+    from server.store import roles, studies
+    from server.study.config import StudyConfig
+    from tests.participant_client import Walker
+
+    engine = make_engine(site.db_url)
+    with transaction(session_factory(engine)) as s:
+        olive = create_experimenter(s, "olive", PASSWORD)
+        create_experimenter(s, "vi", PASSWORD)
+        study = studies.create_study(s, StudyConfig(name="shared", trials_per_setting=1))
+        roles.set_role(s, study, "olive", "owner", roles.audit.SYSTEM)
+        assert olive.is_admin is False
+    engine.dispose()
+    with httpx.Client(base_url=site.url, timeout=60) as http:
+        for pid in ("p-one", "p-two", "p-three"):
+            w = Walker(http, "shared", PROLIFIC_PID=pid, SESSION_ID=f"s-{pid}")
+            w.qualify()
+            w.trial()
+
+    def sign_in(page, username):  # type: ignore[no-untyped-def]
+        page.goto(f"{site.url}/admin")
+        page.get_by_label("Username").fill(username)
+        page.get_by_label("Password").fill(PASSWORD)
+        page.get_by_role("button", name="Sign in").click()
+        expect(page.locator("#who")).to_have_text(username)
+
+    # The owner: no create form (not an admin), one study, and its owner's sections.
+    owner = new_page(width=1280, height=1000)
+    sign_in(owner, "olive")
+    expect(owner.locator("#not-admin")).to_be_visible()
+    expect(owner.locator("#create-form")).to_be_hidden()
+    owner.get_by_role("link", name="shared", exact=True).click()
+    expect(owner.locator("#study-role")).to_have_text("owner")
+    expect(owner.locator("#people tr")).to_have_count(3)
+    owner.get_by_label("Collaborator's account name").fill("vi")
+    owner.get_by_label("Role").select_option("viewer")
+    owner.get_by_role("button", name="Add collaborator").click()
+    expect(owner.locator('#collaborators tr[data-collaborator="vi"]')).to_contain_text("viewer")
+    expect(owner.locator("#audit")).to_contain_text("collaborator-set")
+    owner.screenshot(path=str(shots / "1-owner-added-viewer.png"), full_page=True)
+
+    # The viewer: sees the study and its monitor, but nothing that changes it.
+    viewer = new_page(width=1280, height=1000)
+    sign_in(viewer, "vi")
+    expect(viewer.locator("#studies-body tr")).to_have_count(1)
+    viewer.get_by_role("link", name="shared", exact=True).click()
+    expect(viewer.locator("#study-role")).to_have_text("viewer")
+    expect(viewer.locator("#people tr")).to_have_count(3)
+    expect(viewer.locator('#counts-total [data-status="in-progress"]')).to_have_text("3")
+    expect(viewer.get_by_role("button", name="Pause")).to_be_disabled()
+    expect(viewer.locator("#state-note")).to_be_visible()
+    expect(viewer.get_by_role("button", name="Exclude participant 1")).to_have_count(0)
+    expect(viewer.locator("#collaborators")).to_be_hidden()
+    expect(viewer.get_by_role("button", name="Download the long table as CSV")).to_be_visible()
+    viewer.screenshot(path=str(shots / "2-viewer-monitor.png"), full_page=True)
+    # And the server refuses the pause the page does not offer, with the viewer's own token.
+    status = viewer.evaluate(
+        """async () => (await fetch('/api/admin/studies/shared/state', {method: 'POST',
+            headers: {'content-type': 'application/json', authorization:
+              'Bearer ' + sessionStorage.getItem('influence-admin-token')},
+            body: JSON.stringify({state: 'paused'})})).status"""
+    )
+    assert status == 403
+    owner.reload()
+    expect(owner.locator("#study-state")).to_have_text("open")
+
+    # The owner deletes one participant's data from the monitor page, after confirming.
+    owner.get_by_label("Id of the participant to delete").fill("p-two")
+    owner.get_by_role("button", name="Delete data…").click()
+    expect(owner.locator("#delete-confirm-text")).to_contain_text("cannot be undone")
+    owner.get_by_role("button", name="Cancel").click()
+    expect(owner.locator("#people tr")).to_have_count(3)
+    owner.get_by_role("button", name="Delete data…").click()
+    owner.get_by_role("button", name="Delete for good").click()
+    expect(owner.locator("#delete-status")).to_contain_text("Deleted participant")
+    expect(owner.locator("#people tr")).to_have_count(2)
+    expect(owner.locator("#people")).not_to_contain_text("p-two")
+    expect(owner.locator("#audit")).to_contain_text("participant-deleted")
+    owner.screenshot(path=str(shots / "3-owner-deleted-participant.png"), full_page=True)
+
+    # Signing out revokes the token: the copy the page held no longer works.
+    token = viewer.evaluate("sessionStorage.getItem('influence-admin-token')")
+    viewer.get_by_role("button", name="Sign out").click()
+    expect(viewer.get_by_role("button", name="Sign in")).to_be_visible()
+    me = httpx.get(f"{site.url}/api/admin/me", headers={"authorization": f"Bearer {token}"})
+    assert me.status_code == 401
+    assert not viewer.errors  # type: ignore[attr-defined]

@@ -1,6 +1,8 @@
 // The experimenter's pages: sign in, studies, creating one, its links, live
-// progress, exclusions, downloads and the pass % chart. Hash routes:
-// #/ lists the studies, #/study/<name> shows one.
+// progress, exclusions, downloads and the pass % chart; for owners the
+// collaborators, deleting a participant's data and the audit log. Hash routes:
+// #/ lists the studies, #/study/<name> shows one. What the page offers follows
+// the caller's role in the study; the server checks the role on every request.
 
 import { Api, ApiError } from "./api.js";
 import { passCharts } from "./chart.js";
@@ -13,7 +15,10 @@ const api = new Api({
 });
 const STATUSES = ["started", "consented", "in-progress", "completed", "screened-out", "withdrawn", "timed-out"];
 let options = null;
+let me = null;
 let timer = null;
+const RANKS = { viewer: 0, editor: 1, owner: 2 };
+const may = (role, needed) => RANKS[role] >= RANKS[needed];
 
 function showError(message) {
   $("error").hidden = !message;
@@ -61,6 +66,8 @@ async function route() {
   }
   try {
     options ??= await call("GET", "/api/admin/options");
+    me ??= await call("GET", "/api/admin/me");
+    $("who").textContent = `${me.username}${me.admin ? " (admin)" : ""}`;
     const match = location.hash.match(/^#\/study\/(.+)$/);
     if (match) await showStudy(decodeURIComponent(match[1]));
     else await showStudies();
@@ -86,7 +93,9 @@ async function showStudies() {
         cell(s.conditions.map((c) => `${c.name} (${c.planner})`).join(", ")));
     }),
   );
-  buildCreateForm();
+  $("admin-only").hidden = !me.admin;
+  $("not-admin").hidden = me.admin;
+  if (me.admin) buildCreateForm();
   show("studies");
 }
 
@@ -188,6 +197,11 @@ async function showStudy(name) {
   ]);
   $("study-heading").textContent = `${study.name}: ${study.config.title}`;
   $("study").dataset.study = study.name;
+  $("study").dataset.role = study.role;
+  $("study-role").textContent = study.role;
+  const owner = may(study.role, "owner");
+  for (const el of document.querySelectorAll(".owner-only")) el.hidden = !owner;
+  $("state-note").hidden = may(study.role, "editor");
   renderState(study);
   $("links").replaceChildren(
     ...Object.entries(links).map(([kind, url]) => {
@@ -213,6 +227,7 @@ async function showStudy(name) {
     ),
   );
   show("study");
+  if (owner) await Promise.all([refreshCollaborators(study.name), refreshAudit(study.name)]);
   await refreshMonitor(study.name);
   timer = setInterval(() => refreshMonitor(study.name).catch((e) => showError(e.message)), 3000);
 }
@@ -222,7 +237,59 @@ function renderState(study) {
   state.textContent = study.state;
   state.className = `badge ${study.state}`;
   $("study-version").textContent = study.version;
-  for (const b of document.querySelectorAll("[data-state]")) b.disabled = b.dataset.state === study.state;
+  const editor = may(study.role ?? $("study").dataset.role, "editor");
+  for (const b of document.querySelectorAll("[data-state]")) b.disabled = !editor || b.dataset.state === study.state;
+}
+
+const studyPath = (name) => `/api/admin/studies/${encodeURIComponent(name)}`;
+
+async function refreshCollaborators(name) {
+  const people = await call("GET", `${studyPath(name)}/collaborators`);
+  $("collaborators").replaceChildren(
+    ...people.map((c) => {
+      const remove = Object.assign(document.createElement("button"), { type: "button", className: "secondary", textContent: "Remove" });
+      remove.setAttribute("aria-label", `Remove ${c.username}`);
+      remove.addEventListener("click", () =>
+        call("DELETE", `${studyPath(name)}/collaborators/${encodeURIComponent(c.username)}`)
+          .then(() => Promise.all([refreshCollaborators(name), refreshAudit(name)]))
+          .catch((e) => showError(e.message)));
+      const action = document.createElement("td");
+      action.append(remove);
+      const tr = row(cell(c.username), cell(c.role), action);
+      tr.dataset.collaborator = c.username;
+      return tr;
+    }),
+  );
+}
+
+async function refreshAudit(name) {
+  const entries = await call("GET", `${studyPath(name)}/audit`);
+  $("audit").replaceChildren(
+    ...entries.slice(0, 200).map((e) =>
+      row(cell(e.at.replace("T", " ").slice(0, 19)), cell(e.actor), cell(e.action), cell(JSON.stringify(e.data)))),
+  );
+}
+
+function confirmDelete(name, by, id) {
+  const dialog = $("delete-dialog");
+  const what = by === "token" ? `the participant with token ${id}` : `participant ${id}`;
+  $("delete-confirm-text").textContent =
+    `Every trial, trajectory, answer and event of ${what} in study ${name} is removed. This cannot be undone.`;
+  $("delete-confirm-form").onsubmit = async (event) => {
+    event.preventDefault();
+    dialog.close();
+    try {
+      const done = await call("POST", `${studyPath(name)}/participants/delete`, { [by]: id, confirm: true });
+      $("delete-form").reset();
+      $("delete-status").textContent =
+        `Deleted participant ${done.participant}: ${done.trials} trials, ${done.responses} answers, ${done.events} events` +
+        (done.slot_freed ? "; their slot goes to the next arrival." : ".");
+      await Promise.all([refreshMonitor(name), refreshAudit(name)]);
+    } catch (error) {
+      $("delete-status").textContent = error.message;
+    }
+  };
+  dialog.showModal();
 }
 
 async function copyText(input, kind) {
@@ -236,7 +303,9 @@ async function copyText(input, kind) {
 }
 
 async function download(name, table, format) {
-  const response = await api.request("GET", `/api/admin/studies/${encodeURIComponent(name)}/export/${table}?format=${format}`, undefined, { raw: true });
+  const ids = $("raw-ids").checked && may($("study").dataset.role, "owner") ? "&ids=raw" : "";
+  const response = await api.request("GET", `${studyPath(name)}/export/${table}?format=${format}${ids}`, undefined, { raw: true });
+  if (ids) refreshAudit(name).catch((e) => showError(e.message));
   const blob = await response.blob();
   const url = URL.createObjectURL(blob);
   const a = Object.assign(document.createElement("a"), { href: url, download: `${name}-${table}.${format}` });
@@ -291,11 +360,14 @@ function personRow(study) {
     track.append(fill);
     progress.append(track, ` ${p.trials_done} / ${p.trials}`);
     const action = document.createElement("td");
-    const b = Object.assign(document.createElement("button"), { type: "button", className: p.excluded ? "secondary" : "danger",
-      textContent: p.excluded ? "Include" : "Exclude" });
-    b.setAttribute("aria-label", `${p.excluded ? "Include" : "Exclude"} participant ${p.id}`);
-    b.addEventListener("click", () => toggleExclusion(study, p));
-    action.append(p.excluded ? "excluded " : "", b);
+    action.append(p.excluded ? "excluded " : "");
+    if (may($("study").dataset.role, "editor")) {
+      const b = Object.assign(document.createElement("button"), { type: "button", className: p.excluded ? "secondary" : "danger",
+        textContent: p.excluded ? "Include" : "Exclude" });
+      b.setAttribute("aria-label", `${p.excluded ? "Include" : "Exclude"} participant ${p.id}`);
+      b.addEventListener("click", () => toggleExclusion(study, p));
+      action.append(b);
+    }
     const tr = row(cell(String(p.id), "num"), cell(p.external_id || "–"), cell(p.condition), cell(p.status), progress,
       cell(p.score.toFixed(1), "num"), cell(p.seconds_per_trial ?? "–", "num"), action);
     tr.dataset.participant = p.id;
@@ -336,7 +408,7 @@ function bind() {
     try {
       const { token } = await api.post("/api/admin/token", { username: f.username.value, password: f.password.value });
       sessionStorage.setItem(TOKEN, token);
-      $("who").textContent = f.username.value;
+      me = null;
       $("sign-in-error").hidden = true;
       event.target.reset();
       route();
@@ -345,11 +417,36 @@ function bind() {
       $("sign-in-error").textContent = error.message;
     }
   });
-  $("sign-out").addEventListener("click", () => {
+  $("sign-out").addEventListener("click", async () => {
+    // The server revokes the token, so a copy of it (a shared machine) is worthless too.
+    await api.post("/api/admin/sign-out", {}).catch(() => {});
     sessionStorage.removeItem(TOKEN);
+    me = null;
+    $("who").textContent = "";
     location.hash = "#/";
     route();
   });
+  $("collaborator-form").addEventListener("submit", async (event) => {
+    event.preventDefault();
+    const name = $("study").dataset.study;
+    const f = event.target.elements;
+    try {
+      await call("PUT", `${studyPath(name)}/collaborators/${encodeURIComponent(f.username.value.trim())}`, { role: f.role.value });
+      $("collaborator-error").hidden = true;
+      event.target.reset();
+      await Promise.all([refreshCollaborators(name), refreshAudit(name)]);
+    } catch (error) {
+      $("collaborator-error").hidden = false;
+      $("collaborator-error").textContent = error.message;
+    }
+  });
+  $("delete-form").addEventListener("submit", (event) => {
+    event.preventDefault();
+    const f = event.target.elements;
+    const id = f.participant.value.trim();
+    if (id) confirmDelete($("study").dataset.study, f.by.value, id);
+  });
+  $("delete-cancel").addEventListener("click", () => $("delete-dialog").close());
   $("add-condition").addEventListener("click", () => addCondition());
   $("create-form").addEventListener("submit", (event) => {
     event.preventDefault();
