@@ -56,3 +56,28 @@ def test_a_bad_setting_is_refused_with_its_name():
         capture_output=True, text=True,
     )  # fmt: skip
     assert bad.returncode == 2 and "error: token_hours:" in bad.stderr
+
+
+def test_allowed_origins_may_call_the_api_from_a_browser_and_others_may_not(tmp_path):
+    import httpx
+
+    from tests.conftest import LiveServer
+
+    db = f"sqlite:///{tmp_path / 'cors.db'}"
+    settings = Settings(db=db, allowed_origins=["https://lab.example.org"])
+    with LiveServer(db, settings=settings) as live, httpx.Client(base_url=live.url) as http:
+
+        def preflight(origin: str) -> httpx.Response:
+            return http.options("/api/admin/studies", headers={
+                "origin": origin, "access-control-request-method": "GET",
+                "access-control-request-headers": "authorization"})  # fmt: skip
+
+        ok = preflight("https://lab.example.org")
+        assert ok.status_code == 200
+        assert ok.headers["access-control-allow-origin"] == "https://lab.example.org"
+        assert "access-control-allow-origin" not in preflight("https://evil.example").headers
+    # Without the setting no origin but the server's own is allowed.
+    with LiveServer(db) as live, httpx.Client(base_url=live.url) as http:
+        asks = {"origin": "https://lab.example.org", "access-control-request-method": "GET"}
+        r = http.options("/api/admin/studies", headers=asks)
+        assert "access-control-allow-origin" not in r.headers

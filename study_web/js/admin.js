@@ -282,7 +282,7 @@ function confirmDelete(name, by, id) {
       const done = await call("POST", `${studyPath(name)}/participants/delete`, { [by]: id, confirm: true });
       $("delete-form").reset();
       $("delete-status").textContent =
-        `Deleted participant ${done.participant}: ${done.trials} trials, ${done.responses} answers, ${done.events} events` +
+        `Deleted participant ${done.participant}: trials ${done.trials}, answers ${done.responses}, events ${done.events}` +
         (done.slot_freed ? "; their slot goes to the next arrival." : ".");
       await Promise.all([refreshMonitor(name), refreshAudit(name)]);
     } catch (error) {
