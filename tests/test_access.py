@@ -287,3 +287,26 @@ def test_accounts_are_created_by_admins_only(live, http, admin):
         short = http.post("/api/admin/accounts", json={"username": "x", "password": "short"},
                           headers=_bearer(token))  # fmt: skip
         assert short.status_code == 422 and "password" in short.json()["detail"]
+
+
+def test_the_command_line_creates_an_admin_and_a_study_with_its_owner(tmp_path):
+    db = f"sqlite:///{tmp_path / 'cli.db'}"
+    config = tmp_path / "study.json"
+    config.write_text(json.dumps({"name": "lab", "trials_per_setting": 1}))
+
+    def cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "server.cli", *args, "--db", db],
+                              input=stdin, capture_output=True, text=True)  # fmt: skip
+
+    made = cli("admin", "create", "--username", "pi", "--admin", "--password-stdin",
+               stdin="a long enough password\n")  # fmt: skip
+    assert made.returncode == 0 and "admin 'pi' created" in made.stdout
+    cli("admin", "create", "--username", "ra", "--password-stdin", stdin="another long one\n")
+    assert cli("study", "create", "--config", str(config), "--owner", "ra").returncode == 0
+    listed = json.loads(cli("study", "collaborators", "lab").stdout)
+    assert listed == [{"username": "ra", "role": "owner"}]
+    bad = cli("study", "collaborators", "lab", "--add", "ra=boss")
+    assert bad.returncode == 2 and "role must be one of" in bad.stderr
+    log = json.loads(cli("study", "audit", "lab").stdout)
+    assert [e["action"] for e in log] == ["collaborator-set", "study-created"]
+    assert all(e["actor"].startswith("cli:") for e in log)
