@@ -40,38 +40,59 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     import os
 
     import uvicorn
+    from pydantic import ValidationError
 
     from server.api.app import create_app, prepare
     from server.api.limits import UVICORN
+    from server.settings import from_arguments
 
-    if args.workers > 1 and args.db.startswith("sqlite"):
+    try:
+        settings = from_arguments(args)
+    except ValidationError as exc:
+        for e in exc.errors():
+            field = ".".join(str(p) for p in e["loc"])
+            print(f"error: {field}: {e['msg']}", file=sys.stderr)
+        return 2
+    if settings.workers > 1 and settings.db.startswith("sqlite"):
         print(
             "error: --workers > 1 needs PostgreSQL (--db postgresql+psycopg://...): SQLite "
             "allows one writer at a time and its file cannot be shared safely by many servers",
             file=sys.stderr,
         )
         return 2
-    base = f"http://{args.host}:{args.port}"
-    print(f"influence-study {__version__} serving {args.db} with {args.workers} worker(s)")
+    base = f"http://{settings.host}:{settings.port}"
+    print(
+        f"influence-study {__version__} serving {_without_password(settings.db)} with "
+        f"{settings.workers} worker(s)"
+    )
     print(f"demo study participant link: {base}/s/demo")
     prolific = "PROLIFIC_PID={{%PROLIFIC_PID%}}&STUDY_ID={{%STUDY_ID%}}&SESSION_ID={{%SESSION_ID%}}"
     print(f"  Prolific: {base}/s/demo?{prolific}")
     print(f"in-person demos: {base}/s/demo-driving (drive live), {base}/s/demo-drone (a drone)")
     print(f"experimenter pages: {base}/admin (accounts: influence admin create)")
     sys.stdout.flush()
-    if args.max_live_drives is not None:
-        os.environ["INFLUENCE_MAX_LIVE_DRIVES"] = str(args.max_live_drives)  # for every worker
-    if args.workers == 1:
-        app = create_app(args.db, trial_processes=True)
-        uvicorn.run(app, host=args.host, port=args.port, log_level=args.log_level, **UVICORN)
+    server = {
+        "host": settings.host, "port": settings.port, "log_level": settings.log_level,
+        "forwarded_allow_ips": settings.forwarded_allow_ips, **UVICORN,
+    }  # fmt: skip
+    if settings.workers == 1:
+        app = create_app(settings.db, settings=settings, trial_processes=True)
+        uvicorn.run(app, **server)
         return 0
-    prepare(args.db)  # once, before the workers start
-    os.environ["INFLUENCE_DB"] = args.db
-    uvicorn.run(
-        "server.api.app:app_from_env", factory=True, host=args.host, port=args.port,
-        workers=args.workers, log_level=args.log_level, **UVICORN,
-    )  # fmt: skip
+    prepare(settings.db)  # once, before the workers start
+    os.environ.update(settings.environment())  # each worker reads the same settings
+    uvicorn.run("server.api.app:app_from_env", factory=True, workers=settings.workers, **server)
     return 0
+
+
+def _without_password(url: str) -> str:
+    """The database URL as it may be printed (a log must not carry the password)."""
+    from sqlalchemy.engine import make_url
+
+    try:
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # an unparsable URL fails loudly at connect time instead
+        return "(database URL)"
 
 
 def _sessions(url: str):  # type: ignore[no-untyped-def]
@@ -83,28 +104,36 @@ def _sessions(url: str):  # type: ignore[no-untyped-def]
 
 def _cmd_admin(args: argparse.Namespace) -> int:
     import getpass
+    from datetime import UTC, datetime
 
-    from server.store.auth import create_experimenter
+    from server.store.auth import create_experimenter, revoke_all
     from server.store.db import transaction
 
+    if args.admin_action == "revoke":
+        with transaction(_sessions(args.db)) as session:
+            n = revoke_all(session, args.username, datetime.now(UTC))
+        print(f"revoked {n} token(s) of {args.username!r}")
+        return 0
     if args.password_stdin:
         password = sys.stdin.readline().rstrip("\n")
     else:
         password = getpass.getpass(f"password for {args.username}: ")
     with transaction(_sessions(args.db)) as session:
-        create_experimenter(session, args.username, password)
-    print(f"experimenter {args.username!r} created")
+        create_experimenter(session, args.username, password, admin=args.admin)
+    kind = "admin" if args.admin else "experimenter"
+    print(f"{kind} {args.username!r} created")
     return 0
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from server.store import studies
+    from server.store import audit, deletion, roles, studies
     from server.store.db import transaction
     from server.study.config import StudyConfig, validation_errors
 
     factory = _sessions(args.db)
+    actor = audit.command_line()
     with transaction(factory) as session:
         if args.action == "list":
             for s in studies.list_studies(session):
@@ -118,12 +147,39 @@ def _cmd_study(args: argparse.Namespace) -> int:
                     print(f"error: {e['field'] or 'config'}: {e['message']}", file=sys.stderr)
                 return 2
             if args.action == "create":
-                study = studies.create_study(session, config)
+                study = studies.create_study(session, config, actor)
+                if args.owner:
+                    roles.set_role(session, study, args.owner, "owner", actor)
             else:
-                study = studies.update_study(session, args.name or config.name, config)
+                study = studies.update_study(session, args.name or config.name, config, actor)
         elif args.action in ("open", "pause", "close"):
             state = {"open": "open", "pause": "paused", "close": "closed"}[args.action]
-            study = studies.set_state(session, args.name, state)
+            study = studies.set_state(session, args.name, state, actor)
+        elif args.action == "collaborators":
+            study = studies.get_study(session, args.name)
+            if args.add:
+                username, _, role = args.add.partition("=")
+                roles.set_role(session, study, username, role or "viewer", actor)
+            if args.remove:
+                roles.remove(session, study, args.remove, actor)
+            print(json.dumps(roles.collaborators(session, study), indent=2))
+            return 0
+        elif args.action == "audit":
+            study = studies.get_study(session, args.name)
+            print(json.dumps(audit.entries(session, study.id), indent=2))
+            return 0
+        elif args.action == "delete-participant":
+            if not args.yes:
+                print(
+                    "error: deleting a participant's data cannot be undone; add --yes to confirm",
+                    file=sys.stderr,
+                )
+                return 2
+            removed = deletion.delete_participant(
+                session, args.name, external_id=args.external_id, token=args.token, actor=actor
+            )
+            print(json.dumps(removed))
+            return 0
         else:
             study = studies.get_study(session, args.name)
         print(json.dumps({"name": study.name, "version": study.version, "state": study.state,
@@ -134,17 +190,24 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _cmd_export(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from server.store import audit, studies
+    from server.store.db import transaction
     from server.store.exports import ROWS, stream
 
     factory = _sessions(args.db)
     tables = list(ROWS) if args.table == "all" else [args.table]
     out = Path(args.out)
+    if args.raw_ids:
+        with transaction(factory) as session:
+            study = studies.get_study(session, args.study)
+            audit.record(session, audit.command_line(), study.id, "raw-ids-exported",
+                         table=args.table)  # fmt: skip
     if len(tables) > 1:
         out.mkdir(parents=True, exist_ok=True)
     for table in tables:
         path = out / f"{args.study}-{table}.{args.format}" if len(tables) > 1 else out
         with factory() as session, open(path, "w", newline="") as f:
-            for chunk in stream(session, args.study, table, args.format):
+            for chunk in stream(session, args.study, table, args.format, raw_ids=args.raw_ids):
                 f.write(chunk)
         print(f"wrote {path}")
     return 0
@@ -442,22 +505,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"influence-study {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    serve = sub.add_parser("serve", help="migrate the database and serve the studies over HTTP")
-    serve.add_argument("--db", default=DEFAULT_URL, help=f"database URL (default {DEFAULT_URL})")
-    serve.add_argument(
-        "--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)"
+    serve = sub.add_parser(
+        "serve",
+        help="migrate the database and serve the studies over HTTP",
+        description="Migrate the database and serve the studies over HTTP. Every setting "
+        "can also come from the environment (INFLUENCE_<NAME>) or an env file; an option "
+        "given here wins.",
     )
-    serve.add_argument("--port", type=int, default=8000, help="port (default 8000)")
-    serve.add_argument(
-        "--workers", type=int, default=1, help="worker processes (PostgreSQL for > 1)"
-    )
-    serve.add_argument("--log-level", default="info", help="uvicorn log level (default info)")
-    serve.add_argument(
-        "--max-live-drives",
-        type=int,
-        help="live (in-person) drives each worker runs at once "
-        "(default $INFLUENCE_MAX_LIVE_DRIVES, else 10)",
-    )
+    from server.settings import add_arguments
+
+    add_arguments(serve)
     serve.set_defaults(func=_cmd_serve)
 
     admin = sub.add_parser("admin", help="experimenter accounts")
@@ -468,15 +525,36 @@ def build_parser() -> argparse.ArgumentParser:
     create.add_argument(
         "--password-stdin", action="store_true", help="read the password from stdin"
     )
-    create.set_defaults(func=_cmd_admin)
-
-    study = sub.add_parser("study", help="create, update, list, show, open, pause or close studies")
-    study.add_argument(
-        "action", choices=["create", "update", "list", "show", "open", "pause", "close"]
+    create.add_argument(
+        "--admin", action="store_true", help="an admin: creates accounts and studies, owns all"
     )
+    create.set_defaults(func=_cmd_admin)
+    revoke = admin_sub.add_parser("revoke", help="revoke every token of an account")
+    revoke.add_argument("--db", default=DEFAULT_URL, help="database URL")
+    revoke.add_argument("--username", required=True)
+    revoke.set_defaults(func=_cmd_admin)
+
+    study = sub.add_parser(
+        "study",
+        help="create, update, list, show, open, pause or close studies; collaborators, the "
+        "audit log, deleting a participant's data",
+    )
+    study.add_argument(
+        "action",
+        choices=["create", "update", "list", "show", "open", "pause", "close", "collaborators",
+                 "audit", "delete-participant"],
+    )  # fmt: skip
     study.add_argument("name", nargs="?", help="study name (all but create and list)")
     study.add_argument("--db", default=DEFAULT_URL, help="database URL")
     study.add_argument("--config", help="configuration document (JSON) for create and update")
+    study.add_argument("--owner", help="create: the account that owns the new study")
+    study.add_argument(
+        "--add", metavar="USER=ROLE", help="collaborators: give USER a role (owner, editor, viewer)"
+    )
+    study.add_argument("--remove", metavar="USER", help="collaborators: take USER's role away")
+    study.add_argument("--external-id", help="delete-participant: prolific:ID, mturk:ID or the ID")
+    study.add_argument("--token", help="delete-participant: the participant's token instead")
+    study.add_argument("--yes", action="store_true", help="delete-participant: confirm it")
     study.set_defaults(func=_cmd_study)
 
     export = sub.add_parser("export", help="write a study's data (streamed) as CSV or JSON")
@@ -490,6 +568,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="which table (default long: a row per trial); all writes every table into --out",
     )
     export.add_argument("--out", required=True, help="file (a directory with --table all)")
+    export.add_argument(
+        "--raw-ids",
+        action="store_true",
+        help="recruitment ids as recorded instead of the study's pseudonyms (audited)",
+    )
     export.set_defaults(func=_cmd_export)
 
     bots = sub.add_parser("bots", help="take a study through the HTTP API as N participants")
