@@ -444,8 +444,10 @@ def heatmap(
     xs = sorted({c[x_key] for c in cells}, key=_order)
     ys = sorted({c[y_key] for c in cells}, key=_order) if y_key else [None]
     cw, ch, left, top = 64, 34, 90, 44
-    width, height = left + cw * len(xs) + 16, top + ch * len(ys) + 44
-    parts = [_text(left, 20, title, 13, weight="bold")]
+    # Wide enough for the title too (about 7.5 px a character at 13 px, bold).
+    width = max(left + cw * len(xs) + 16, round(16 + 7.5 * len(title)))
+    height = top + ch * len(ys) + 44
+    parts = [_text(8, 20, title, 13, weight="bold")]
     for i, x in enumerate(xs):
         parts.append(
             _text(left + cw * i + cw / 2, top + ch * len(ys) + 16, f"{x}", anchor="middle")
