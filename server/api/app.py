@@ -134,8 +134,6 @@ def create_app(
     @app.exception_handler(StoreError)
     async def _store_error(_: Request, exc: StoreError) -> JSONResponse:
         body: dict[str, object] = {"detail": exc.message}
-        if isinstance(exc, experimenter.ConfigErrors):
-            body["errors"] = exc.errors
         headers = {"www-authenticate": "Bearer"} if exc.status == 401 else {}
         if isinstance(exc, TooManyAttempts):
             headers["retry-after"] = str(exc.retry_after)
@@ -165,10 +163,12 @@ def create_app(
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
+        # By field, the body's own name left out: ``conditions.0.planner: unknown planner``.
         errors = [
-            {"field": ".".join(str(p) for p in e["loc"] if p != "body"), "message": e["msg"]}
+            {"field": ".".join(str(p) for p in e["loc"] if p != "body"),
+             "message": e["msg"].removeprefix("Value error, ")}
             for e in exc.errors()
-        ]
+        ]  # fmt: skip
         detail = "; ".join(f"{e['field']}: {e['message']}" for e in errors)
         return JSONResponse({"detail": detail, "errors": errors}, status_code=422)
 

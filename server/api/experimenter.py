@@ -13,10 +13,25 @@ from urllib.parse import urlencode
 
 from fastapi import APIRouter, Query, Request
 from fastapi.responses import StreamingResponse
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from analysis.curves import pass_by_interaction, records
 from server import planners
+from server.api.admin_schemas import (
+    Account,
+    AuditEntry,
+    Collaborator,
+    Deleted,
+    Exclusion,
+    Links,
+    Monitor,
+    Options,
+    Removed,
+    Revoked,
+    StudySummary,
+    TokenOut,
+    Tracker,
+)
 from server.api.deps import (
     AdminDep,
     EditorDep,
@@ -32,7 +47,7 @@ from server.store.audit import Actor
 from server.store.auth import Limit, create_experimenter, revoke_token, sign_in
 from server.store.errors import Conflict, Forbidden, Invalid
 from server.store.models import Study
-from server.study.config import StudyConfig, validation_errors
+from server.study.config import StudyConfig
 
 router = APIRouter(prefix="/api/admin")
 
@@ -91,21 +106,7 @@ def _summary(study: Study, role: str) -> dict[str, Any]:
     }
 
 
-def _parse_config(body: dict[str, Any]) -> StudyConfig:
-    try:
-        return StudyConfig.model_validate(body)
-    except ValidationError as exc:
-        errors = validation_errors(exc)
-        raise ConfigErrors(errors) from None
-
-
-class ConfigErrors(Invalid):
-    def __init__(self, errors: list[dict[str, str]]) -> None:
-        super().__init__("; ".join(f"{e['field'] or 'config'}: {e['message']}" for e in errors))
-        self.errors = errors
-
-
-@router.post("/token")
+@router.post("/token", response_model=TokenOut)
 def token(body: SignIn, request: Request) -> dict[str, str]:
     """Sign in: a bearer token that ends after the configured lifetime (429 past the limit)."""
     settings = request.app.state.settings
@@ -118,7 +119,7 @@ def token(body: SignIn, request: Request) -> dict[str, str]:
     return {"token": token, "token_type": "bearer", "expires_at": expires.isoformat()}
 
 
-@router.post("/sign-out")
+@router.post("/sign-out", response_model=Revoked)
 def sign_out(caller: ExperimenterDep, request: Request) -> dict[str, bool]:
     """Revoke the token this request came with."""
     with writing(request) as session:
@@ -126,19 +127,19 @@ def sign_out(caller: ExperimenterDep, request: Request) -> dict[str, bool]:
     return {"revoked": True}
 
 
-@router.get("/me")
+@router.get("/me", response_model=Account)
 def me(caller: ExperimenterDep) -> dict[str, Any]:
     return {"username": caller.username, "admin": caller.is_admin}
 
 
-@router.post("/accounts", status_code=201)
+@router.post("/accounts", status_code=201, response_model=Account)
 def create_account(body: NewAccount, request: Request, _: AdminDep) -> dict[str, Any]:
     with writing(request) as session:
         person = create_experimenter(session, body.username, body.password, admin=body.admin)
         return {"username": person.username, "admin": person.is_admin}
 
 
-@router.get("/options")
+@router.get("/options", response_model=Options)
 def options(_: ExperimenterDep) -> dict[str, Any]:
     """What a study configuration may name: planners and road settings."""
     return {
@@ -149,15 +150,14 @@ def options(_: ExperimenterDep) -> dict[str, Any]:
     }
 
 
-@router.get("/studies")
+@router.get("/studies", response_model=list[StudySummary])
 def list_studies(caller: ExperimenterDep, session: ReaderDep) -> list[dict[str, Any]]:
     """The studies the caller has a role in (every study for an admin)."""
     return [_summary(s, role) for s, role in roles.visible_studies(session, caller)]
 
 
-@router.post("/studies", status_code=201)
-def create_study(body: dict[str, Any], request: Request, caller: AdminDep) -> dict[str, Any]:
-    config = _parse_config(body)
+@router.post("/studies", status_code=201, response_model=StudySummary)
+def create_study(config: StudyConfig, request: Request, caller: AdminDep) -> dict[str, Any]:
     actor = Actor(caller.id, caller.username)
     with writing(request) as session:
         study = studies.create_study(session, config, actor)
@@ -165,32 +165,31 @@ def create_study(body: dict[str, Any], request: Request, caller: AdminDep) -> di
         return _summary(study, "owner")
 
 
-@router.get("/studies/{name}")
+@router.get("/studies/{name}", response_model=StudySummary)
 def show_study(name: str, access: ViewerDep, session: ReaderDep) -> dict[str, Any]:
     return _summary(studies.get_study(session, name), access.role)
 
 
-@router.put("/studies/{name}")
+@router.put("/studies/{name}", response_model=StudySummary)
 def update_study(
-    name: str, body: dict[str, Any], request: Request, access: EditorDep
+    name: str, config: StudyConfig, request: Request, access: EditorDep
 ) -> dict[str, Any]:
-    config = _parse_config(body)
     with writing(request) as session:
         return _summary(studies.update_study(session, name, config, access.actor), access.role)
 
 
-@router.post("/studies/{name}/state")
+@router.post("/studies/{name}/state", response_model=StudySummary)
 def set_state(name: str, body: StateBody, request: Request, access: EditorDep) -> dict[str, Any]:
     with writing(request) as session:
         return _summary(studies.set_state(session, name, body.state, access.actor), access.role)
 
 
-@router.get("/studies/{name}/collaborators")
+@router.get("/studies/{name}/collaborators", response_model=list[Collaborator])
 def collaborators(name: str, _: OwnerDep, session: ReaderDep) -> list[dict[str, str]]:
     return roles.collaborators(session, studies.get_study(session, name))
 
 
-@router.put("/studies/{name}/collaborators/{username}")
+@router.put("/studies/{name}/collaborators/{username}", response_model=Collaborator)
 def set_collaborator(
     name: str, username: str, body: RoleBody, request: Request, access: OwnerDep
 ) -> dict[str, str]:
@@ -200,7 +199,7 @@ def set_collaborator(
         return roles.set_role(session, study, username, body.role, access.actor)
 
 
-@router.delete("/studies/{name}/collaborators/{username}")
+@router.delete("/studies/{name}/collaborators/{username}", response_model=Removed)
 def remove_collaborator(
     name: str, username: str, request: Request, access: OwnerDep
 ) -> dict[str, str]:
@@ -209,13 +208,13 @@ def remove_collaborator(
     return {"removed": username}
 
 
-@router.get("/studies/{name}/audit")
+@router.get("/studies/{name}/audit", response_model=list[AuditEntry])
 def audit_log(name: str, access: OwnerDep, session: ReaderDep) -> list[dict[str, Any]]:
     """Who changed what, newest first (the last 1000 entries)."""
     return audit.entries(session, access.study_id)
 
 
-@router.post("/studies/{name}/participants/delete")
+@router.post("/studies/{name}/participants/delete", response_model=Deleted)
 def delete_participant(
     name: str, body: DeleteBody, request: Request, access: OwnerDep
 ) -> dict[str, Any]:
@@ -226,7 +225,7 @@ def delete_participant(
         )
 
 
-@router.get("/studies/{name}/links")
+@router.get("/studies/{name}/links", response_model=Links)
 def links(name: str, request: Request, _: ViewerDep, session: ReaderDep) -> dict[str, str]:
     """Recruitment links; the platform captures the URL parameters they carry."""
     study = studies.get_study(session, name)
@@ -242,7 +241,7 @@ def links(name: str, request: Request, _: ViewerDep, session: ReaderDep) -> dict
     }
 
 
-@router.get("/studies/{name}/monitor")
+@router.get("/studies/{name}/monitor", response_model=Monitor)
 def monitor(
     name: str, _: ViewerDep, session: ReaderDep,
     offset: Annotated[int, Query(ge=0)] = 0,
@@ -254,7 +253,7 @@ def monitor(
     return {**watched, "curves": records(pass_by_interaction(monitoring.choices(session, name)))}
 
 
-@router.post("/studies/{name}/participants/{pid}/{action}")
+@router.post("/studies/{name}/participants/{pid}/{action}", response_model=Exclusion)
 def exclude_or_include(
     name: str, pid: int, action: Literal["exclude", "include"], body: ReasonBody, request: Request,
     access: EditorDep,
@@ -267,7 +266,7 @@ def exclude_or_include(
         return {"participant": p.id, "excluded": p.excluded}
 
 
-@router.get("/studies/{name}/participants/{pid}/tracker")
+@router.get("/studies/{name}/participants/{pid}/tracker", response_model=Tracker)
 def tracker(
     name: str, pid: int, request: Request, _: EditorDep, session: ReaderDep
 ) -> dict[str, Any]:
