@@ -1,4 +1,5 @@
-"""Example interactions for the report's Figure 4 layout, re-simulated from the database."""
+"""Example interactions for the report's Figure 4 layout, from the database (online trials
+re-simulated from their seeds, live and simulated ones as recorded)."""
 
 from __future__ import annotations
 
@@ -45,5 +46,9 @@ def examples(db_url: str, trials: pd.DataFrame, per_condition: int = 2) -> list[
 
 
 def chosen_choice(data: pd.DataFrame, participant: int, index: int) -> str:
+    """The online choice, or for a live or simulated trial who went first."""
     row = data[(data["participant"] == participant) & (data["trial"] == index)]
-    return str(row["choice"].iloc[0]) if len(row) else ""
+    if not len(row):
+        return ""
+    choice = row["choice"].iloc[0]
+    return str(choice) if pd.notna(choice) else f"{row['first'].iloc[0]} first"

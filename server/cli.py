@@ -230,16 +230,23 @@ def _cmd_bots(args: argparse.Namespace) -> int:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
+    from server.humans.experiment import run_all
     from server.store.replay import replay
 
+    def simulate(robots, humans, interactions, seed, setting):  # type: ignore[no-untyped-def]
+        return run_all(robots, humans, interactions, seed, args.processes, setting=setting)
+
     with _sessions(args.db)() as session:
-        result = replay(session, args.study, args.participant)
+        result = replay(session, args.study, args.participant, simulate)
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"{result['checked']} trials re-simulated, {len(result['differences'])} differ")
+        kinds = ", ".join(f"{n} {k}" for k, n in result["by_kind"].items() if n)
+        print(f"{result['checked']} trials re-simulated ({kinds or 'none'}), "
+              f"{len(result['differences'])} differ")  # fmt: skip
         for d in result["differences"]:
-            print(f"  participant {d['participant']} trial {d['trial']}: {', '.join(d['fields'])}")
+            print(f"  participant {d['participant']} trial {d['trial']} ({d['kind']}): "
+                  f"{', '.join(d['fields'])}")  # fmt: skip
     return 0 if not result["differences"] else 1
 
 
@@ -656,6 +663,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--study", required=True)
     rep.add_argument("--participant", type=int)
     rep.add_argument("--json", action="store_true")
+    rep.add_argument("--processes", type=int, help="for a simulation run: worker processes")
     rep.set_defaults(func=_cmd_replay)
 
     mig = sub.add_parser("migrate", help="bring a database to the newest schema")

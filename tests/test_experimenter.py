@@ -339,7 +339,7 @@ def test_replay_reports_no_difference_after_a_bot_run_and_catches_an_altered_out
         s.execute(update(Trial).where(Trial.id == t.id).values(points=t.points + 1.0))
     code, dirty = replay()
     assert code == 1 and dirty["differences"] == [
-        {"participant": t.participant_id, "trial": t.index, "fields": ["points"]}
+        {"participant": t.participant_id, "trial": t.index, "kind": "online", "fields": ["points"]}
     ]
 
 

@@ -216,7 +216,9 @@ def test_the_drone_crossing_runs_from_the_trackers_stream_under_the_drives_secre
     for (trial, traj), path in zip(found, walked, strict=True):
         states = np.asarray(traj.states)
         # The stored path is the tracked one, sample by sample.
-        assert states[2:, HUMAN, 0].tolist() == path and np.ptp(states[:, HUMAN, 1]) == 0
+        assert states[2:, HUMAN, 0].tolist() == path and np.ptp(states[2:, HUMAN, 1]) == 0
+        # Before the first sample the person stood where the page was told (to 4 decimals).
+        np.testing.assert_allclose(states[:2, HUMAN, 1], states[2, HUMAN, 1], atol=5e-5)
         # Reverse time, by hand: periods in which the drone flew backwards (-y) along its path.
         backwards = int((states[1:, ROBOT, 3] < -REVERSE_SPEED).sum())
         assert trial.outcome["robot_reversed_s"] == pytest.approx(backwards * DRONE.dt)

@@ -128,8 +128,9 @@ class LiveTrial:
         if self.planner is not None:
             memory = self.planner.end_interaction(self.robot.memories[0], states)
         return {
-            "states": states.round(4).tolist(),
-            "controls": np.asarray(self.controls).reshape(-1, 2, 2).round(5).tolist(),
+            # Full precision: ``influence replay`` plans again from these very states.
+            "states": states.tolist(),
+            "controls": np.asarray(self.controls).reshape(-1, 2, 2).tolist(),
             "metrics": record,
             "points": points(record, self.sc.dt),
             "memory_after": memory,

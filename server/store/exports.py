@@ -34,6 +34,7 @@ from sqlalchemy.orm import Session
 
 from server.store.models import Condition, Event, Participant, QuestionResponse, Study, Trial
 from server.store.studies import get_study, study_config
+from server.store.trials import passed
 
 BATCH = 500
 
@@ -51,10 +52,20 @@ LONG = [
     ("excluded", "integer", "1 if the experimenter excluded the participant, else 0"),
     ("setting", "string", "road setting (scenario) of the trial"),
     ("trial", "integer", "trial index in the participant's schedule, from 0"),
+    ("kind", "string", "online (clip and choice), live (an in-person drive) or simulated"),
     ("interaction", "integer", "interaction number within its setting (and condition), from 1"),
-    ("choice", "string", "the participant's choice: yield or pass"),
-    ("passed", "integer", "1 if the participant chose to pass, else 0"),
-    ("reaction_ms", "number", "time from the end of the clip to the choice, ms (client-measured)"),
+    ("choice", "string", "the participant's choice, yield or pass (online trials; else empty)"),
+    (
+        "passed",
+        "integer",
+        "1 if the participant passed, else 0: online, they chose to; live and simulated, "
+        "they went first",
+    ),
+    (
+        "reaction_ms",
+        "number",
+        "time from the end of the clip to the choice, ms (client-measured; online trials)",
+    ),
     ("lane_progress_m", "number", "metres the human car travelled up the road in the interaction"),
     ("lane_progress_px", "number", "the same in screen pixels"),
     ("collision", "integer", "1 if the cars touched during the interaction, else 0"),
@@ -80,7 +91,11 @@ WIDE = [
     ("excluded", "integer", "1 if excluded, else 0"),
     ("score", "number", "final (or current) score"),
     ("trials_done", "integer", "trials answered"),
-    ("pass_rate", "number", "share of trials the participant chose to pass"),
+    (
+        "pass_rate",
+        "number",
+        "share of online trials the participant chose to pass (empty without online trials)",
+    ),
     ("mean_reaction_ms", "number", "mean reaction time, ms"),
     ("started_at", "datetime", "when the participant arrived (UTC)"),
     ("last_seen", "datetime", "last request (UTC)"),
@@ -168,8 +183,8 @@ def _long_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str,
         yield {
             "participant": p.id, "external_id": ids(p.external_id), "condition": t.condition,
             "study_version": p.study_version, "excluded": p.excluded, "setting": t.setting,
-            "trial": t.index, "interaction": t.interaction, "choice": t.choice,
-            "passed": int(t.choice == "pass"), "reaction_ms": t.reaction_ms,
+            "trial": t.index, "kind": t.kind, "interaction": t.interaction, "choice": t.choice,
+            "passed": int(passed(t)), "reaction_ms": t.reaction_ms,
             "lane_progress_m": o["lane_progress_m"], "lane_progress_px": o["lane_progress_px"],
             "collision": int(o["collision"]), "first": o["first"],
             "min_distance_m": o["min_distance_m"], "robot_reversed_s": o["robot_reversed_s"],
@@ -184,7 +199,10 @@ def _wide_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str,
         select(
             Trial.participant_id.label("pid"),
             func.count().label("n"),
-            func.avg(case((Trial.choice == "pass", 1.0), else_=0.0)).label("pass_rate"),
+            # Over the trials with a choice (online): live and simulated ones have none.
+            func.avg(case((Trial.choice == "pass", 1.0), (Trial.choice == "yield", 0.0))).label(
+                "pass_rate"
+            ),
             func.avg(Trial.reaction_ms).label("rt"),
         )
         .group_by(Trial.participant_id)

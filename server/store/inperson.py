@@ -12,15 +12,13 @@ import secrets
 from datetime import timedelta
 from typing import Any
 
-import numpy as np
 from sqlalchemy import or_, update
 from sqlalchemy.orm import Session, sessionmaker
 
-from server.sim import scenarios
-from server.sim.outcome import choice_from_first
+from server.store import trials
 from server.store.db import clock_of, transaction
 from server.store.errors import Conflict
-from server.store.models import Event, Participant, Trajectory, Trial
+from server.store.models import Event, Participant, Trial
 from server.store.participants import (
     config_of,
     expect_step,
@@ -30,7 +28,7 @@ from server.store.participants import (
     touch,
     trial_spec,
 )
-from server.study.trial import TrialSpec, frames, trial_hashes
+from server.study.trial import TrialSpec
 
 HOLD_MARGIN_S = 30.0  # past a drive's own length: a worker that died mid-drive frees it then
 
@@ -122,7 +120,6 @@ def record_drive(
     complete: bool,
 ) -> tuple[Participant, Trial]:
     """Store one live trial and its trajectory, then move to the next drive or the end."""
-    sc = scenarios.get(spec.setting)
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
         expect_step(p, "drive", index=index)
@@ -130,42 +127,17 @@ def record_drive(
         planned = p.schedule[index]
         outcome = {**result["metrics"], "complete": complete}
         points = result["points"] if complete else 0.0
-        p.score = round(p.score + points, 1)
         if result["memory_after"]:
             p.memory = {**p.memory, memory_key(planned): result["memory_after"]}
-        clip_hash, outcome_hash = trial_hashes(sc, frames(sc, np.asarray(result["states"])))
-        trial = Trial(
-            participant_id=p.id,
-            index=index,
-            setting=planned["setting"],
-            interaction=planned["interaction"],
-            condition=planned["condition"],
-            seed=spec.seed,
-            initial_state=result["states"][0],
-            memory_before=spec.memory or {},
-            memory_after=result["memory_after"],
-            clip_hash=clip_hash,
-            outcome_hash=outcome_hash,
-            choice=choice_from_first(result["metrics"]["first"]),
-            reaction_ms=0.0,
-            outcome=outcome,
-            points=points,
-            running_score=p.score,
+        trial = trials.save(
+            session, p, planned, kind="live", index=index, seed=spec.seed,
+            states=result["states"], memory_before=spec.memory,
+            memory_after=result["memory_after"], outcome=outcome, points=points,
             # Random, like the page's: a guessable id would let anyone else's request claim it.
             request_id=f"live-{secrets.token_urlsafe(16)}",
-        )
-        session.add(trial)
-        session.add(
-            Trajectory(
-                trial=trial,
-                dt=sc.dt,
-                states=result["states"],
-                controls=result["controls"],
-                tick_ms=tick_ms,
-                late_ticks=late_ticks,
-                complete=complete,
-            )
-        )
+            trajectory={"states": result["states"], "controls": result["controls"],
+                        "tick_ms": tick_ms, "late_ticks": late_ticks, "complete": complete},
+        )  # fmt: skip
         touch(session, p)
         if not complete:
             session.add(

@@ -21,6 +21,7 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
+TRIAL_KINDS = ("online", "live", "simulated")
 STUDY_STATES = ("open", "paused", "closed")
 ROLES = ("viewer", "editor", "owner")  # each may do what the ones before it may
 PARTICIPANT_STATUSES = (
@@ -141,16 +142,27 @@ class Participant(Base):
 
 
 class Trial(Base):
+    """One interaction of a participant, of one ``kind``: ``online`` (a clip, the
+    participant's choice and its outcome), ``live`` (an in-person drive) or ``simulated``
+    (``influence simulate --db``). ``choice`` and ``reaction_ms`` are the participant's
+    own answer, so only online trials have them; who went first is in ``outcome``."""
+
     __tablename__ = "trials"
     # A request id is the participant's own: anyone else's is a new request of theirs.
     __table_args__ = (
         UniqueConstraint("participant_id", "index"),
         UniqueConstraint("participant_id", "request_id"),
+        CheckConstraint(_in("kind", TRIAL_KINDS), name="trial_kind"),
+        CheckConstraint(
+            "(kind = 'online') = (choice IS NOT NULL AND reaction_ms IS NOT NULL)",
+            name="trial_answer",
+        ),
     )
 
     id: Mapped[int] = mapped_column(primary_key=True)
     participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id", ondelete="CASCADE"))
     index: Mapped[int] = mapped_column(Integer)
+    kind: Mapped[str] = mapped_column(String(16))
     setting: Mapped[str] = mapped_column(String(50))
     interaction: Mapped[int] = mapped_column(Integer)
     condition: Mapped[str] = mapped_column(String(100))
@@ -160,8 +172,8 @@ class Trial(Base):
     memory_after: Mapped[dict[str, Any]]
     clip_hash: Mapped[str] = mapped_column(String(64))
     outcome_hash: Mapped[str] = mapped_column(String(64))
-    choice: Mapped[str] = mapped_column(String(16))
-    reaction_ms: Mapped[float] = mapped_column(Float)
+    choice: Mapped[str | None] = mapped_column(String(16), nullable=True)
+    reaction_ms: Mapped[float | None] = mapped_column(Float, nullable=True)
     outcome: Mapped[dict[str, Any]]
     points: Mapped[float] = mapped_column(Float)
     running_score: Mapped[float] = mapped_column(Float)

@@ -13,6 +13,7 @@ from server.store import audit
 from server.store.errors import Invalid, NotFound
 from server.store.models import PARTICIPANT_STATUSES, Condition, Event, Participant, Trial
 from server.store.studies import get_study
+from server.store.trials import passed
 
 PAGE = 100  # participants a monitor page lists
 MAX_PAGE = 500
@@ -96,23 +97,23 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
 
 
 def choices(session: Session, name: str) -> pd.DataFrame:
-    """Every counted choice of study ``name`` (excluded and preview participants left out).
+    """Every counted trial of study ``name`` (excluded and preview participants left out).
 
-    Columns: participant, setting, condition, interaction, choice, passed (0/1): what
-    ``analysis.curves`` draws the monitor's pass % curves from.
+    Columns: participant, setting, condition, interaction, passed (0/1: chose to pass
+    online, went first live or simulated): what ``analysis.curves`` draws the monitor's
+    pass % curves from.
     """
     study_id = get_study(session, name).id
-    rows = session.execute(
-        select(
-            Trial.participant_id, Trial.setting, Trial.condition, Trial.interaction, Trial.choice
-        )
+    rows = session.scalars(
+        select(Trial)
         .join(Participant, Trial.participant_id == Participant.id)
         .where(Participant.study_id == study_id, ~Participant.preview, ~Participant.excluded)
-    ).all()
-    columns = ["participant", "setting", "condition", "interaction", "choice"]
-    frame = pd.DataFrame(rows, columns=columns)
-    frame["passed"] = (frame["choice"] == "pass").astype(int)
-    return frame
+    )
+    columns = ["participant", "setting", "condition", "interaction", "passed"]
+    return pd.DataFrame(
+        [(t.participant_id, t.setting, t.condition, t.interaction, int(passed(t))) for t in rows],
+        columns=columns,
+    )
 
 
 def set_excluded(

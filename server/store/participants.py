@@ -20,6 +20,7 @@ from sqlalchemy import func, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.store import trials
 from server.store.db import clock_of, transaction
 from server.store.errors import Conflict, Invalid, NotFound
 from server.store.models import (
@@ -438,30 +439,16 @@ def record_choice(
             if trial_spec(session, p, index) != spec:
                 raise Conflict("the trial changed while it was being simulated; ask again")
             planned = p.schedule[index]
-            p.score = round(p.score + result.points, 1)
             memory = dict(p.memory)
             memory[memory_key(planned)] = result.memory_after
             p.memory = memory
-            trial = Trial(
-                participant_id=p.id,
-                index=index,
-                setting=planned["setting"],
-                interaction=planned["interaction"],
-                condition=planned["condition"],
-                seed=spec.seed,
-                initial_state=result.states[0].tolist(),
-                memory_before=spec.memory or {},
-                memory_after=result.memory_after,
-                clip_hash=clip_hash,
-                outcome_hash=outcome_hash,
-                choice=choice,
-                reaction_ms=float(reaction_ms),
-                outcome=result.metrics,
-                points=result.points,
-                running_score=p.score,
-                request_id=request_id,
-            )
-            session.add(trial)
+            trial = trials.save(
+                session, p, planned, kind="online", index=index, seed=spec.seed,
+                states=result.states, memory_before=spec.memory,
+                memory_after=result.memory_after, outcome=result.metrics, points=result.points,
+                request_id=request_id, choice=choice, reaction_ms=reaction_ms,
+                hashes=(clip_hash, outcome_hash),
+            )  # fmt: skip
             p.step = {"kind": "trial", "index": index, "phase": "outcome"}
             touch(session, p)
             return p, trial

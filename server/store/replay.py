@@ -1,59 +1,169 @@
-"""Re-simulate stored trials from their seeds and memories, and report any difference."""
+"""Re-simulate stored trials of every kind and report any difference from what is stored.
+
+- **online**: the clip and the outcome again, from the trial's seed, the robot's memory
+  before it and the participant's choice;
+- **live**: the robot again, step by step, from the drive's recorded states (the person's
+  motion is what was recorded; the robot's every control must come out the same), then
+  its memory after, the measures and the points;
+- **simulated**: the whole simulation run again from its seed (``influence simulate`` is
+  deterministic), every trial compared with its record.
+"""
 
 from __future__ import annotations
 
+import json
+from collections.abc import Callable
 from typing import Any
 
+import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from server import planners
+from server.planners.policy import Replanning
 from server.sim import scenarios
+from server.sim.agents import ROBOT
+from server.sim.outcome import measure, points
 from server.store.errors import NotFound
-from server.store.models import Participant, Trial
+from server.store.models import Event, Participant, Study, Trajectory, Trial
 from server.store.participants import trial_spec_before
-from server.store.studies import get_study
-from server.study.trial import digest, frames, run_clip, run_outcome
+from server.store.studies import get_study, study_config
+from server.study.trial import digest, frames, run_clip, run_outcome, trial_hashes
+
+# (robots, humans, interactions, seed, setting) -> the run's interaction records
+Simulate = Callable[[list[str], list[str], int, int, str], list[Any]]
+FIELDS = ("clip_hash", "outcome_hash", "outcome", "points", "memory_after")
 
 
-def replay(session: Session, study: str, participant: int | None = None) -> dict[str, Any]:
+def _plain(value: Any) -> Any:
+    """``value`` as the database gives it back (JSON: lists, floats, None)."""
+    return json.loads(json.dumps(value))
+
+
+def _stored(t: Trial) -> dict[str, Any]:
+    return {k: getattr(t, k) for k in FIELDS}
+
+
+def _online(session: Session, p: Participant, t: Trial) -> dict[str, Any]:
+    spec = trial_spec_before(session, p, t)
+    clip = run_clip(spec)
+    out = run_outcome(spec, clip, t.choice)
+    sc = scenarios.get(t.setting)
+    return {
+        "clip_hash": digest(frames(sc, clip.states)),
+        "outcome_hash": digest(frames(sc, out.states)),
+        "outcome": out.metrics, "points": out.points, "memory_after": out.memory_after,
+    }  # fmt: skip
+
+
+def _live(session: Session, p: Participant, t: Trial, traj: Trajectory) -> dict[str, Any]:
+    spec = trial_spec_before(session, p, t)
+    sc = scenarios.get(t.setting)
+    states = np.asarray(traj.states, dtype=float)
+    stored_u = np.asarray(traj.controls, dtype=float)[:, ROBOT]
+    planner = spec.planner_for(sc)
+    memory = planner.begin_interaction(spec.memory)
+    robot = Replanning(planner, [memory], [planners.restore_rng(memory, spec.seed)], stride=1)
+    robot_ok = np.array_equal(states[0], sc.sample_initial(np.random.default_rng(spec.seed)))
+    for k in range(len(stored_u)):
+        u, _ = robot.act(states[k][None], k)
+        robot_ok &= np.array_equal(u[0], stored_u[k])
+    record = measure(sc, states[None]).records()[0]
+    complete = bool(traj.complete)
+    clip_hash, outcome_hash = trial_hashes(sc, frames(sc, states))
+    return {
+        "clip_hash": clip_hash, "outcome_hash": outcome_hash,
+        "outcome": {**record, "complete": complete},
+        "points": points(record, sc.dt) if complete else 0.0,
+        "memory_after": planner.end_interaction(robot.memories[0], states),
+        "robot_controls": bool(robot_ok),
+    }  # fmt: skip
+
+
+def _simulated_runs(
+    session: Session, study: Study, simulate: Simulate | None
+) -> dict[tuple[str, int], dict[str, Any]]:
+    """Every trial of a stored simulation run, simulated again: ``(human, index) -> fields``."""
+    event = session.scalar(
+        select(Event).where(Event.study_id == study.id, Event.kind == "simulated")
+    )
+    if event is None or simulate is None:
+        return {}
+    run = event.data
+    setting = study_config(study).settings[0]
+    sc = scenarios.get(setting)
+    records = simulate(run["robots"], run["humans"], run["interactions"], run["seed"], setting)
+    out = {}
+    for human in run["humans"]:
+        for k, x in enumerate(r for r in records if r.human == human):
+            clip_hash, outcome_hash = trial_hashes(sc, frames(sc, np.asarray(x.states)))
+            out[(human, k)] = {
+                "clip_hash": clip_hash, "outcome_hash": outcome_hash, "outcome": x.metrics,
+                "points": points(x.metrics, sc.dt),
+                "memory_after": {"robot": x.robot_memory, "human": x.human_memory},
+            }  # fmt: skip
+    return out
+
+
+def replay(
+    session: Session, study: str, participant: int | None = None, simulate: Simulate | None = None
+) -> dict[str, Any]:
+    """Every (or one participant's) stored trial of ``study`` simulated again.
+
+    ``simulate(robots, humans, interactions, seed, setting)`` runs a simulation again
+    (``server.humans.experiment.run_all``; the store runs no simulated human itself): without
+    it, simulated trials are reported as not replayed.
+    """
     s = get_study(session, study)
     stmt = (
-        select(Trial, Participant)
+        select(Trial, Participant, Trajectory)
         .join(Participant, Trial.participant_id == Participant.id)
+        .outerjoin(Trajectory, Trajectory.trial_id == Trial.id)
         .where(Participant.study_id == s.id)
         .order_by(Participant.arrival, Trial.index)
     )
     if participant is not None:
         stmt = stmt.where(Participant.id == participant)
-    checked, differences = 0, []
-    for t, p in session.execute(stmt):
-        spec = trial_spec_before(session, p, t)
-        clip = run_clip(spec)
-        out = run_outcome(spec, clip, t.choice)
-        sc = scenarios.get(t.setting)
-        got = {
-            "clip_hash": digest(frames(sc, clip.states)),
-            "outcome_hash": digest(frames(sc, out.states)),
-            "outcome": out.metrics,
-            "points": out.points,
-            "memory_after": out.memory_after,
-        }
-        stored = {"clip_hash": t.clip_hash, "outcome_hash": t.outcome_hash, "outcome": t.outcome,
-                  "points": t.points, "memory_after": t.memory_after}  # fmt: skip
-        bad = [k for k in got if got[k] != stored[k]]
+    rows = session.execute(stmt).all()
+    simulated = (
+        _simulated_runs(session, s, simulate)
+        if any(t.kind == "simulated" for t, _, _ in rows)
+        else {}
+    )
+    checked, differences, kinds = 0, [], dict.fromkeys(("online", "live", "simulated"), 0)
+    for t, p, traj in rows:
+        if t.kind == "online":
+            got = _online(session, p, t)
+        elif t.kind == "live":
+            got = _live(session, p, t, traj)
+        else:
+            got = simulated.get(((p.external or {}).get("simulated"), t.index), {})
+        stored = _stored(t)
+        bad = [k for k in FIELDS if _plain(got.get(k)) != _plain(stored[k])]
+        if got.get("robot_controls") is False:
+            bad.append("robot_controls")
         checked += 1
+        kinds[t.kind] += 1
         if bad:
-            differences.append({"participant": p.id, "trial": t.index, "fields": bad})
-    return {"study": study, "checked": checked, "differences": differences}
+            differences.append(
+                {"participant": p.id, "trial": t.index, "kind": t.kind, "fields": bad}
+            )
+    return {"study": study, "checked": checked, "by_kind": kinds, "differences": differences}
 
 
 def trajectory(session: Session, participant: int, index: int) -> Any:
-    """The stored trial's whole interaction, re-simulated: states ``(steps + 1, 2, 4)``."""
+    """A stored trial's whole interaction, states ``(steps + 1, 2, 4)``: an online trial's
+    re-simulated from its seed and choice, a live or simulated one's as recorded."""
     p = session.get(Participant, participant)
     t = session.scalar(
         select(Trial).where(Trial.participant_id == participant, Trial.index == index)
     )
     if p is None or t is None:
         raise NotFound(f"participant {participant} has no trial {index}")
+    if t.kind != "online":
+        traj = session.scalar(select(Trajectory).where(Trajectory.trial_id == t.id))
+        if traj is None:
+            raise NotFound(f"participant {participant}'s trial {index} has no trajectory")
+        return np.asarray(traj.states, dtype=float)
     spec = trial_spec_before(session, p, t)
     return run_outcome(spec, run_clip(spec), t.choice).states

@@ -12,15 +12,14 @@ from __future__ import annotations
 import secrets
 from collections.abc import Sequence
 
-import numpy as np
 from sqlalchemy.orm import Session
 
 from server.sim import outcome, scenarios
 from server.sim.records import Interaction
-from server.store.models import Event, Participant, Study, Trajectory, Trial
+from server.store import trials
+from server.store.models import Event, Participant, Study
 from server.store.studies import create_study
 from server.study.config import ConditionConfig, StudyConfig
-from server.study.trial import frames, trial_hashes
 
 
 def run_config(
@@ -77,43 +76,16 @@ def store_run(
         )
         session.add(p)
         session.flush()
-        score = 0.0
         for k, x in enumerate(own):
-            points = outcome.points(x.metrics, sc.dt)
-            score = round(score + points, 1)
-            clip_hash, outcome_hash = trial_hashes(sc, frames(sc, np.asarray(x.states)))
-            trial = Trial(
-                participant_id=p.id,
-                index=k,
-                setting=setting,
-                interaction=x.number,
-                condition=x.robot,
-                seed=x.seed,
-                initial_state=x.states[0],
-                memory_before={},
+            trials.save(
+                session, p, schedule[k], kind="simulated", index=k, seed=x.seed,
+                states=x.states, memory_before={},
                 memory_after={"robot": x.robot_memory, "human": x.human_memory},
-                clip_hash=clip_hash,
-                outcome_hash=outcome_hash,
-                choice=outcome.choice_from_first(x.metrics["first"]),
-                reaction_ms=0.0,
-                outcome=x.metrics,
-                points=points,
-                running_score=score,
+                outcome=x.metrics, points=outcome.points(x.metrics, sc.dt),
                 request_id=f"sim-{study.id}-{arrival}-{k}",
-            )
-            session.add(trial)
-            session.add(
-                Trajectory(
-                    trial=trial,
-                    dt=sc.dt,
-                    states=x.states,
-                    controls=x.controls,
-                    tick_ms=None,
-                    late_ticks=0,
-                    complete=True,
-                )
-            )
-        p.score = score
+                trajectory={"states": x.states, "controls": x.controls, "tick_ms": None,
+                            "late_ticks": 0, "complete": True},
+            )  # fmt: skip
     session.add(
         Event(
             study_id=study.id,
