@@ -21,6 +21,7 @@ from playwright.sync_api import Browser, BrowserContext, Page, sync_playwright
 from server.api.app import create_app
 from server.api.limits import UVICORN
 from server.bots import free_port
+from server.clock import ManualClock
 
 PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
 
@@ -83,6 +84,14 @@ class LiveServer:
 def live(db_url: str) -> Iterator[LiveServer]:
     with LiveServer(db_url) as server:
         yield server
+
+
+@pytest.fixture
+def clocked(db_url: str) -> Iterator[tuple[LiveServer, ManualClock]]:
+    """A live server whose clock moves only when the test says, on each database."""
+    clock = ManualClock()
+    with LiveServer(db_url, clock=clock) as server:
+        yield server, clock
 
 
 @pytest.fixture

@@ -29,7 +29,7 @@ from tests.realtime_helpers import (
     until_command,
     ws,
 )
-from tests.test_realtime import NO_PRACTICE, clocked  # noqa: F401  (the fixture)
+from tests.test_realtime import NO_PRACTICE
 
 
 def test_an_online_trial_over_http_runs_in_a_scenario_registered_by_a_test_module(live, http):
@@ -52,7 +52,7 @@ def test_an_online_trial_over_http_runs_in_a_scenario_registered_by_a_test_modul
     assert passed["points"] > yielded["points"]
 
 
-def test_a_live_drive_over_the_websocket_runs_in_the_registered_scenario(clocked):  # noqa: F811
+def test_a_live_drive_over_the_websocket_runs_in_the_registered_scenario(clocked):
     live, clock = clocked
     make_study(live.db_url, name="cross-live", settings=["crossroads"], trials_per_setting=1,
                in_person=NO_PRACTICE)  # fmt: skip

@@ -48,14 +48,6 @@ NO_PRACTICE = InPersonConfig(practice_points=None)
 
 
 @pytest.fixture
-def clocked(db_url: str) -> Iterator[tuple[LiveServer, ManualClock]]:
-    """A live server whose clock moves only when the test says, on each database."""
-    clock = ManualClock()
-    with LiveServer(db_url, clock=clock) as server:
-        yield server, clock
-
-
-@pytest.fixture
 def clocked_site(tmp_path) -> Iterator[tuple[LiveServer, ManualClock]]:
     """The same on one SQLite file, for the browser tests."""
     clock = ManualClock()

@@ -11,7 +11,7 @@ from server import cli
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Trajectory, Trial
 from tests.realtime_helpers import make_study, participant, running, steps, until, ws
-from tests.test_realtime import HIGHWAY, NO_PRACTICE, clocked  # noqa: F401  (the fixture)
+from tests.test_realtime import HIGHWAY, NO_PRACTICE
 
 
 def _replay(url: str, study: str, capsys) -> tuple[int, dict]:  # type: ignore[no-untyped-def]
@@ -21,7 +21,7 @@ def _replay(url: str, study: str, capsys) -> tuple[int, dict]:  # type: ignore[n
 
 def test_a_live_drive_replays_with_no_difference_and_a_changed_robot_control_is_caught(
     clocked,
-    capsys,  # noqa: F811
+    capsys,
 ):
     live, clock = clocked
     make_study(live.db_url, name="drives", settings=["highway"], trials_per_setting=1,
