@@ -1,6 +1,7 @@
-"""What an anonymous arrival costs, over real HTTP on both databases: no simulation until
-consent, a bounded simulation queue (503 with Retry-After past it), and a condition slot
-held only briefly by someone who never consents."""
+"""What an anonymous arrival costs, over real HTTP on both databases: nothing at all for
+opening the link, no simulation until the questions are passed, a bounded simulation
+queue (503 with Retry-After past it), and no condition slot for someone who never
+gets past the consent form."""
 
 from __future__ import annotations
 
@@ -29,17 +30,28 @@ def _make(url: str, config: StudyConfig) -> None:
     engine.dispose()
 
 
-def test_an_arrival_costs_no_simulation_until_it_consents(http, live):
+def test_opening_the_link_stores_nothing_and_an_arrival_is_simulated_only_once_qualified(
+    http, live
+):
     cache = live.app.state.trials
-    for _ in range(20):  # anonymous arrivals, as a script makes them
-        assert http.get("/s/demo", follow_redirects=False).status_code == 303
+    for _ in range(20):  # link previews, scanners, a link opened twice: GETs only
+        r = http.get("/s/demo", params={"PROLIFIC_PID": "peek"}, follow_redirects=False)
+        assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
+    engine = make_engine(live.db_url)
+    with reader_factory(engine)() as s:
+        assert s.scalar(select(func.count()).select_from(Participant)) == 0
+        assert s.scalar(select(func.count()).select_from(Event).where(Event.kind == "started")) == 0
+    engine.dispose()
     Walker(http, "demo")
-    assert (cache.known, cache.pending) == (0, 0)
     person = Walker(http, "demo", PROLIFIC_PID="real")
-    person.consent()  # now its first trial is simulated while the instructions are read
+    person.consent()
+    person.instructions()
+    assert (cache.known, cache.pending) == (0, 0)  # no simulation before the questions
+    person.answer()
+    person.answer()  # passed: its first trial is simulated before the page asks for it
     assert cache.known == 1
     live_drive = Walker(http, "demo-driving", PROLIFIC_PID="driver")
-    live_drive.consent()  # a live drive is not simulated ahead
+    live_drive.qualify()  # a live drive is not simulated ahead
     assert cache.known == 1
 
 
@@ -83,16 +95,18 @@ def test_a_full_simulation_queue_answers_503_with_retry_after_and_stores_nothing
         pool.shutdown()
 
 
-def test_an_arrival_that_never_consents_gives_its_slot_back_well_before_the_timeout(db_url):
+def test_an_arrival_left_at_the_consent_form_holds_no_slot_and_soon_stops_counting(db_url):
     clock = ManualClock()
     with LiveServer(db_url, clock=clock) as live, httpx.Client(base_url=live.url) as http:
         conditions = [ConditionConfig(name="c1"), ConditionConfig(name="c2")]
         _make(db_url, StudyConfig(name="slots", conditions=conditions, timeout_minutes=60))
         real = Walker(http, "slots", PROLIFIC_PID="real")
-        real.consent()
-        http.get("/s/slots", follow_redirects=False)  # opened, and left at the consent form
-        clock.advance(60 * (CONSENT_MINUTES + 1))
+        real.qualify()
+        Walker(http, "slots")  # opened, and left at the consent form
         later = Walker(http, "slots", PROLIFIC_PID="later")
+        later.qualify()
+        clock.advance(60 * (CONSENT_MINUTES + 1))
+        Walker(http, "slots", PROLIFIC_PID="after")
         engine = make_engine(db_url)
         with reader_factory(engine)() as s:
             people = s.execute(
@@ -102,11 +116,9 @@ def test_an_arrival_that_never_consents_gives_its_slot_back_well_before_the_time
             ).all()
             released = s.scalars(select(Event.data).where(Event.kind == "timed-out")).all()
         engine.dispose()
-        (_, _, c_real), (left, status, c_left), (_, _, c_later) = people
-        # The one who left gave their slot (c2) back, so the next arrival takes c2; the one
-        # who consented keeps c1 (it has been 11 minutes of a 60-minute timeout).
-        assert (
-            left is None and status == "timed-out" and [d["from"] for d in released] == ["started"]
-        )
-        assert c_later == c_left != c_real
-        assert real.refresh()["status"] == "consented" and later.state["status"] == "started"
+        (_, _, c_real), (left, status, c_left), (_, _, c_later), _ = people
+        # The one who left never held a condition, so the next to qualify took the other
+        # one; after CONSENT_MINUTES they stop counting as active (the consented do not).
+        assert left is None and c_left is None and c_later != c_real
+        assert status == "timed-out" and [d["from"] for d in released] == ["started"]
+        assert real.refresh()["status"] == "in-progress"

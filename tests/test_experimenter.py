@@ -95,8 +95,10 @@ def test_study_crud_versioning_and_states(admin, live):
             assert refused.status_code == 403 and "paused" in refused.json()["detail"]
     links = admin.get("/api/admin/studies/small/links").json()
     assert "PROLIFIC_PID={{%PROLIFIC_PID%}}" in links["prolific"]
-    preview = admin.get(links["preview"].removeprefix(live.url), follow_redirects=False)
-    assert preview.status_code == 303
+    preview_params = dict(httpx.URL(links["preview"]).params)
+    assert admin.get(links["preview"].removeprefix(live.url)).status_code == 200  # its page
+    preview = admin.post("/api/studies/small/start", json={"params": preview_params})
+    assert preview.status_code == 200  # the page's POST: a preview, in any state
     assert (
         admin.get("/api/admin/studies/small/monitor").json()["participants"] == 2
     )  # preview not counted

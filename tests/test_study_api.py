@@ -67,18 +67,19 @@ def test_a_participant_completes_all_36_trials_of_the_demo(http, live):
         assert p.score == pytest.approx(running)
 
 
-def test_concurrent_starts_are_balanced_across_conditions(http, live):
+def test_concurrent_qualifiers_are_balanced_across_conditions(http, live):
     conditions = [ConditionConfig(name=f"c{i}") for i in range(4)]
     _make_study(live.db_url, name="four", conditions=conditions, trials_per_setting=1)
 
-    def start(i: int) -> int:
+    def start(i: int) -> str:
         with httpx.Client(base_url=live.url, timeout=60) as c:
-            r = c.post("/api/studies/four/start", json={"params": {"PROLIFIC_PID": f"x{i}"}})
-            return r.status_code
+            w = Walker(c, "four", PROLIFIC_PID=f"x{i}")
+            w.qualify()
+            return w.state["status"]
 
     with ThreadPoolExecutor(max_workers=24) as pool:
-        codes = list(pool.map(start, range(120)))
-    assert codes == [200] * 120
+        statuses = list(pool.map(start, range(120)))
+    assert statuses == ["in-progress"] * 120
     with _sessions(live.db_url)() as s:
         rows = s.execute(
             select(Participant.condition_id, func.count()).group_by(Participant.condition_id)
@@ -88,44 +89,61 @@ def test_concurrent_starts_are_balanced_across_conditions(http, live):
         assert arrivals == list(range(120))
 
 
-def test_a_dropouts_slot_is_reissued_after_the_timeout(db_url):
+def test_an_arrival_gets_its_condition_only_when_it_passes_the_questions(http, live):
+    conditions = [ConditionConfig(name="c1"), ConditionConfig(name="c2")]
+    _make_study(live.db_url, name="later", conditions=conditions)
+    w = Walker(http, "later", PROLIFIC_PID="w")
+    w.consent()
+    w.instructions()
+    with _sessions(live.db_url)() as s:
+        p = s.scalar(select(Participant))
+        assert (p.condition_id, p.latin_row, p.schedule) == (None, None, [])
+    w.answer()
+    w.answer()
+    assert w.step == {"kind": "trial", "index": 0, "phase": "clip"}
+    with _sessions(live.db_url)() as s:
+        p = s.scalar(select(Participant))
+        assert (p.condition.name, p.latin_row, len(p.schedule)) == ("c1", 0, 36)
+
+
+def test_a_dropouts_slot_and_row_are_reissued_after_the_timeout(db_url):
     clock = ManualClock()
     with LiveServer(db_url, clock=clock) as live, httpx.Client(base_url=live.url) as http:
         conditions = [ConditionConfig(name="c1"), ConditionConfig(name="c2")]
         _make_study(live.db_url, name="drop", conditions=conditions, timeout_minutes=30)
-        a, b, c = (Walker(http, "drop", PROLIFIC_PID=n) for n in "abc")
-        assert [w.state["status"] for w in (a, b, c)] == ["started"] * 3
-        clock.advance(29 * 60)  # b and c come back within the timeout ...
-        b.consent()
-        c.consent()
+        a, b = (Walker(http, "drop", PROLIFIC_PID=n) for n in "ab")
+        a.qualify()  # c1, row 0
+        b.qualify()  # c2, row 0
+        clock.advance(29 * 60)  # b comes back within the timeout ...
+        b.trial()
         clock.advance(2 * 60)  # ... a (c1) has been quiet for 31 minutes
-        d = Walker(http, "drop", PROLIFIC_PID="d")
+        c = Walker(http, "drop", PROLIFIC_PID="c")
+        c.qualify()
         with _sessions(live.db_url)() as s:
             by_ext = {p.external_id: p for p in s.scalars(select(Participant)).all()}
-            names = {p.external_id: p.condition.name for p in by_ext.values()}
+            held = {k: (p.condition.name, p.latin_row) for k, p in by_ext.items()}
             assert by_ext["prolific:a"].status == "timed-out"
-            assert names == {
-                "prolific:a": "c1",
-                "prolific:b": "c2",
-                "prolific:c": "c1",
-                "prolific:d": "c1",
+            # a's slot and row went back to the pool, and c got them.
+            assert held == {
+                "prolific:a": ("c1", 0),
+                "prolific:b": ("c2", 0),
+                "prolific:c": ("c1", 0),
             }
             timed_out = select(func.count()).select_from(Event).where(Event.kind == "timed-out")
             assert s.scalar(timed_out) == 1
-        assert d.state["status"] == "started"
-        # a comes back to the consent form it left: active again, and not yet consented.
+        # a comes back to the trial it left: active again, with the schedule it had.
         back = Walker(http, "drop", PROLIFIC_PID="a")
-        assert back.token == a.token and back.state["status"] == "started"
+        assert back.token == a.token and back.state["status"] == "in-progress"
 
 
 def test_trial_order_is_balanced_over_a_full_latin_square_cycle(http, live):
     _make_study(live.db_url, name="order", trials_per_setting=4)
     for i in range(6):  # three settings: a Williams square of six rows
-        Walker(http, "order", PROLIFIC_PID=f"o{i}")
+        Walker(http, "order", PROLIFIC_PID=f"o{i}").qualify()
     with _sessions(live.db_url)() as s:
-        schedules = [
-            p.schedule for p in s.scalars(select(Participant).order_by(Participant.arrival))
-        ]
+        people = s.scalars(select(Participant).order_by(Participant.arrival)).all()
+        schedules = [p.schedule for p in people]
+        assert sorted(p.latin_row for p in people) == list(range(6))
     for position in range(12):
         settings = [sch[position]["setting"] for sch in schedules]
         assert sorted(settings) == sorted(["highway", "intersection", "roundabout"] * 2)
@@ -181,22 +199,16 @@ def test_resuming_by_recruitment_id_needs_the_session_id_it_started_with(http, l
         r = http.post("/api/studies/demo/start", json={"params": params})
         assert r.status_code == 409 and "already started from another link" in r.json()["detail"]
         assert a.token not in r.text
-        page = http.get("/s/demo", params=params, follow_redirects=False)
-        assert page.status_code == 409 and "location" not in page.headers
-        assert page.headers["content-type"].startswith("text/html")
-        assert "already started from another link" in page.text and a.token not in page.text
-    m = Walker(http, "demo", workerId="W1", assignmentId="A1", hitId="H1")
-    assert Walker(http, "demo", workerId="W1", assignmentId="A1", hitId="H1").token == m.token
-    other = {"workerId": "W1", "assignmentId": "A2", "hitId": "H1"}
-    assert http.post("/api/studies/demo/start", json={"params": other}).status_code == 409
-    # Where the recruiter sends no session id, the recruitment id alone resumes.
+    # Where the recruiter sends no session id, the recruitment id alone resumes; an MTurk
+    # worker id is not a recruitment id here (MTurk is not supported): a new arrival.
     n = Walker(http, "demo", workerId="W2")
-    assert Walker(http, "demo", workerId="W2").token == n.token
+    assert Walker(http, "demo", workerId="W2").token != n.token
     assert _count(live.db_url, Participant) == 3
-    # The link itself redirects to the participant's page, and resumes the same way.
+    # Opening the link stores nothing: its page resumes with the same POST.
     again = {"PROLIFIC_PID": "again", "STUDY_ID": "s1", "SESSION_ID": "x"}
     r = http.get("/s/demo", params=again, follow_redirects=False)
-    assert r.status_code == 303 and r.headers["location"] == f"/p/{a.token}"
+    assert r.status_code == 200 and "/static/js/start.js" in r.text and a.token not in r.text
+    assert _count(live.db_url, Participant) == 3
     with _sessions(live.db_url)() as s:
         p = s.scalar(select(Participant).where(Participant.token == a.token))
         assert p.external == again and p.step == a.step

@@ -47,11 +47,11 @@ def test_within_subject_orders_are_balanced():
     )
     assert c.trials == 50
     orders = [
-        [t["condition"] for t in build_schedule(c, arrival, "stackelberg")[::25]]
+        [t["condition"] for t in build_schedule(c, arrival, "stackelberg", arrival)[::25]]
         for arrival in range(4)
     ]
     assert orders == [["stackelberg", "belief"], ["belief", "stackelberg"]] * 2
-    sched = build_schedule(c, 0, "stackelberg")
+    sched = build_schedule(c, 0, "stackelberg", 0)
     assert [t["interaction"] for t in sched] == list(range(1, 26)) * 2
     with pytest.raises(ValidationError, match="not among the conditions"):
         StudyConfig(name="x", within=["stackelberg", "noise"])

@@ -60,6 +60,10 @@ def test_an_experimenter_runs_a_study_from_the_browser(site, new_page, shots):
     form.get_by_label("Name (used in links").fill("web-study")
     page.get_by_role("button", name="Create study").click()
     expect(page.locator("#study-heading")).to_have_text("web-study: Driving with an autonomous car")
+    # A new study's exits still use the placeholder codes: the page says so.
+    expect(page.get_by_role("alert").filter(has_text="Placeholder codes")).to_contain_text(
+        "completed, screened out, declined, full exits still use the code"
+    )
 
     # Pause, then open: the buttons reach the server, which refuses newcomers while paused.
     page.get_by_role("button", name="Pause").click()

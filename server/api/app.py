@@ -116,7 +116,7 @@ def create_app(
 
     @app.exception_handler(StoreError)
     async def _store_error(_: Request, exc: StoreError) -> JSONResponse:
-        body: dict[str, object] = {"detail": exc.message}
+        body: dict[str, object] = {"detail": exc.message, **exc.extra}
         if isinstance(exc, experimenter.ConfigErrors):
             body["errors"] = exc.errors
         headers = {"www-authenticate": "Bearer"} if exc.status == 401 else None

@@ -46,6 +46,8 @@ def _summary(study: Study) -> dict[str, Any]:
         "name": study.name,
         "version": study.version,
         "state": study.state,
+        # Exits still on the codes a new study starts with: Prolific would not know them.
+        "placeholder_exits": studies.study_config(study).placeholder_exits(),
         "conditions": [
             {"name": c.name, "planner": c.planner, "params": c.params}
             for c in study.conditions_of(study.version)
@@ -126,11 +128,11 @@ def links(name: str, request: Request, _: ExperimenterDep, session: ReaderDep) -
     base = str(request.base_url).rstrip("/") + f"/s/{study.name}"
     prolific = urlencode({"PROLIFIC_PID": "{{%PROLIFIC_PID%}}", "STUDY_ID": "{{%STUDY_ID%}}",
                           "SESSION_ID": "{{%SESSION_ID%}}"}, safe="{}%")  # fmt: skip
+    # No MTurk link: its external question cannot work under this platform's security
+    # policy (frame-ancestors 'none', form-action 'self'), so MTurk is not offered.
     return {
         "participant": base,
         "prolific": f"{base}?{prolific}",
-        # MTurk appends workerId, assignmentId and hitId to an external question's URL.
-        "mturk": base,
         "preview": f"{base}?{urlencode({'preview': study.preview_key})}",
     }
 

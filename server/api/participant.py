@@ -6,15 +6,24 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, RedirectResponse, Response
+from fastapi.responses import FileResponse, Response
 from pydantic import ValidationError
 
-from server.api.pages import WEB
-from server.api.schemas import AckBody, AnswerBody, ChoiceBody, ConsentBody, StartBody, State
+from server.api.pages import WEB, page_for
+from server.api.schemas import (
+    AckBody,
+    AnswerBody,
+    CheckBody,
+    ChoiceBody,
+    ConsentBody,
+    StartBody,
+    State,
+)
 from server.sim import scenarios
 from server.store import participants as ops
 from server.store.errors import NotFound
 from server.store.models import Participant
+from server.store.studies import get_study, unavailable
 from server.study.config import StudyConfig
 from server.study.trial import TrialSpec, frames, trial_hashes
 
@@ -25,6 +34,8 @@ def _content(request: Request, config: StudyConfig, p: Participant) -> dict[str,
     """The words and links the current step shows."""
     step = p.step
     kind = step["kind"]
+    if kind == "check":
+        return {"requirements": config.requirements.model_dump() if config.requirements else {}}
     if kind == "consent":
         return {"text": config.consent}
     if kind == "instructions":
@@ -50,9 +61,13 @@ def _content(request: Request, config: StudyConfig, p: Participant) -> dict[str,
             "practice_runs": rules.practice_runs,
         }
     if kind == "done":
-        link = {"completed": config.completed, "screened-out": config.screened_out}.get(
-            step["outcome"]
-        )
+        link = {
+            "completed": config.completed,
+            "screened-out": config.screened_out,
+            "withdrawn": config.declined,
+            "full": config.full,
+            "unsupported": config.unsupported,
+        }.get(step["outcome"])
         return {"debrief": config.debrief, **(link.model_dump() if link else {})}
     return {}
 
@@ -70,22 +85,22 @@ def state_of(request: Request | Any, p: Participant) -> State:
         status=p.status,
         step=p.step,
         score=p.score,
-        trials=len(p.schedule),
+        trials=len(p.schedule) or config.trials,
         content=_content(request, config, p),
     )
 
 
 def _warm_first_trial(request: Request, p: Participant) -> None:
-    """Simulate the first online trial while the participant reads the instructions.
+    """Simulate the first online trial as soon as the participant has one.
 
-    Only once they have consented: an arrival costs no simulation, so a flood
-    of anonymous arrivals cannot queue work ahead of real participants.
+    That is once they have passed the questions (their condition and trial
+    order are given then): an arrival costs no simulation, so a flood of
+    anonymous arrivals cannot queue work ahead of real participants.
     """
-    if p.step["kind"] not in ("instructions", "question") or not p.schedule:
+    if p.step != {"kind": "trial", "index": 0, "phase": "clip"} or not p.schedule:
         return
     with request.app.state.readers() as session:
-        if ops.config_of(session, p).mode == "online":
-            request.app.state.trials.warm(ops.trial_spec(session, p, 0))
+        request.app.state.trials.warm(ops.trial_spec(session, p, 0))
 
 
 @router.get("/api/scenarios/{name}")
@@ -109,12 +124,20 @@ def link_params(request: Request) -> dict[str, str]:
 def study_link(
     study: str, request: Request, params: Annotated[dict[str, str], Depends(link_params)]
 ) -> Response:
-    """The recruitment link: start or resume, then go to the participant's own page."""
-    try:
-        p, _ = ops.start(request.app.state.sessions, study, params)
-    except ops.StartedElsewhere:
-        return FileResponse(WEB / "started.html", status_code=409)
-    return RedirectResponse(f"/p/{p.token}", status_code=303)
+    """The recruitment link. A GET stores nothing: link previews, mail scanners and
+    crawlers open links too. An open study's link is a page whose script starts (or
+    resumes, by the link's recruitment ids) with a POST and goes on to the participant's
+    own page; a paused, closed or full study's, or an unknown one's, says so to a person."""
+    with request.app.state.readers() as session:
+        try:
+            found = get_study(session, study)
+        except NotFound as exc:
+            return page_for(exc.message, "unknown", None, 404)
+        reason = None if "preview" in params else ops.unavailable_reason(session, found)
+        if reason is not None:
+            exc = unavailable(found, reason)
+            return page_for(exc.message, reason, exc.exit, 403)
+    return FileResponse(WEB / "start.html")
 
 
 @router.post("/api/studies/{study}/start", response_model=State)
@@ -130,16 +153,23 @@ def current(token: str, request: Request) -> State:
     return state_of(request, p)
 
 
+@router.post("/api/p/{token}/check", response_model=State)
+def check(token: str, body: CheckBody, request: Request) -> State:
+    measured = body.model_dump(exclude={"request_id"})
+    p = ops.check_requirements(request.app.state.sessions, token, measured, body.request_id)
+    return state_of(request, p)
+
+
 @router.post("/api/p/{token}/consent", response_model=State)
 def consent(token: str, body: ConsentBody, request: Request) -> State:
     p = ops.consent(request.app.state.sessions, token, body.agree, body.request_id)
-    _warm_first_trial(request, p)
     return state_of(request, p)
 
 
 @router.post("/api/p/{token}/instructions", response_model=State)
 def instructions(token: str, body: AckBody, request: Request) -> State:
     p = ops.acknowledge_instructions(request.app.state.sessions, token, body.request_id)
+    _warm_first_trial(request, p)
     return state_of(request, p)
 
 
@@ -148,6 +178,7 @@ def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
     p, correct = ops.answer(
         request.app.state.sessions, token, body.question, body.answer, body.request_id
     )
+    _warm_first_trial(request, p)
     return {"correct": correct, "state": state_of(request, p).model_dump()}
 
 
@@ -193,9 +224,10 @@ def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
     result = cache.outcome(spec, picked)
     sc = scenarios.get(spec.setting)
     all_frames = frames(sc, result.states)
+    quality = body.quality.model_dump() if body.quality else None
     p, trial = ops.record_choice(
         factory, token, index, result.choice, body.reaction_ms, body.request_id, spec, result,
-        *trial_hashes(sc, all_frames),
+        *trial_hashes(sc, all_frames), quality=quality,
     )  # fmt: skip
     if trial.index + 1 < len(p.schedule):
         with request.app.state.readers() as session:

@@ -41,11 +41,38 @@ class AnswerBody(Body):
     answer: str = Field(max_length=500)
 
 
+class TrialQuality(Body):
+    """How the clip was seen, as the page measured it (see the long export's codebook)."""
+
+    frame_median_ms: float = Field(ge=0, le=60_000)
+    frame_p95_ms: float = Field(ge=0, le=60_000)
+    frame_max_ms: float = Field(ge=0, le=60_000)
+    dropped_frames: int = Field(ge=0, le=1_000_000)
+    hidden_ms: float = Field(ge=0, le=86_400_000)
+    blur_events: int = Field(ge=0, le=100_000)
+    replays: int = Field(ge=0, le=100_000)
+    viewport_w: int = Field(ge=0, le=100_000)
+    viewport_h: int = Field(ge=0, le=100_000)
+    device_pixel_ratio: float = Field(gt=0, le=20)
+
+
 class ChoiceBody(Body):
     request_id: str = RequestId
     trial: int = Field(ge=0)
     choice: Literal["yield", "pass"]
     reaction_ms: float = Field(ge=0, le=3_600_000)
+    quality: TrialQuality | None = None  # None: a bot, or a page that measured nothing
+
+
+class CheckBody(Body):
+    """What the page measured of the participant's browser before consent."""
+
+    request_id: str = RequestId
+    width: int = Field(ge=0, le=100_000)
+    height: int = Field(ge=0, le=100_000)
+    pointer: Literal["fine", "coarse", "none"]
+    keyboard: bool
+    fps: float = Field(ge=0, le=1_000)
 
 
 class State(BaseModel):

@@ -4,9 +4,10 @@
 class StoreError(Exception):
     status = 400
 
-    def __init__(self, message: str) -> None:
+    def __init__(self, message: str, **extra: object) -> None:
         super().__init__(message)
         self.message = message
+        self.extra = extra  # more fields for the error's JSON body
 
 
 class NotFound(StoreError):
@@ -25,3 +26,13 @@ class Invalid(StoreError):
 
 class Closed(StoreError):
     status = 403
+
+
+class Unavailable(Closed):
+    """The study takes no one now: ``reason`` is paused, closed or full; ``exit`` the
+    study's "full" exit (code and/or redirect) where one applies."""
+
+    def __init__(self, message: str, reason: str, exit: dict[str, object] | None) -> None:
+        super().__init__(message, reason=reason, exit=exit)
+        self.reason = reason
+        self.exit = exit

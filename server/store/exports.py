@@ -1,5 +1,6 @@
 """Streaming exports: long (a row per trial), wide (a row per participant), question
-responses, the event log, and a codebook that describes every column.
+responses, the event log, bonuses (Prolific's bulk-bonus form) and a codebook that
+describes every column.
 
 Rows are read in batches and written as they come, so a large study never
 has to fit in memory.
@@ -23,7 +24,15 @@ from typing import Any
 from sqlalchemy import case, func, select
 from sqlalchemy.orm import Session
 
-from server.store.models import Condition, Event, Participant, QuestionResponse, Trial
+from server.store.models import (
+    QUALITY_COLUMNS,
+    Condition,
+    Event,
+    Participant,
+    QuestionResponse,
+    Study,
+    Trial,
+)
 from server.store.studies import get_study, study_config
 
 BATCH = 500
@@ -31,7 +40,9 @@ BATCH = 500
 # (column, type, description); types: integer, number, string, datetime, json.
 LONG = [
     ("participant", "integer", "participant id (unique within the database)"),
-    ("external_id", "string", "recruitment id, e.g. prolific:<PROLIFIC_PID> or mturk:<workerId>"),
+    ("external_id", "string", "recruitment id, prolific:<PROLIFIC_PID>"),
+    ("study_id", "string", "Prolific STUDY_ID the participant's link carried"),
+    ("session_id", "string", "Prolific SESSION_ID (the submission) the participant's link carried"),
     ("condition", "string", "robot condition of the trial"),
     ("study_version", "integer", "study configuration version the participant started on"),
     ("excluded", "integer", "1 if the experimenter excluded the participant, else 0"),
@@ -40,7 +51,12 @@ LONG = [
     ("interaction", "integer", "interaction number within its setting (and condition), from 1"),
     ("choice", "string", "the participant's choice: yield or pass"),
     ("passed", "integer", "1 if the participant chose to pass, else 0"),
-    ("reaction_ms", "number", "time from the end of the clip to the choice, ms (client-measured)"),
+    (
+        "reaction_ms",
+        "number",
+        "time from the moment the choice buttons appeared (the clip's end) to the choice, ms "
+        "(client-measured)",
+    ),
     ("lane_progress_m", "number", "metres the human car travelled up the road in the interaction"),
     ("lane_progress_px", "number", "the same in screen pixels"),
     ("collision", "integer", "1 if the cars touched during the interaction, else 0"),
@@ -52,16 +68,40 @@ LONG = [
     ("running_score", "number", "the participant's score after the trial"),
     ("seed", "integer", "seed that reproduces the trial (with memory_before)"),
     ("answered_at", "datetime", "when the choice was stored (UTC)"),
+    # How the clip was seen (the participant's page measured it; empty for bots and drives).
+    ("frame_median_ms", "number", "median display frame interval while the clip played, ms"),
+    ("frame_p95_ms", "number", "95th percentile of the clip's display frame intervals, ms"),
+    ("frame_max_ms", "number", "longest display frame interval while the clip played, ms"),
+    (
+        "dropped_frames",
+        "integer",
+        "display frames missed during the clip: each interval counts round(interval / median) - 1",
+    ),
+    ("hidden_ms", "number", "time the tab was hidden while the clip played, ms (it paused)"),
+    ("blur_events", "integer", "times the window lost focus while the clip played"),
+    ("replays", "integer", "times the participant replayed the clip before choosing"),
+    ("viewport_w", "integer", "viewport width at the choice, CSS pixels"),
+    ("viewport_h", "integer", "viewport height at the choice, CSS pixels"),
+    ("device_pixel_ratio", "number", "device pixels per CSS pixel at the choice"),
 ]
 WIDE = [
     ("participant", "integer", "participant id"),
     ("external_id", "string", "recruitment id"),
-    ("condition", "string", "between-subject robot condition"),
+    ("study_id", "string", "Prolific STUDY_ID the participant's link carried"),
+    ("session_id", "string", "Prolific SESSION_ID (the submission) the participant's link carried"),
+    ("condition", "string", "between-subject robot condition (empty before the questions)"),
+    (
+        "latin_row",
+        "integer",
+        "balance row of the trial order (empty until the questions are passed; see "
+        "server/study/schedule.py)",
+    ),
     ("study_version", "integer", "study configuration version"),
     (
         "status",
         "string",
-        "started, consented, screened-out, in-progress, completed, withdrawn, timed-out",
+        "started, consented, screened-out, in-progress, completed, withdrawn, timed-out, full, "
+        "unsupported",
     ),
     ("excluded", "integer", "1 if excluded, else 0"),
     ("score", "number", "final (or current) score"),
@@ -86,7 +126,19 @@ EVENTS = [
     ("data", "json", "details, as JSON"),
     ("created_at", "datetime", "when (UTC)"),
 ]
-TABLES = {"long": LONG, "wide": WIDE, "questions": QUESTIONS, "events": EVENTS}
+BONUS = [
+    ("participant_id", "string", "PROLIFIC_PID of a participant who completed the study"),
+    (
+        "amount",
+        "string",
+        "bonus: final score x the study's bonus.per_point, at least 0, at most bonus.max, "
+        "two decimals (in CSV there is no header line: Prolific's bulk-bonus form takes "
+        "'id,amount' lines)",
+    ),
+]
+TABLES = {
+    "long": LONG, "wide": WIDE, "questions": QUESTIONS, "events": EVENTS, "bonus": BONUS,
+}  # fmt: skip
 CODEBOOK = [
     ("table", "string", "export table"),
     ("column", "string", "column name"),
@@ -134,7 +186,9 @@ def _long_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
     for t, p in session.execute(stmt):
         o = t.outcome
         yield {
-            "participant": p.id, "external_id": p.external_id, "condition": t.condition,
+            "participant": p.id, "external_id": p.external_id,
+            "study_id": p.external.get("STUDY_ID"), "session_id": p.external.get("SESSION_ID"),
+            "condition": t.condition,
             "study_version": p.study_version, "excluded": p.excluded, "setting": t.setting,
             "trial": t.index, "interaction": t.interaction, "choice": t.choice,
             "passed": int(t.choice == "pass"), "reaction_ms": t.reaction_ms,
@@ -143,7 +197,7 @@ def _long_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
             "min_distance_m": o["min_distance_m"], "robot_reversed_s": o["robot_reversed_s"],
             "complete": int(o.get("complete", True)),
             "points": t.points, "running_score": t.running_score, "seed": t.seed,
-            "answered_at": t.answered_at,
+            "answered_at": t.answered_at, **{k: getattr(t, k) for k in QUALITY_COLUMNS},
         }  # fmt: skip
 
 
@@ -160,7 +214,7 @@ def _wide_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
     )
     stmt = (
         select(Participant, Condition.name, stats.c.n, stats.c.pass_rate, stats.c.rt)
-        .join(Condition, Participant.condition_id == Condition.id)
+        .outerjoin(Condition, Participant.condition_id == Condition.id)
         .outerjoin(stats, stats.c.pid == Participant.id)
         .where(Participant.study_id == study_id, ~Participant.preview)
         .order_by(Participant.arrival)
@@ -168,7 +222,9 @@ def _wide_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
     )
     for p, condition, n, rate, rt in session.execute(stmt):
         yield {
-            "participant": p.id, "external_id": p.external_id, "condition": condition,
+            "participant": p.id, "external_id": p.external_id,
+            "study_id": p.external.get("STUDY_ID"), "session_id": p.external.get("SESSION_ID"),
+            "condition": condition, "latin_row": p.latin_row,
             "study_version": p.study_version, "status": p.status, "excluded": p.excluded,
             "score": p.score, "trials_done": n or 0,
             "pass_rate": None if rate is None else float(rate),
@@ -200,6 +256,34 @@ def _event_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
                "data": json.dumps(e.data, sort_keys=True), "created_at": e.created_at}  # fmt: skip
 
 
+def _bonus_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+    """Completers with a Prolific id and a bonus above 0, at the study's current rate.
+
+    Excluded participants are left out: paying them is the experimenter's call.
+    """
+    bonus = study_config(session.get(Study, study_id)).bonus
+    if bonus is None:
+        return
+    stmt = (
+        select(Participant)
+        .where(
+            Participant.study_id == study_id,
+            ~Participant.preview,
+            ~Participant.excluded,
+            Participant.status == "completed",
+        )
+        .order_by(Participant.arrival)
+        .execution_options(yield_per=BATCH)
+    )
+    for (p,) in session.execute(stmt):
+        pid = p.external.get("PROLIFIC_PID")
+        cents = round(100 * max(0.0, p.score) * bonus.per_point)
+        if bonus.max is not None:
+            cents = min(cents, round(100 * bonus.max))
+        if pid and cents > 0:
+            yield {"participant_id": pid, "amount": f"{cents // 100}.{cents % 100:02d}"}
+
+
 def _codebook_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
     for table, columns in TABLES.items():
         for column, kind, description in columns:
@@ -211,6 +295,7 @@ ROWS = {
     "wide": _wide_rows,
     "questions": _question_rows,
     "events": _event_rows,
+    "bonus": _bonus_rows,
     "codebook": _codebook_rows,
 }
 COLUMNS = {**TABLES, "codebook": CODEBOOK}
@@ -230,7 +315,8 @@ def stream(session: Session, study: str, table: str, fmt: str) -> Iterator[str]:
     if fmt == "csv":
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")
-        writer.writerow(names)
+        if table != "bonus":  # Prolific's bulk-bonus form takes bare "id,amount" lines
+            writer.writerow(names)
         for i, row in enumerate(rows, 1):
             writer.writerow([_cell(row[n], n in text) for n in names])
             if i % BATCH == 0:

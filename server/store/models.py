@@ -24,6 +24,7 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 STUDY_STATES = ("open", "paused", "closed")
 PARTICIPANT_STATUSES = (
     "started", "consented", "screened-out", "in-progress", "completed", "withdrawn", "timed-out",
+    "full", "unsupported",
 )  # fmt: skip
 
 
@@ -106,6 +107,7 @@ class Participant(Base):
         UniqueConstraint("study_id", "external_id"),
         UniqueConstraint("study_id", "arrival"),
         CheckConstraint(_in("status", PARTICIPANT_STATUSES), name="participant_status"),
+        CheckConstraint("latin_row >= 0", name="latin_row_nonnegative"),
         Index("ix_participants_study_status", "study_id", "status"),
     )
 
@@ -115,7 +117,11 @@ class Participant(Base):
     external_id: Mapped[str | None] = mapped_column(String(200))
     external: Mapped[dict[str, Any]]
     arrival: Mapped[int] = mapped_column(Integer)
-    condition_id: Mapped[int] = mapped_column(ForeignKey("conditions.id"))
+    # Given when the participant has passed the questions (None until then): a condition
+    # slot and a Latin-square row, balanced among those who count; both go back to the
+    # pool when their holder drops out.
+    condition_id: Mapped[int | None] = mapped_column(ForeignKey("conditions.id"))
+    latin_row: Mapped[int | None] = mapped_column(Integer)
     study_version: Mapped[int] = mapped_column(Integer, default=1)
     excluded: Mapped[bool] = mapped_column(default=False)
     status: Mapped[str] = mapped_column(String(16), default="started")
@@ -130,7 +136,7 @@ class Participant(Base):
     # stored): no other page, in any worker, may start one meanwhile.
     driving_until: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
 
-    condition: Mapped[Condition] = relationship()
+    condition: Mapped[Condition | None] = relationship()
 
 
 class Trial(Base):
@@ -160,6 +166,25 @@ class Trial(Base):
     running_score: Mapped[float] = mapped_column(Float)
     answered_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     request_id: Mapped[str] = mapped_column(String(64))
+    # How the clip was seen, as the participant's page measured it (empty for bots and
+    # live drives): display frame intervals while it played, frames dropped, time the
+    # tab was hidden and window blurs during it, replays before the choice, the viewport.
+    frame_median_ms: Mapped[float | None] = mapped_column(Float)
+    frame_p95_ms: Mapped[float | None] = mapped_column(Float)
+    frame_max_ms: Mapped[float | None] = mapped_column(Float)
+    dropped_frames: Mapped[int | None] = mapped_column(Integer)
+    hidden_ms: Mapped[float | None] = mapped_column(Float)
+    blur_events: Mapped[int | None] = mapped_column(Integer)
+    replays: Mapped[int | None] = mapped_column(Integer)
+    viewport_w: Mapped[int | None] = mapped_column(Integer)
+    viewport_h: Mapped[int | None] = mapped_column(Integer)
+    device_pixel_ratio: Mapped[float | None] = mapped_column(Float)
+
+
+QUALITY_COLUMNS = (
+    "frame_median_ms", "frame_p95_ms", "frame_max_ms", "dropped_frames", "hidden_ms",
+    "blur_events", "replays", "viewport_w", "viewport_h", "device_pixel_ratio",
+)  # fmt: skip
 
 
 class Trajectory(Base):

@@ -14,6 +14,8 @@ from server.store.errors import Invalid, NotFound
 from server.store.models import PARTICIPANT_STATUSES, Condition, Event, Participant, Trial
 from server.store.studies import get_study
 
+# Arrivals get a condition once they pass the questions; until then they are counted here.
+UNASSIGNED = "(not yet assigned)"
 PAGE = 100  # participants a monitor page lists
 MAX_PAGE = 500
 
@@ -29,19 +31,20 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
     by_condition: dict[str, dict[str, int]] = {}
     for condition, status, n in session.execute(
         select(Condition.name, Participant.status, func.count())
-        .join(Condition, Participant.condition_id == Condition.id)
+        .outerjoin(Condition, Participant.condition_id == Condition.id)
         .where(*counted)
         .group_by(Condition.name, Participant.status)
         .order_by(Condition.name)
     ):
         by_status[status] += n
-        by_condition.setdefault(condition, dict.fromkeys(PARTICIPANT_STATUSES, 0))[status] = n
+        name = UNASSIGNED if condition is None else condition
+        by_condition.setdefault(name, dict.fromkeys(PARTICIPANT_STATUSES, 0))[status] = n
     excluded = session.scalar(
         select(func.count()).select_from(Participant).where(*counted, Participant.excluded)
     )
     rows = session.execute(
         select(Participant, Condition.name)
-        .join(Condition, Participant.condition_id == Condition.id)
+        .outerjoin(Condition, Participant.condition_id == Condition.id)
         .where(*counted)
         .order_by(Participant.arrival)
         .offset(offset)
@@ -52,6 +55,20 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
         pid: (n, rt)
         for pid, n, rt in session.execute(
             select(Trial.participant_id, func.count(), func.avg(Trial.reaction_ms))
+            .where(Trial.participant_id.in_(ids))
+            .group_by(Trial.participant_id)
+        )
+    }
+    seen_by = {
+        row[0]: row[1:]
+        for row in session.execute(
+            select(
+                Trial.participant_id,
+                func.count(Trial.frame_p95_ms),
+                func.max(Trial.hidden_ms),
+                func.sum(Trial.blur_events),
+                func.max(Trial.frame_p95_ms),
+            )
             .where(Trial.participant_id.in_(ids))
             .group_by(Trial.participant_id)
         )
@@ -68,6 +85,7 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
                 "arrival": p.arrival,
                 "external_id": p.external_id,
                 "condition": condition,
+                "latin_row": p.latin_row,
                 "status": p.status,
                 "excluded": p.excluded,
                 "step": p.step,
@@ -77,6 +95,7 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
                 "last_seen": p.last_seen.isoformat(),
                 "seconds_per_trial": round(elapsed / done, 1) if done else None,
                 "mean_reaction_ms": None if mean_rt is None else round(float(mean_rt), 1),
+                "quality": quality_flag(*seen_by.get(p.id, (0, None, None, None))),
             }
         )
     total = sum(by_status.values())
@@ -94,6 +113,27 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
         "page": {"offset": offset, "limit": min(limit, MAX_PAGE), "total": total},
         "curves": _curves(session, study.id),
     }
+
+
+# A clip played with a 95th-percentile frame interval above this looked choppy (20 fps).
+CHOPPY_P95_MS = 50.0
+
+
+def quality_flag(
+    measured: int, hidden_ms: float | None, blurs: int | None, p95_ms: float | None
+) -> dict[str, Any]:
+    """Whether the participant's clips were seen as shown: "ok", "check" (with the reasons)
+    or None when their page measured nothing (no trial yet, or a bot)."""
+    if not measured:
+        return {"flag": None, "reasons": []}
+    reasons = []
+    if hidden_ms:
+        reasons.append(f"tab hidden during a clip (up to {hidden_ms / 1000:.1f} s)")
+    if blurs:
+        reasons.append(f"window lost focus {blurs} time{'s' if blurs > 1 else ''} during clips")
+    if p95_ms is not None and p95_ms > CHOPPY_P95_MS:
+        reasons.append(f"choppy playback (95th-percentile frame {p95_ms:.0f} ms)")
+    return {"flag": "check" if reasons else "ok", "reasons": reasons}
 
 
 def _curves(session: Session, study_id: int) -> list[dict[str, Any]]:

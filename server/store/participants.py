@@ -23,6 +23,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from server.store.db import clock_of, transaction
 from server.store.errors import Conflict, Invalid, NotFound
 from server.store.models import (
+    QUALITY_COLUMNS,
     Condition,
     Event,
     Participant,
@@ -30,15 +31,21 @@ from server.store.models import (
     Study,
     Trial,
 )
-from server.store.studies import get_study, require_open, study_config, version_config
+from server.store.studies import (
+    get_study,
+    require_open,
+    study_config,
+    unavailable,
+    version_config,
+)
 from server.study.config import StudyConfig
-from server.study.schedule import build_schedule
+from server.study.schedule import balance_rows, build_schedule
 from server.study.trial import CHOICES, TrialSpec
 
-EXTERNAL_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID", "workerId", "assignmentId", "hitId")
+# Prolific's link parameters. MTurk's are not taken (MTurk is not supported; see the README).
+EXTERNAL_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID")
 ACTIVE = ("started", "consented", "in-progress")
-CONSENT_MINUTES = 10.0  # how long an arrival at the consent form holds its condition's slot
-COUNTED = (*ACTIVE, "completed")
+CONSENT_MINUTES = 10.0  # how long an arrival left at the consent form counts as active
 
 
 def _aware(ts: datetime) -> datetime:
@@ -46,6 +53,7 @@ def _aware(ts: datetime) -> datetime:
 
 
 # Each recruiter's id of one attempt at the study, sent beside the person's id.
+# (Participants stored as mturk:<workerId> before MTurk was dropped resume by assignmentId.)
 SESSION_KEYS = {"prolific": "SESSION_ID", "mturk": "assignmentId"}
 
 
@@ -56,8 +64,6 @@ class StartedElsewhere(Conflict):
 def external_id(params: dict[str, str]) -> str | None:
     if params.get("PROLIFIC_PID"):
         return f"prolific:{params['PROLIFIC_PID']}"
-    if params.get("workerId"):
-        return f"mturk:{params['workerId']}"
     return None
 
 
@@ -66,7 +72,7 @@ def _same_attempt(known: Participant, captured: dict[str, str]) -> bool:
     recruiter sent none, none).
 
     A person's recruitment id alone is no secret (a Prolific id is shown to
-    researchers, an MTurk id to requesters), so it resumes nobody's session by itself.
+    researchers), so it resumes nobody's session by itself.
     """
     key = SESSION_KEYS[str(known.external_id).partition(":")[0]]
     started, given = known.external.get(key), captured.get(key)
@@ -76,11 +82,12 @@ def _same_attempt(known: Participant, captured: dict[str, str]) -> bool:
 
 
 def release_timed_out(session: Session, study: Study, now: datetime) -> int:
-    """Mark participants inactive past the study's timeout; their slots go back to the pool.
+    """Mark participants inactive past the study's timeout; a condition slot and Latin row
+    they held go back to the pool (``allocate`` counts only who is in progress or done).
 
-    An arrival who has not consented gives its slot back sooner, after
-    ``CONSENT_MINUTES``: a link opened and left (or opened by a script) must
-    not hold a condition's place for the whole timeout.
+    An arrival who has not consented is marked sooner, after ``CONSENT_MINUTES``
+    (it holds no slot, but the monitor should not count a link opened and left
+    as someone taking part).
     """
     minutes = study_config(study).timeout_minutes
     idle = now - timedelta(minutes=minutes)
@@ -109,27 +116,98 @@ def release_timed_out(session: Session, study: Study, now: datetime) -> int:
     return len(stale)
 
 
-def _assign_condition(session: Session, study: Study) -> Condition:
-    """The condition with the fewest counted participants (ties: the first listed).
+# Who holds a condition slot and a Latin row: those who passed the questions and have
+# neither finished otherwise nor dropped out (a time-out gives both back).
+HOLDING = ("in-progress", "completed")
 
-    Counted: started, in progress or completed, neither a preview nor
-    excluded, across every version of the study (conditions match by name).
+
+def _holders(session: Session, study: Study) -> dict[tuple[str, int | None], int]:
+    """Slots held per (condition name, Latin row), across every version of the study.
+
+    Counted: in progress or completed, neither a preview nor excluded.
     """
-    counts = dict(
-        session.execute(
-            select(Condition.name, func.count())
-            .join(Participant, Participant.condition_id == Condition.id)
-            .where(
-                Participant.study_id == study.id,
-                Participant.status.in_(COUNTED),
-                ~Participant.preview,
-                ~Participant.excluded,
-            )
-            .group_by(Condition.name)
-        ).all()
+    rows = session.execute(
+        select(Condition.name, Participant.latin_row, func.count())
+        .join(Participant, Participant.condition_id == Condition.id)
+        .where(
+            Participant.study_id == study.id,
+            Participant.status.in_(HOLDING),
+            ~Participant.preview,
+            ~Participant.excluded,
+        )
+        .group_by(Condition.name, Participant.latin_row)
+    ).all()
+    return {(name, row): n for name, row, n in rows}
+
+
+def _per_condition(holders: dict[tuple[str, int | None], int]) -> dict[str, int]:
+    totals: dict[str, int] = {}
+    for (name, _), n in holders.items():
+        totals[name] = totals.get(name, 0) + n
+    return totals
+
+
+def is_full(session: Session, study: Study, config: StudyConfig) -> bool:
+    """Every condition's quota is held (by completers or participants in progress)."""
+    if config.target_per_condition is None:
+        return False
+    totals = _per_condition(_holders(session, study))
+    return all(totals.get(c.name, 0) >= config.target_per_condition for c in config.conditions)
+
+
+def unavailable_reason(session: Session, study: Study) -> str | None:
+    """Why ``study`` takes no new participant now (paused, closed, full), or None."""
+    if study.state != "open":
+        return study.state
+    return "full" if is_full(session, study, study_config(study)) else None
+
+
+def _lock_study(session: Session, study: Study) -> None:
+    """Take the study row's lock: allocations (and arrivals) happen one at a time."""
+    session.execute(update(Study).where(Study.id == study.id).values(arrivals=Study.arrivals))
+
+
+def allocate(session: Session, p: Participant) -> bool:
+    """Give a participant who passed the questions a condition slot and a Latin row.
+
+    The condition is the one whose slots are held fewest (ties: the first
+    listed) and has room under ``target_per_condition``; the row, within that
+    condition, the one held fewest (ties: the lowest). Declines and screen-outs
+    never reach here, and a time-out gives its slot and row back, so the
+    balance holds among the people who count. False (and the "full" exit) if
+    every condition is full. Previews get a condition but count for nothing.
+    """
+    if p.condition_id is not None:  # allocated already (or started before allocation moved)
+        return True
+    study = session.get(Study, p.study_id)
+    _lock_study(session, study)
+    release_timed_out(session, study, clock_of(session).now())
+    config = config_of(session, p)
+    holders = _holders(session, study)
+    totals = _per_condition(holders)
+    current = [c for c in study.conditions_of(p.study_version)]
+    target = config.target_per_condition
+    room = [c for c in current if p.preview or target is None or totals.get(c.name, 0) < target]
+    if not room:
+        p.step, p.status = {"kind": "done", "outcome": "full"}, "full"
+        session.add(
+            Event(study_id=p.study_id, participant_id=p.id, kind="full", data={"target": target})
+        )
+        return False
+    condition = min(room, key=lambda c: (totals.get(c.name, 0), c.id))
+    rows = balance_rows(config)
+    row = min(range(rows), key=lambda r: (holders.get((condition.name, r), 0), r))
+    p.condition_id, p.latin_row = condition.id, row
+    p.schedule = build_schedule(config, p.arrival, condition.name, row)
+    session.add(
+        Event(
+            study_id=p.study_id,
+            participant_id=p.id,
+            kind="allocated",
+            data={"condition": condition.name, "latin_row": row},
+        )
     )
-    current = study.conditions_of(study.version)
-    return min(current, key=lambda c: (counts.get(c.name, 0), c.id))
+    return True
 
 
 def start(
@@ -138,7 +216,10 @@ def start(
     """Start a participant, or resume the one with the same external id; True if new.
 
     Resuming needs the same attempt's session id too (``SESSION_KEYS``); a
-    known recruitment id with another raises ``StartedElsewhere``.
+    known recruitment id with another raises ``StartedElsewhere``. A study
+    that is paused, closed or full raises ``Unavailable`` and stores nothing.
+    The condition and the Latin row come later, once the questions are passed
+    (``allocate``).
     """
     captured = {k: str(v) for k, v in params.items() if k in EXTERNAL_KEYS and v}
     with transaction(factory) as session:
@@ -176,19 +257,21 @@ def start(
         )
         now = clock_of(session).now()
         release_timed_out(session, study, now)
-        condition = _assign_condition(session, study)
         config = study_config(study)
+        if not preview and is_full(session, study, config):
+            raise unavailable(study, "full")
         participant = Participant(
             study_id=study.id,
             token=secrets.token_urlsafe(24),
             external_id=ext,
             external=captured,
             arrival=arrival,
-            condition_id=condition.id,
+            condition_id=None,
+            latin_row=None,
             study_version=study.version,
             status="started",
-            step={"kind": "consent"},
-            schedule=build_schedule(config, arrival, condition.name),
+            step={"kind": "check"} if config.requirements else {"kind": "consent"},
+            schedule=[],
             memory={},
             score=0.0,
             preview=preview,
@@ -202,7 +285,7 @@ def start(
                 study_id=study.id,
                 participant_id=participant.id,
                 kind="started",
-                data={"condition": condition.name, "arrival": arrival, "preview": preview},
+                data={"arrival": arrival, "preview": preview},
             )
         )
     return participant, True
@@ -242,7 +325,7 @@ def touch(session: Session, p: Participant) -> None:
 def _status_at(step: dict[str, Any]) -> str:
     """The status that goes with an active step."""
     kind = step.get("kind")
-    if kind == "consent":
+    if kind in ("check", "consent"):
         return "started"
     if kind in ("instructions", "question"):
         return "consented"
@@ -278,10 +361,51 @@ def first_trial_step(config: StudyConfig) -> dict[str, Any]:
     return {"kind": "drive", "index": 0}
 
 
-def _first_question_or_trial(config: StudyConfig) -> dict[str, Any]:
-    if config.questions:
-        return {"kind": "question", "index": 0}
-    return first_trial_step(config)
+def _begin_trials(session: Session, p: Participant, config: StudyConfig) -> None:
+    """The questions are passed: a condition and a row, then the first trial (or "full")."""
+    if allocate(session, p):
+        p.step, p.status = first_trial_step(config), "in-progress"
+
+
+def shortfalls(config: StudyConfig, measured: dict[str, Any]) -> list[str]:
+    """What the participant's browser lacks of the study's requirements (none: it passes)."""
+    req = config.requirements
+    if req is None:
+        return []
+    short = []
+    if measured["width"] < req.min_width or measured["height"] < req.min_height:
+        short.append(
+            f"viewport {measured['width']}x{measured['height']} is smaller than "
+            f"{req.min_width}x{req.min_height}"
+        )
+    if req.input == "fine-pointer" and measured["pointer"] != "fine":
+        short.append("no mouse or trackpad")
+    elif req.input == "keyboard-or-pointer":
+        if measured["pointer"] == "none" and not measured["keyboard"]:
+            short.append("neither a keyboard nor a pointer")
+    if measured["fps"] < req.min_fps:
+        short.append(f"display frame rate {measured['fps']:.1f} fps is below {req.min_fps:g}")
+    return short
+
+
+def check_requirements(
+    factory: sessionmaker[Session], token: str, measured: dict[str, Any], request_id: str
+) -> Participant:
+    """The browser check before consent: on to consent, or the ``unsupported`` exit."""
+    with transaction(factory) as session:
+        p = load(session, token, for_update=True)
+        if _seen(session, p, request_id):
+            return p
+        expect_step(p, "check")
+        touch(session, p)
+        short = shortfalls(config_of(session, p), measured)
+        _log(session, p, "requirements", {**measured, "shortfalls": short}, request_id)
+        if short:
+            p.status = "unsupported"
+            p.step = {"kind": "done", "outcome": "unsupported", "shortfalls": short}
+        else:
+            p.step = {"kind": "consent"}
+        return p
 
 
 def consent(
@@ -311,9 +435,11 @@ def acknowledge_instructions(
         expect_step(p, "instructions")
         touch(session, p)
         _log(session, p, "instructions-read", {}, request_id)
-        p.step = _first_question_or_trial(config_of(session, p))
-        if p.step["kind"] != "question":
-            p.status = "in-progress"
+        config = config_of(session, p)
+        if config.questions:
+            p.step = {"kind": "question", "index": 0}
+        else:
+            _begin_trials(session, p, config)
         return p
 
 
@@ -362,7 +488,7 @@ def answer(
             if nxt < len(config.questions):
                 p.step = {"kind": "question", "index": nxt}
             else:
-                p.step, p.status = first_trial_step(config), "in-progress"
+                _begin_trials(session, p, config)
         elif attempt >= q.attempts:
             p.step, p.status = {"kind": "done", "outcome": "screened-out"}, "screened-out"
             session.add(
@@ -417,8 +543,12 @@ def record_choice(
     result: Any,
     clip_hash: str,
     outcome_hash: str,
+    quality: dict[str, Any] | None = None,
 ) -> tuple[Participant, Trial]:
-    """Commit a trial whose outcome was simulated outside the transaction."""
+    """Commit a trial whose outcome was simulated outside the transaction.
+
+    ``quality``: how the page says the clip was seen (``QUALITY_COLUMNS``), if it measured.
+    """
     if choice not in CHOICES:
         raise Invalid(f"choice must be one of {list(CHOICES)}")
     try:
@@ -453,6 +583,7 @@ def record_choice(
                 points=result.points,
                 running_score=p.score,
                 request_id=request_id,
+                **{k: (quality or {}).get(k) for k in QUALITY_COLUMNS},
             )
             session.add(trial)
             p.step = {"kind": "trial", "index": index, "phase": "outcome"}
@@ -485,11 +616,44 @@ def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Part
 
 
 def finish(session: Session, p: Participant) -> None:
-    """The participant has done every trial: the debrief, and the event log says so."""
+    """The participant has done every trial: the debrief, and the event log says so.
+
+    When every condition then has its quota of completers, the study closes itself.
+    """
     p.step, p.status = {"kind": "done", "outcome": "completed"}, "completed"
     session.add(
         Event(study_id=p.study_id, participant_id=p.id, kind="completed", data={"score": p.score})
     )
+    if p.preview:
+        return
+    study = session.get(Study, p.study_id)
+    config = study_config(study)
+    if config.target_per_condition is None or study.state == "closed":
+        return
+    session.flush()
+    _lock_study(session, study)
+    done = dict(
+        session.execute(
+            select(Condition.name, func.count())
+            .join(Participant, Participant.condition_id == Condition.id)
+            .where(
+                Participant.study_id == study.id,
+                Participant.status == "completed",
+                ~Participant.preview,
+                ~Participant.excluded,
+            )
+            .group_by(Condition.name)
+        ).all()
+    )
+    if all(done.get(c.name, 0) >= config.target_per_condition for c in config.conditions):
+        session.add(
+            Event(
+                study_id=study.id,
+                kind="study-closed",
+                data={"from": study.state, "reason": "every condition has its completers"},
+            )
+        )
+        study.state = "closed"
 
 
 def trial_spec_before(session: Session, p: Participant, trial: Trial) -> TrialSpec:

@@ -7,7 +7,7 @@ import secrets
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from server.store.errors import Closed, Invalid, NotFound
+from server.store.errors import Invalid, NotFound, Unavailable
 from server.store.models import STUDY_STATES, Condition, Event, Participant, Study, StudyVersion
 from server.study.config import StudyConfig
 
@@ -100,9 +100,25 @@ def list_studies(session: Session) -> list[Study]:
     return list(session.scalars(select(Study).order_by(Study.id)))
 
 
+UNAVAILABLE = {
+    "paused": "This study is paused for now and is not taking participants. Please try "
+    "again later, or ask the researchers through the platform that sent you here.",
+    "closed": "This study has closed and is not taking any more participants. Thank you "
+    "for your interest.",
+    "full": "This study is full: every place has been taken. Thank you for your interest.",
+}
+
+
+def unavailable(study: Study, reason: str) -> Unavailable:
+    """Why ``study`` takes no one, with the exit the person gets (none while paused)."""
+    config = study_config(study)
+    exit = None if reason == "paused" else config.full.model_dump()
+    return Unavailable(UNAVAILABLE[reason], reason, exit)
+
+
 def require_open(study: Study) -> None:
     if study.state != "open":
-        raise Closed(f"study {study.name!r} is {study.state}; it is not taking participants")
+        raise unavailable(study, study.state)
 
 
 def study_config(study: Study) -> StudyConfig:

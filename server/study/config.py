@@ -108,6 +108,47 @@ class OutcomeLink(Strict):
         return value
 
 
+# The codes a new study starts with. Prolific needs the study's own completion codes;
+# until they are set the experimenter's page warns (``placeholder_exits``).
+PLACEHOLDER_CODES = {
+    "completed": "COMPLETE",
+    "screened_out": "SCREENED",
+    "declined": "DECLINED",
+    "full": "FULL",
+    "unsupported": "UNSUPPORTED",
+}
+EXITS = tuple(PLACEHOLDER_CODES)
+
+
+def _placeholder(exit_name: str) -> OutcomeLink:
+    return OutcomeLink(code=PLACEHOLDER_CODES[exit_name])
+
+
+class BonusConfig(Strict):
+    """A bonus from points: ``per_point`` (in the recruiter's currency) times the final score,
+    never below 0 and at most ``max``, rounded to cents; for Prolific's bulk bonus form."""
+
+    per_point: float = Field(gt=0, le=100)
+    max: float | None = Field(default=None, gt=0, le=10_000)
+
+
+class Requirements(Strict):
+    """What a participant's browser must offer, checked before consent (jsPsych's
+    browser-check is the model); a browser that falls short gets the ``unsupported`` exit.
+
+    ``min_width`` / ``min_height``: the page's viewport in CSS pixels. ``input``:
+    ``keyboard-or-pointer`` takes any way to press the buttons (keys, a mouse or a
+    touch screen); ``fine-pointer`` asks for a mouse or trackpad. ``min_fps``: the
+    display frame rate measured by ``requestAnimationFrame`` over ``probe_ms``.
+    """
+
+    min_width: int = Field(default=0, ge=0, le=10_000)
+    min_height: int = Field(default=0, ge=0, le=10_000)
+    input: Literal["keyboard-or-pointer", "fine-pointer"] = "keyboard-or-pointer"
+    min_fps: float = Field(default=0.0, ge=0, le=240)
+    probe_ms: int = Field(default=1000, ge=200, le=10_000)
+
+
 class InPersonConfig(Strict):
     """The in-person arm: the person drives (or walks) live beside the robot.
 
@@ -164,8 +205,31 @@ class StudyConfig(Strict):
         ],
     )
     debrief: str = Field(default=DEBRIEF, max_length=LONG_TEXT)
-    completed: OutcomeLink = Field(default_factory=lambda: OutcomeLink(code="COMPLETE"))
-    screened_out: OutcomeLink = Field(default_factory=lambda: OutcomeLink(code="SCREENED"))
+    # Every way a participant's part ends has its exit: a code to paste and/or a redirect.
+    completed: OutcomeLink = Field(default_factory=lambda: _placeholder("completed"))
+    screened_out: OutcomeLink = Field(default_factory=lambda: _placeholder("screened_out"))
+    declined: OutcomeLink = Field(default_factory=lambda: _placeholder("declined"))
+    full: OutcomeLink = Field(default_factory=lambda: _placeholder("full"))  # full or closed
+    unsupported: OutcomeLink = Field(default_factory=lambda: _placeholder("unsupported"))
+    requirements: Requirements | None = None  # None: no check before consent
+    # Only Prolific and plain links: MTurk's external question must frame the study and
+    # post back to MTurk, which this platform's security policy forbids (see the README).
+    recruitment: Literal["prolific", "link"] = "prolific"
+    bonus: BonusConfig | None = None
+    # Participants per condition among those who pass the questions; the study closes
+    # itself when every condition has this many completers. None: no quota.
+    target_per_condition: int | None = Field(default=None, ge=1, le=100_000)
+
+    @field_validator("recruitment", mode="before")
+    @classmethod
+    def _no_mturk(cls, value: Any) -> Any:
+        if isinstance(value, str) and value.lower() == "mturk":
+            raise ValueError(
+                "MTurk is not supported: its external question frames the study and posts "
+                "back to MTurk, which the platform's security policy (frame-ancestors 'none', "
+                "form-action 'self') forbids; recruit through Prolific or a plain link"
+            )
+        return value
 
     @field_validator("settings")
     @classmethod
@@ -215,6 +279,11 @@ class StudyConfig(Strict):
                 "the person drives a car"
             )
         return self
+
+    def placeholder_exits(self) -> list[str]:
+        """The exits still showing the code a new study starts with."""
+        used = [e for e in EXITS if e != "unsupported" or self.requirements is not None]
+        return [e for e in used if getattr(self, e).code == PLACEHOLDER_CODES[e]]
 
     @property
     def trials(self) -> int:

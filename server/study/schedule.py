@@ -2,15 +2,18 @@
 
 Method. A participant's trials come in blocks: each block presents every
 road setting once (and, in a within-subject design, every condition's blocks
-come together, conditions in a balanced order). The order of settings inside
-block ``b`` of the participant with arrival index ``a`` is row
-``(a + b) mod R`` of a balanced Latin square (Williams design) over the
-settings, which has ``R = n`` rows for an even number ``n`` of settings and
-``2n`` rows for an odd one. Over any ``R`` consecutive arrivals every setting
-then stands at every trial position equally often, and every setting follows
-every other one equally often. Condition orders use a Williams square over
-the conditions, row ``a mod R``. Each trial's seed is drawn from
-``SeedSequence([study seed, arrival, trial index])`` and stored.
+come together, conditions in a balanced order). Each participant who passes
+the qualifying questions is given a balance row ``k`` in ``0..rows-1``
+(``server/store/participants.py`` gives the row its condition's completers
+and active participants hold fewest). The order of settings inside block
+``b`` is row ``(k + b) mod R`` of a balanced Latin square (Williams design)
+over the settings, which has ``R = n`` rows for an even number ``n`` of
+settings and ``2n`` rows for an odd one. Within a condition whose rows are
+held equally often, every setting then stands at every trial position
+equally often, and every setting follows every other one equally often. In a
+within-subject design the condition order is row ``k // R`` of a Williams
+square over the conditions (``rows = R * Rc``). Each trial's seed is drawn
+from ``SeedSequence([study seed, arrival, trial index])`` and stored.
 """
 
 from __future__ import annotations
@@ -45,20 +48,30 @@ def trial_seed(study_seed: int, arrival: int, index: int) -> int:
     return int(np.random.SeedSequence([study_seed, arrival, index]).generate_state(1)[0])
 
 
-def build_schedule(config: StudyConfig, arrival: int, condition: str) -> list[dict[str, Any]]:
+def balance_rows(config: StudyConfig) -> int:
+    """How many balance rows a study's design has (see the module's method)."""
+    rows = len(williams_square(len(config.settings)))
+    if config.within:
+        rows *= len(williams_square(len(config.within)))
+    return rows
+
+
+def build_schedule(
+    config: StudyConfig, arrival: int, condition: str, row: int
+) -> list[dict[str, Any]]:
     """The participant's trials in order: setting, condition, interaction number, seed."""
     settings = config.settings
     square = williams_square(len(settings))
     if config.within:
         corder = williams_square(len(config.within))
-        conditions = [config.within[i] for i in corder[arrival % len(corder)]]
+        conditions = [config.within[i] for i in corder[(row // len(square)) % len(corder)]]
     else:
         conditions = [condition]
     trials: list[dict[str, Any]] = []
     for cond in conditions:
         seen = dict.fromkeys(settings, 0)
         for block in range(config.trials_per_setting):
-            for s in square[(arrival + block) % len(square)]:
+            for s in square[(row + block) % len(square)]:
                 setting = settings[s]
                 seen[setting] += 1
                 index = len(trials)

@@ -189,6 +189,13 @@ async function showStudy(name) {
   $("study-heading").textContent = `${study.name}: ${study.config.title}`;
   $("study").dataset.study = study.name;
   renderState(study);
+  const placeholders = study.placeholder_exits || [];
+  $("placeholder-warning").hidden = placeholders.length === 0;
+  $("placeholder-warning").textContent = placeholders.length
+    ? `Placeholder codes: the ${placeholders.map((e) => e.replace("_", " ")).join(", ")} exit` +
+      `${placeholders.length > 1 ? "s still use" : " still uses"} the code a new study starts with. ` +
+      "Set each exit's code (or redirect) to the study's own from Prolific before recruiting."
+    : "";
   $("links").replaceChildren(
     ...Object.entries(links).map(([kind, url]) => {
       const line = document.createElement("div");
@@ -296,8 +303,10 @@ function personRow(study) {
     b.setAttribute("aria-label", `${p.excluded ? "Include" : "Exclude"} participant ${p.id}`);
     b.addEventListener("click", () => toggleExclusion(study, p));
     action.append(p.excluded ? "excluded " : "", b);
-    const tr = row(cell(String(p.id), "num"), cell(p.external_id || "–"), cell(p.condition), cell(p.status), progress,
-      cell(p.score.toFixed(1), "num"), cell(p.seconds_per_trial ?? "–", "num"), action);
+    const quality = cell(p.quality.flag === null ? "–" : p.quality.flag === "ok" ? "ok" : `check: ${p.quality.reasons.join("; ")}`);
+    quality.className = `quality ${p.quality.flag ?? "none"}`;
+    const tr = row(cell(String(p.id), "num"), cell(p.external_id || "–"), cell(p.condition ?? "–"), cell(p.status), progress,
+      cell(p.score.toFixed(1), "num"), cell(p.seconds_per_trial ?? "–", "num"), quality, action);
     tr.dataset.participant = p.id;
     return tr;
   };

@@ -8,6 +8,7 @@ export class ApiError extends Error {
     super(body?.detail || `the server answered ${status}`);
     this.status = status;
     this.errors = body?.errors || [];
+    this.body = body || {};
   }
 }
 

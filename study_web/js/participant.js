@@ -4,13 +4,13 @@
 
 import { Api, ApiError, forgetRequestId, requestId } from "./api.js";
 import { Drive } from "./drive.js";
-import { Scene, play } from "./scene.js";
+import { Scene, Watch, measureFps, play } from "./scene.js";
 
 const $ = (id) => document.getElementById(id);
 const token = decodeURIComponent(location.pathname.split("/")[2] || "");
 const base = `/api/p/${encodeURIComponent(token)}`;
 const api = new Api({ onConnection: (offline) => ($("notice").hidden = !offline) });
-const SECTIONS = ["consent", "instructions", "question", "trial", "drive", "done"];
+const SECTIONS = ["check", "consent", "instructions", "question", "trial", "drive", "done"];
 const scenes = new Map(); // setting -> {scenario, still}, fetched once
 const stills = []; // instruction pictures, redrawn on resize
 
@@ -75,13 +75,35 @@ function render(next) {
   $("error").hidden = true;
   const { kind } = state.step;
   if (["trial", "drive", "practice", "done"].includes(kind)) setScore(state.score);
-  if (kind === "consent") renderConsent();
+  if (kind === "check") runCheck().catch(fail);
+  else if (kind === "consent") renderConsent();
   else if (kind === "instructions") renderInstructions();
   else if (kind === "question") renderQuestion();
   else if (kind === "trial" && state.step.phase === "clip") startTrial().catch(fail);
   else if (kind === "trial") resumeOutcome().catch(fail);
   else if (kind === "practice" || kind === "drive") renderDrive();
   else renderDone();
+}
+
+/** The requirements check: measure the browser, and let the server decide. */
+async function runCheck() {
+  show("check");
+  const { requirements } = state.content;
+  $("check-status").textContent = "Checking that your browser can show the study…";
+  const fps = await measureFps(requirements.probe_ms || 1000);
+  const pointer = matchMedia("(any-pointer: fine)").matches
+    ? "fine"
+    : matchMedia("(any-pointer: coarse)").matches
+      ? "coarse"
+      : "none";
+  const answer = await write("check", "check", {
+    width: Math.round(window.innerWidth),
+    height: Math.round(window.innerHeight),
+    pointer,
+    keyboard: pointer === "fine", // a computer with a mouse or trackpad has keys too
+    fps: Math.round(fps * 10) / 10,
+  });
+  if (answer) render(answer);
 }
 
 function renderConsent() {
@@ -146,10 +168,11 @@ async function startTrial() {
   resetTrial(index);
   const clip = await api.get(`${base}/trial`);
   const scene = new Scene($("clip"), clip.scenario);
-  current = { index, clip, scenario: clip.scenario, scene, chosen: false, shownAt: null };
+  const watch = new Watch();
+  current = { index, clip, scenario: clip.scenario, scene, chosen: false, shownAt: null, watch };
   labelTrial(clip.scenario, clip.choices);
   $("trial-status").textContent = "Watch the start of the interaction.";
-  await play(scene, clip.frames, clip.dt);
+  await play(scene, clip.frames, clip.dt, watch);
   if (current?.index !== index || current.chosen) return;
   $("choices").hidden = false;
   $("replay").disabled = false;
@@ -197,6 +220,7 @@ async function choose(choice) {
     trial: index,
     choice,
     reaction_ms: reaction,
+    quality: current.watch.summary(),
   });
   if (outcome) showOutcome(outcome);
 }
@@ -262,20 +286,33 @@ function afterDrive(next) {
   if (next.step.kind === "done") render(next);
 }
 
+const ENDINGS = {
+  completed: { heading: "Thank you", text: (content) => content.debrief },
+  "screened-out": {
+    heading: "Thank you for your interest",
+    text: () => "Your answers to the questions mean you cannot take part in this study.",
+  },
+  unsupported: {
+    heading: "Your browser cannot show this study",
+    text: (content, step) =>
+      `This study needs a larger window, a keyboard or pointer, or a smoother display than this browser offers: ${step.shortfalls.join("; ")}. Thank you for your interest.`,
+  },
+  withdrawn: {
+    heading: "You chose not to take part",
+    text: () => "Nothing more is recorded. You can close this page.",
+  },
+  full: {
+    heading: "This study is full",
+    text: () => "Every place in this study was taken while you were answering. Thank you for your interest.",
+  },
+};
+
 function renderDone() {
   const { content, step } = state;
-  const heading = {
-    completed: "Thank you",
-    "screened-out": "Thank you for your interest",
-    withdrawn: "You chose not to take part",
-  }[step.outcome];
-  $("done-heading").textContent = heading || "Thank you";
-  $("done-text").textContent =
-    step.outcome === "completed"
-      ? content.debrief
-      : step.outcome === "screened-out"
-        ? "Your answers to the questions mean you cannot take part in this study."
-        : "Nothing more is recorded. You can close this page.";
+  const ending = ENDINGS[step.outcome] || ENDINGS.completed;
+  $("done-heading").textContent = ending.heading;
+  $("done-text").textContent = ending.text(content, step);
+  $("done").dataset.outcome = step.outcome;
   $("done-code").hidden = !content.code;
   $("done-code-value").textContent = content.code || "";
   $("done-redirect").hidden = !content.redirect_url;
@@ -330,7 +367,8 @@ function bind() {
 
 function replay() {
   if (!current?.clip || $("replay").disabled) return;
-  play(current.scene, current.clip.frames, current.clip.dt);
+  current.watch.replays += 1;
+  play(current.scene, current.clip.frames, current.clip.dt, current.watch);
 }
 
 bind();

@@ -158,27 +158,97 @@ export function interpolate(frames, f) {
   });
 }
 
+// The tab's visibility and the window's focus, followed for the whole page: a clip
+// pauses while the tab is hidden, and its quality record says for how long.
+const seen = { hiddenMs: 0, hiddenSince: document.hidden ? performance.now() : null, blurs: 0, epoch: 0 };
+document.addEventListener("visibilitychange", () => {
+  const now = performance.now();
+  if (document.hidden) seen.hiddenSince ??= now;
+  else if (seen.hiddenSince !== null) {
+    seen.hiddenMs += now - seen.hiddenSince;
+    seen.hiddenSince = null;
+  }
+  seen.epoch += 1; // the next animation frame starts a new interval (no jump over the gap)
+});
+window.addEventListener("blur", () => (seen.blurs += 1));
+
+function hiddenSoFar() {
+  return seen.hiddenMs + (seen.hiddenSince === null ? 0 : performance.now() - seen.hiddenSince);
+}
+
+/** What a clip's playback looked like: display frame intervals, hidden time, blurs. */
+export class Watch {
+  constructor() {
+    this.intervals = [];
+    this.hiddenMs = 0;
+    this.blurs = 0;
+    this.replays = 0;
+  }
+
+  summary() {
+    const sorted = [...this.intervals].sort((a, b) => a - b);
+    const at = (q) => (sorted.length ? sorted[Math.min(sorted.length - 1, Math.floor(q * sorted.length))] : 0);
+    const median = at(0.5);
+    const dropped = median > 0 ? this.intervals.reduce((n, d) => n + Math.max(0, Math.round(d / median) - 1), 0) : 0;
+    const round = (x) => Math.round(x * 10) / 10;
+    return {
+      frame_median_ms: round(median),
+      frame_p95_ms: round(at(0.95)),
+      frame_max_ms: round(sorted.length ? sorted[sorted.length - 1] : 0),
+      dropped_frames: dropped,
+      hidden_ms: round(this.hiddenMs),
+      blur_events: this.blurs,
+      replays: this.replays,
+      viewport_w: Math.round(window.innerWidth),
+      viewport_h: Math.round(window.innerHeight),
+      device_pixel_ratio: window.devicePixelRatio || 1,
+    };
+  }
+}
+
 /**
  * Play frames spaced dt seconds apart in real time; resolves when the last is shown.
- * A later play() on the same scene stops an earlier one.
+ * A later play() on the same scene stops an earlier one. Playback time stands still
+ * while the tab is hidden, and goes on from there when it is shown again. With a
+ * ``watch``, the display frame intervals, hidden time and window blurs are added to it.
  */
-export function play(scene, frames, dt) {
+export function play(scene, frames, dt, watch = null) {
   scene.playing?.stop();
   return new Promise((resolve) => {
     const duration = (frames.length - 1) * dt * 1000;
-    let start = null;
+    let elapsed = 0;
+    let last = null;
+    let epoch = seen.epoch;
     let handle = 0;
+    const hidden0 = hiddenSoFar();
+    const blurs0 = seen.blurs;
+    const settle = () => {
+      if (!watch) return;
+      watch.hiddenMs += hiddenSoFar() - hidden0;
+      watch.blurs += seen.blurs - blurs0;
+    };
     const stop = () => {
       cancelAnimationFrame(handle);
       scene.playing = null;
+      settle();
       resolve(false);
     };
     const tick = (now) => {
-      start ??= now;
-      const elapsed = now - start;
-      scene.draw(interpolate(frames, elapsed / (dt * 1000)));
+      if (epoch !== seen.epoch) {
+        last = null; // the tab was hidden in between: no time passed for the clip
+        epoch = seen.epoch;
+      }
+      if (!document.hidden) {
+        if (last !== null) {
+          elapsed += now - last;
+          watch?.intervals.push(now - last);
+        }
+        last = now;
+        scene.draw(interpolate(frames, elapsed / (dt * 1000)));
+      }
       if (elapsed >= duration) {
         scene.playing = null;
+        settle();
         resolve(true);
       } else {
         handle = requestAnimationFrame(tick);
@@ -186,5 +256,20 @@ export function play(scene, frames, dt) {
     };
     scene.playing = { stop };
     handle = requestAnimationFrame(tick);
+  });
+}
+
+/** Display frames per second over ``ms`` of requestAnimationFrame (the requirements check). */
+export function measureFps(ms) {
+  return new Promise((resolve) => {
+    let first = null;
+    let frames = 0;
+    const tick = (now) => {
+      first ??= now;
+      frames += 1;
+      if (now - first >= ms) resolve(((frames - 1) * 1000) / (now - first));
+      else requestAnimationFrame(tick);
+    };
+    requestAnimationFrame(tick);
   });
 }

@@ -1,0 +1,52 @@
+// The study link's page. Opening the link (a GET) stores nothing, so link previews,
+// mail scanners and crawlers use up no arrival; this script starts the participant
+// (or resumes them, by the recruitment ids the link carries) with a POST, then goes
+// on to their own page.
+
+const $ = (id) => document.getElementById(id);
+const study = decodeURIComponent(location.pathname.split("/")[2] || "");
+const HEADINGS = { paused: "This study is paused", closed: "This study has closed", full: "This study is full" };
+
+function only(id) {
+  for (const name of ["starting", "elsewhere", "unavailable", "failed"]) $(name).hidden = name !== id;
+}
+
+function unavailable(body) {
+  $("unavailable-heading").textContent = HEADINGS[body.reason] || "This study is not taking participants";
+  $("unavailable-text").textContent = body.detail;
+  const exit = body.exit || {};
+  $("exit-code-box").hidden = !exit.code;
+  $("exit-code").textContent = exit.code || "";
+  $("exit-link-box").hidden = !exit.redirect_url;
+  if (exit.redirect_url) $("exit-link").href = exit.redirect_url;
+  only("unavailable");
+}
+
+async function begin() {
+  only("starting");
+  const params = Object.fromEntries(new URLSearchParams(location.search));
+  let response;
+  try {
+    response = await fetch(`/api/studies/${encodeURIComponent(study)}/start`, {
+      method: "POST",
+      headers: { "content-type": "application/json", accept: "application/json" },
+      body: JSON.stringify({ params }),
+      cache: "no-store",
+    });
+  } catch {
+    $("failed-text").textContent = "The connection failed. Check it, then try again.";
+    only("failed");
+    return;
+  }
+  const body = await response.json().catch(() => ({}));
+  if (response.ok) location.replace(`/p/${encodeURIComponent(body.token)}`);
+  else if (response.status === 409) only("elsewhere");
+  else if (response.status === 403 && body.reason) unavailable(body);
+  else {
+    $("failed-text").textContent = body.detail || `The server answered ${response.status}.`;
+    only("failed");
+  }
+}
+
+$("retry").addEventListener("click", () => begin());
+begin();

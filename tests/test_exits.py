@@ -1,0 +1,205 @@
+"""Exits and links over real HTTP, on SQLite and PostgreSQL: every ending's exit, a study
+that takes no one answering with a readable page, placeholder codes flagged, no MTurk,
+and the recruiter's ids and bonuses in the exports."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import httpx
+import pytest
+from pydantic import ValidationError
+from sqlalchemy import func, select
+
+from server.store.auth import create_experimenter
+from server.store.db import make_engine, session_factory, transaction
+from server.store.models import Participant
+from server.store.studies import create_study, set_state
+from server.study.config import StudyConfig
+from tests.participant_client import Walker
+
+PASSWORD = "correct horse battery"
+COMPLETE = "https://app.prolific.com/submissions/complete?cc=C0FFEE"
+
+
+def _sessions(url: str):
+    return session_factory(make_engine(url))
+
+
+def _make(url: str, **kw) -> None:
+    with transaction(_sessions(url)) as s:
+        create_study(s, StudyConfig(**kw))
+
+
+def _state(url: str, name: str, state: str) -> None:
+    with transaction(_sessions(url)) as s:
+        set_state(s, name, state)
+
+
+def _participants(url: str) -> int:
+    with _sessions(url)() as s:
+        return s.scalar(select(func.count()).select_from(Participant))
+
+
+@pytest.fixture
+def admin(http, live) -> httpx.Client:
+    with transaction(_sessions(live.db_url)) as s:
+        create_experimenter(s, "ada", PASSWORD)
+    r = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD})
+    http.headers["authorization"] = f"Bearer {r.json()['token']}"
+    return http
+
+
+EXITS = {
+    "completed": {"code": "C0FFEE", "redirect_url": COMPLETE},
+    "screened_out": {"code": "SCR33N"},
+    "declined": {"code": "N0C0NS"},
+    "full": {
+        "code": "FU11",
+        "redirect_url": "https://app.prolific.com/submissions/complete?cc=FU11",
+    },
+}
+
+
+def test_every_ending_shows_its_own_configured_exit(http, live):
+    _make(live.db_url, name="ends", trials_per_setting=1, **EXITS)
+    declined = Walker(http, "ends", PROLIFIC_PID="no")
+    r = declined.post("consent", {"request_id": "decline-1", "agree": False})
+    assert r.json()["step"] == {"kind": "done", "outcome": "withdrawn"}
+    content = r.json()["content"]
+    assert (content["code"], content["redirect_url"]) == ("N0C0NS", None)
+    screened = Walker(http, "ends", PROLIFIC_PID="wrong")
+    screened.consent()
+    screened.instructions()
+    screened.answer(correct=False)
+    screened.answer(correct=False)
+    assert screened.state["content"]["code"] == "SCR33N"
+    done = Walker(http, "ends", PROLIFIC_PID="yes")
+    done.qualify()
+    done.finish()
+    assert done.state["status"] == "completed"
+    assert (done.state["content"]["code"], done.state["content"]["redirect_url"]) == (
+        "C0FFEE",
+        COMPLETE,
+    )
+
+
+def test_a_paused_closed_or_unknown_study_link_is_a_page_a_person_can_read(http, live):
+    _make(live.db_url, name="shut", full={"code": "FU11"})
+    _state(live.db_url, "shut", "paused")
+    page = http.get("/s/shut", params={"PROLIFIC_PID": "p"})
+    assert page.status_code == 403 and page.headers["content-type"].startswith("text/html")
+    assert "This study is paused" in page.text and "try again later" in page.text
+    assert "FU11" not in page.text  # a pause is not an ending: no code
+    api = http.post("/api/studies/shut/start", json={"params": {"PROLIFIC_PID": "p"}})
+    assert (
+        api.status_code == 403 and api.json()["reason"] == "paused" and api.json()["exit"] is None
+    )
+    _state(live.db_url, "shut", "closed")
+    page = http.get("/s/shut", params={"PROLIFIC_PID": "p"})
+    assert page.status_code == 403 and "This study has closed" in page.text
+    assert '<span class="code" id="exit-code">FU11</span>' in page.text
+    api = http.post("/api/studies/shut/start", json={"params": {"PROLIFIC_PID": "p"}})
+    assert api.json()["reason"] == "closed" and api.json()["exit"]["code"] == "FU11"
+    unknown = http.get("/s/nosuch")
+    assert unknown.status_code == 404 and "There is no study at this address" in unknown.text
+    assert _participants(live.db_url) == 0
+
+
+def test_a_get_of_the_study_link_creates_nobody_and_its_page_starts_with_a_post(http, live):
+    for _ in range(3):
+        r = http.get("/s/demo", params={"PROLIFIC_PID": "once", "SESSION_ID": "s"})
+        assert r.status_code == 200 and '<script type="module" src="/static/js/start.js">' in r.text
+    assert _participants(live.db_url) == 0
+    script = http.get("/static/js/start.js").text
+    assert 'method: "POST"' in script and "/start`" in script
+
+
+def test_the_experimenter_sees_which_exits_still_use_placeholder_codes(admin, live):
+    _make(live.db_url, name="fresh")
+    _make(live.db_url, name="ready", **EXITS)
+    assert admin.get("/api/admin/studies/fresh").json()["placeholder_exits"] == [
+        "completed",
+        "screened_out",
+        "declined",
+        "full",
+    ]
+    assert admin.get("/api/admin/studies/ready").json()["placeholder_exits"] == []
+
+
+def test_mturk_is_refused_with_the_reason_and_offered_nowhere(admin, live):
+    with pytest.raises(ValidationError, match="MTurk is not supported"):
+        StudyConfig(name="mt", recruitment="mturk")
+    r = admin.post("/api/admin/studies", json={"name": "mt", "recruitment": "mturk"})
+    assert r.status_code == 422
+    assert "security policy" in r.json()["errors"][0]["message"]
+    assert set(admin.get("/api/admin/studies/demo/links").json()) == {
+        "participant",
+        "prolific",
+        "preview",
+    }
+
+
+def test_exports_carry_prolific_study_and_session_ids_and_the_bonus_csv(admin, live):
+    _make(live.db_url, name="pay", trials_per_setting=1, bonus={"per_point": 0.01, "max": 2.0})
+    ids = {"PROLIFIC_PID": "5f0c0ffee", "STUDY_ID": "st-1", "SESSION_ID": "se-1"}
+    w = Walker(admin, "pay", **ids)
+    w.qualify()
+    w.finish()
+    quitter = Walker(admin, "pay", PROLIFIC_PID="quit", STUDY_ID="st-1", SESSION_ID="se-2")
+    quitter.qualify()  # not completed: no bonus
+    long = list(csv.DictReader(io.StringIO(admin.get("/api/admin/studies/pay/export/long").text)))
+    assert len(long) == 3 and {(r["study_id"], r["session_id"]) for r in long} == {("st-1", "se-1")}
+    wide = list(csv.DictReader(io.StringIO(admin.get("/api/admin/studies/pay/export/wide").text)))
+    assert [(r["study_id"], r["session_id"]) for r in wide] == [("st-1", "se-1"), ("st-1", "se-2")]
+    bonus = admin.get("/api/admin/studies/pay/export/bonus").text
+    score = w.state["score"]
+    cents = min(200, round(100 * score * 0.01))
+    assert cents > 0, score
+    amount = f"{cents // 100}.{cents % 100:02d}"
+    assert bonus == f"5f0c0ffee,{amount}\n"  # no header: Prolific's bulk-bonus form
+    as_json = admin.get("/api/admin/studies/pay/export/bonus", params={"format": "json"}).json()
+    assert as_json == [{"participant_id": "5f0c0ffee", "amount": amount}]
+    codebook = admin.get("/api/admin/studies/pay/export/codebook").text
+    for line in ("long,study_id,string", "wide,session_id,string", "bonus,amount,string"):
+        assert line in codebook
+
+
+QUALITY = {
+    "frame_median_ms": 16.7, "frame_p95_ms": 18.0, "frame_max_ms": 40.1, "dropped_frames": 2,
+    "hidden_ms": 0.0, "blur_events": 0, "replays": 1, "viewport_w": 1280, "viewport_h": 720,
+    "device_pixel_ratio": 2.0,
+}  # fmt: skip
+
+
+def _choose(w: Walker, quality: dict | None) -> httpx.Response:
+    k = w.http.get(f"/api/p/{w.token}/trial").json()["trial"]
+    body = {"request_id": f"choice-{k}-{w.token[:8]}", "trial": k, "choice": "pass",
+            "reaction_ms": 500, "quality": quality}  # fmt: skip
+    return w.post("choice", body)
+
+
+def test_stimulus_quality_reaches_the_long_export_and_flags_the_monitor(admin, live):
+    _make(live.db_url, name="seen", settings=["highway"], trials_per_setting=2)
+    clean, hidden = Walker(admin, "seen", PROLIFIC_PID="clean"), Walker(admin, "seen")
+    for w in (clean, hidden):
+        w.qualify()
+    bad = _choose(clean, {**QUALITY, "device_pixel_ratio": 0})
+    assert bad.status_code == 422 and "device_pixel_ratio" in bad.json()["detail"]
+    assert _choose(clean, QUALITY).status_code == 200
+    assert _choose(hidden, {**QUALITY, "hidden_ms": 2500.0, "blur_events": 2}).status_code == 200
+    long = list(csv.DictReader(io.StringIO(admin.get("/api/admin/studies/seen/export/long").text)))
+    assert {k: long[0][k] for k in QUALITY} == {k: str(v) for k, v in QUALITY.items()}
+    assert long[1]["hidden_ms"] == "2500.0" and long[1]["blur_events"] == "2"
+    people = admin.get("/api/admin/studies/seen/monitor").json()["people"]
+    flags = {p["external_id"]: p["quality"] for p in people}
+    assert flags["prolific:clean"] == {"flag": "ok", "reasons": []}
+    assert flags[None]["flag"] == "check"
+    assert flags[None]["reasons"] == [
+        "tab hidden during a clip (up to 2.5 s)",
+        "window lost focus 2 times during clips",
+    ]
+    codebook = admin.get("/api/admin/studies/seen/export/codebook").text
+    for column in QUALITY:
+        assert f"long,{column}," in codebook
