@@ -12,6 +12,19 @@ from server.store.db import make_engine, reader_factory
 from server.store.exports import LONG, stream, unguard
 
 TYPES = {"integer": "Int64", "number": "float64", "string": "string"}
+# Columns the long export gained later: an older export without them still loads.
+LATER = {
+    "study_id", "session_id", "frame_median_ms", "frame_p95_ms", "frame_max_ms",
+    "dropped_frames", "hidden_ms", "blur_events", "replays", "viewport_w", "viewport_h",
+    "device_pixel_ratio", "attention", "attention_correct",
+}  # fmt: skip
+
+
+def _analysed(frame: pd.DataFrame, attention: bool) -> pd.DataFrame:
+    """Attention checks are not part of the analysis unless asked for."""
+    if attention:
+        return frame
+    return frame[frame["attention"].fillna(0) == 0].reset_index(drop=True)
 
 
 def _typed(frame: pd.DataFrame) -> pd.DataFrame:
@@ -25,17 +38,23 @@ def _typed(frame: pd.DataFrame) -> pd.DataFrame:
     return frame
 
 
-def from_csv(path: str | Path) -> pd.DataFrame:
-    """Read a long export (``influence export --table long``) with the codebook's types."""
+def from_csv(path: str | Path, attention: bool = False) -> pd.DataFrame:
+    """Read a long export (``influence export --table long``) with the codebook's types.
+
+    Attention-check trials are left out unless ``attention``.
+    """
     frame = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""])
-    missing = [c for c, _, _ in LONG if c not in frame.columns]
+    missing = [c for c, _, _ in LONG if c not in frame.columns and c not in LATER]
     if missing:
         raise ValueError(f"{path} is not a long export: no column(s) {', '.join(missing)}")
-    return _typed(frame[[c for c, _, _ in LONG]])
+    for column in LATER - set(frame.columns):
+        frame[column] = pd.NA
+    return _analysed(_typed(frame[[c for c, _, _ in LONG]]), attention)
 
 
-def trials(db_url: str, study: str) -> pd.DataFrame:
-    """Every (non-preview) trial of ``study`` in the database at ``db_url``."""
+def trials(db_url: str, study: str, attention: bool = False) -> pd.DataFrame:
+    """Every (non-preview) trial of ``study`` in the database at ``db_url`` (attention
+    checks only if ``attention``)."""
     engine = make_engine(db_url)
     try:
         with reader_factory(engine)() as session:
@@ -49,4 +68,4 @@ def trials(db_url: str, study: str) -> pd.DataFrame:
         na_values=[""],
         quoting=csv.QUOTE_MINIMAL,
     )
-    return _typed(frame)
+    return _analysed(_typed(frame), attention)

@@ -189,10 +189,13 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
 
     if bool(args.trials) == bool(args.study):
         raise ValueError("give either --db URL --study NAME or --trials FILE.csv")
+    checks = args.include_attention_checks
     if args.trials:
-        trials, title = load.from_csv(args.trials), f"Analysis of {Path(args.trials).name}"
+        trials = load.from_csv(args.trials, attention=checks)
+        title = f"Analysis of {Path(args.trials).name}"
     else:
-        trials, title = load.trials(args.db, args.study), f"Analysis of study {args.study}"
+        trials = load.trials(args.db, args.study, attention=checks)
+        title = f"Analysis of study {args.study}"
     if trials.empty:
         raise ValueError("no trials to analyse (is the study name right, has anyone taken part?)")
     results = paper.analyze(trials, group=args.group, subject=args.subject)
@@ -529,6 +532,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="the repeated-measures unit: participant, or interaction for a simulation run",
     )
     ana.add_argument("--json", action="store_true", help="print results.json")
+    ana.add_argument(
+        "--include-attention-checks",
+        action="store_true",
+        help="analyse the attention-check trials too (left out by default)",
+    )
     ana.set_defaults(func=_cmd_analyze)
 
     sim = sub.add_parser(

@@ -14,7 +14,7 @@ from sqlalchemy import func, select
 
 from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
-from server.store.models import Participant
+from server.store.models import Participant, SurveyResponse
 from server.store.studies import create_study, set_state
 from server.study.config import StudyConfig
 from tests.participant_client import Walker
@@ -203,3 +203,53 @@ def test_stimulus_quality_reaches_the_long_export_and_flags_the_monitor(admin, l
     codebook = admin.get("/api/admin/studies/seen/export/codebook").text
     for column in QUALITY:
         assert f"long,{column}," in codebook
+
+
+def test_survey_answers_are_checked_item_by_item_and_stored_once(http, live):
+    survey = [
+        {"id": "age", "kind": "number", "text": "Age?", "min": 18, "max": 100},
+        {"id": "trust", "kind": "likert", "text": "I trusted it."},
+        {"id": "note", "kind": "text", "text": "Anything else?", "required": False,
+         "max_length": 10},
+    ]  # fmt: skip
+    _make(live.db_url, name="ask", settings=["highway"], trials_per_setting=1, survey=survey)
+    w = Walker(http, "ask")
+    w.qualify()
+    w.finish()
+    assert w.step == {"kind": "survey"} and w.state["status"] == "in-progress"
+    assert [i["id"] for i in w.state["content"]["items"]] == ["age", "trust", "note"]
+    good = {"age": 30, "trust": "Agree", "note": None}
+    cases = [
+        ({**good, "age": 12}, "survey item 'age': the answer must be from 18.0 to 100.0"),
+        ({**good, "age": "old"}, "survey item 'age': the answer must be a number"),
+        ({**good, "trust": "Yes"}, "survey item 'trust': the answer must be one of"),
+        ({**good, "note": "far too long"}, "survey item 'note': at most 10 characters"),
+        ({"age": 30, "note": None}, "survey item 'trust': an answer is required"),
+        ({**good, "colour": "red"}, "survey: no item(s) colour"),
+    ]
+    for answers, message in cases:
+        r = w.post("survey", {"request_id": rid_for(answers), "answers": answers})
+        assert r.status_code == 422 and message in r.json()["detail"], (answers, r.text)
+    for _ in range(2):  # the same request twice: stored once
+        r = w.post("survey", {"request_id": "survey-once", "answers": good})
+        assert r.status_code == 200 and r.json()["step"]["outcome"] == "completed"
+    with _sessions(live.db_url)() as s:
+        rows = s.execute(select(SurveyResponse.item, SurveyResponse.answer)).all()
+    assert sorted(rows) == [("age", "30"), ("note", None), ("trust", "Agree")]
+
+
+def rid_for(answers: dict) -> str:
+    return "survey-" + str(abs(hash(str(sorted(answers.items(), key=str)))))[:20]
+
+
+def test_attention_checks_and_surveys_are_validated_with_named_errors():
+    with pytest.raises(ValidationError, match="a choice needs its options"):
+        StudyConfig(name="x", survey=[{"id": "g", "kind": "choice", "text": "Gender?"}])
+    with pytest.raises(ValidationError, match="item ids must be unique"):
+        StudyConfig(name="x", survey=[{"id": "a", "kind": "text", "text": "?"}] * 2)
+    with pytest.raises(ValidationError, match="positions must be below 37"):
+        StudyConfig(name="x", attention_checks={"count": 1, "positions": [40]})
+    with pytest.raises(ValidationError, match="one position per check"):
+        StudyConfig(name="x", attention_checks={"count": 2, "positions": [3]})
+    config = StudyConfig(name="x", attention_checks={"count": 2})
+    assert config.trials == 38

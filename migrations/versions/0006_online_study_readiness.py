@@ -7,7 +7,8 @@ so ``condition_id`` may be empty until then and ``latin_row`` holds the row.
 Arrivals turned away because every condition is full get the status "full",
 browsers that fail the requirements check "unsupported". Trials get the
 stimulus-quality columns the participant's page measures (all nullable: bots
-and live drives have none).
+and live drives have none), attention checks are marked and scored, and
+post-study survey answers get their table.
 On SQLite the table is recreated (batch mode); migrations/env.py turns foreign
 keys off for the copy, so dropping the old table cascades into no trial.
 
@@ -60,10 +61,35 @@ def upgrade() -> None:
     with op.batch_alter_table("trials", schema=None) as batch_op:
         for name, kind in QUALITY:
             batch_op.add_column(sa.Column(name, kind, nullable=True))
+        batch_op.add_column(
+            sa.Column("attention", sa.Boolean(), server_default=sa.false(), nullable=False)
+        )
+        batch_op.add_column(sa.Column("attention_correct", sa.Boolean(), nullable=True))
+    op.create_table(
+        "survey_responses",
+        sa.Column("id", sa.Integer(), nullable=False),
+        sa.Column("participant_id", sa.Integer(), nullable=False),
+        sa.Column("item", sa.String(length=100), nullable=False),
+        sa.Column("answer", sa.Text(), nullable=True),
+        sa.Column("created_at", sa.DateTime(timezone=True), nullable=False),
+        sa.ForeignKeyConstraint(
+            ["participant_id"],
+            ["participants.id"],
+            name=op.f("fk_survey_responses_participant_id_participants"),
+            ondelete="CASCADE",
+        ),
+        sa.PrimaryKeyConstraint("id", name=op.f("pk_survey_responses")),
+        sa.UniqueConstraint(
+            "participant_id", "item", name=op.f("uq_survey_responses_participant_id_item")
+        ),
+    )
 
 
 def downgrade() -> None:
+    op.drop_table("survey_responses")
     with op.batch_alter_table("trials", schema=None) as batch_op:
+        batch_op.drop_column("attention_correct")
+        batch_op.drop_column("attention")
         for name, _ in reversed(QUALITY):
             batch_op.drop_column(name)
     with op.batch_alter_table("participants", schema=None) as batch_op:

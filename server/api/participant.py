@@ -6,10 +6,10 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import FileResponse, Response
+from fastapi.responses import Response
 from pydantic import ValidationError
 
-from server.api.pages import WEB, page_for
+from server.api.pages import page_for, start_page
 from server.api.schemas import (
     AckBody,
     AnswerBody,
@@ -18,13 +18,15 @@ from server.api.schemas import (
     ConsentBody,
     StartBody,
     State,
+    SurveyBody,
 )
 from server.sim import scenarios
 from server.store import participants as ops
 from server.store.errors import NotFound
 from server.store.models import Participant
-from server.store.studies import get_study, unavailable
+from server.store.studies import get_study, study_config, unavailable
 from server.study.config import StudyConfig
+from server.study.texts import Texts
 from server.study.trial import TrialSpec, frames, trial_hashes
 
 router = APIRouter()
@@ -51,7 +53,10 @@ def _content(request: Request, config: StudyConfig, p: Participant) -> dict[str,
     if kind == "trial":
         t = p.schedule[step["index"]]
         sc = scenarios.get(t["setting"])
-        return {"setting": t["setting"], "choices": sc.choices}
+        choices = config.texts.choice_words(t["setting"], sc.choices)
+        return {"setting": t["setting"], "choices": choices, "attention": t.get("answer")}
+    if kind == "survey":
+        return {"items": [item.model_dump() for item in config.survey]}
     if kind in ("practice", "drive"):
         rules = config.in_person
         setting = p.schedule[step.get("index", 0)]["setting"]
@@ -87,6 +92,7 @@ def state_of(request: Request | Any, p: Participant) -> State:
         score=p.score,
         trials=len(p.schedule) or config.trials,
         content=_content(request, config, p),
+        texts=config.texts.model_dump(),
     )
 
 
@@ -132,12 +138,13 @@ def study_link(
         try:
             found = get_study(session, study)
         except NotFound as exc:
-            return page_for(exc.message, "unknown", None, 404)
+            return page_for(exc.message, "unknown", None, 404, Texts())
+        texts = study_config(found).texts
         reason = None if "preview" in params else ops.unavailable_reason(session, found)
         if reason is not None:
             exc = unavailable(found, reason)
-            return page_for(exc.message, reason, exc.exit, 403)
-    return FileResponse(WEB / "start.html")
+            return page_for(exc.message, reason, exc.exit, 403, texts)
+    return start_page(texts)
 
 
 @router.post("/api/studies/{study}/start", response_model=State)
@@ -191,6 +198,8 @@ def trial_clip(token: str, request: Request) -> dict[str, Any]:
     clip = cache.clip(spec)
     sc = scenarios.get(spec.setting)
     index = p.step["index"]
+    with request.app.state.readers() as session:
+        texts = ops.config_of(session, p).texts
     return {
         "trial": index,
         "of": len(p.schedule),
@@ -199,8 +208,10 @@ def trial_clip(token: str, request: Request) -> dict[str, Any]:
         "scenario": request.app.state.geometry[spec.setting],
         "dt": sc.dt,
         "frames": frames(sc, clip.states),
-        "choices": sc.choices,
+        "choices": texts.choice_words(spec.setting, sc.choices),
         "score": p.score,
+        # An attention check: the choice it asks for, stated on screen.
+        "attention": p.schedule[index].get("answer"),
     }
 
 
@@ -250,6 +261,8 @@ def outcome(token: str, request: Request) -> dict[str, Any]:
 
 def _outcome(trial: Any, outcome_frames: list[Any]) -> dict[str, Any]:
     return {
+        "attention": trial.attention,
+        "attention_correct": trial.attention_correct,
         "trial": trial.index,
         "setting": trial.setting,
         "choice": trial.choice,
@@ -258,6 +271,12 @@ def _outcome(trial: Any, outcome_frames: list[Any]) -> dict[str, Any]:
         "running_score": trial.running_score,
         "outcome": trial.outcome,
     }
+
+
+@router.post("/api/p/{token}/survey", response_model=State)
+def survey(token: str, body: SurveyBody, request: Request) -> State:
+    p = ops.submit_survey(request.app.state.sessions, token, body.answers, body.request_id)
+    return state_of(request, p)
 
 
 @router.post("/api/p/{token}/next", response_model=State)

@@ -64,6 +64,14 @@ class ChoiceBody(Body):
     quality: TrialQuality | None = None  # None: a bot, or a page that measured nothing
 
 
+class SurveyBody(Body):
+    request_id: str = RequestId
+    answers: dict[
+        Annotated[str, StringConstraints(max_length=100)],
+        Annotated[str, StringConstraints(max_length=2000)] | float | None,
+    ] = Field(max_length=100)
+
+
 class CheckBody(Body):
     """What the page measured of the participant's browser before consent."""
 
@@ -86,3 +94,4 @@ class State(BaseModel):
     score: float
     trials: int
     content: dict[str, Any] = Field(default_factory=dict)
+    texts: dict[str, Any] = Field(default_factory=dict)  # the study's participant-facing words

@@ -31,9 +31,11 @@ from server.store.models import (
     Participant,
     QuestionResponse,
     Study,
+    SurveyResponse,
     Trial,
 )
 from server.store.studies import get_study, study_config
+from server.study.config import StudyConfig, SurveyItem
 
 BATCH = 500
 
@@ -83,6 +85,13 @@ LONG = [
     ("viewport_w", "integer", "viewport width at the choice, CSS pixels"),
     ("viewport_h", "integer", "viewport height at the choice, CSS pixels"),
     ("device_pixel_ratio", "number", "device pixels per CSS pixel at the choice"),
+    (
+        "attention",
+        "integer",
+        "1 if the trial was an attention check (its right answer stated on screen; no "
+        "points, no effect on the robot; analyses leave it out by default), else 0",
+    ),
+    ("attention_correct", "integer", "for an attention check, 1 if the stated answer was chosen"),
 ]
 WIDE = [
     ("participant", "integer", "participant id"),
@@ -110,6 +119,8 @@ WIDE = [
     ("mean_reaction_ms", "number", "mean reaction time, ms"),
     ("started_at", "datetime", "when the participant arrived (UTC)"),
     ("last_seen", "datetime", "last request (UTC)"),
+    ("attention_checks", "integer", "attention-check trials answered"),
+    ("attention_passed", "integer", "attention-check trials answered as the screen asked"),
 ]
 QUESTIONS = [
     ("participant", "integer", "participant id"),
@@ -126,6 +137,18 @@ EVENTS = [
     ("data", "json", "details, as JSON"),
     ("created_at", "datetime", "when (UTC)"),
 ]
+SURVEY = [
+    ("participant", "integer", "participant id"),
+    (
+        "item",
+        "string",
+        "survey item id (the study's survey; see the wide export's survey_ columns)",
+    ),
+    ("kind", "string", "choice, likert, number or text"),
+    ("answer", "string", "the answer as given (empty: an optional item left blank)"),
+    ("scale_point", "integer", "for a Likert item, the point chosen, from 1 at the scale's start"),
+    ("answered_at", "datetime", "when it was stored (UTC)"),
+]
 BONUS = [
     ("participant_id", "string", "PROLIFIC_PID of a participant who completed the study"),
     (
@@ -137,8 +160,34 @@ BONUS = [
     ),
 ]
 TABLES = {
-    "long": LONG, "wide": WIDE, "questions": QUESTIONS, "events": EVENTS, "bonus": BONUS,
+    "long": LONG, "wide": WIDE, "questions": QUESTIONS, "survey": SURVEY, "events": EVENTS,
+    "bonus": BONUS,
 }  # fmt: skip
+
+
+def survey_columns(config: StudyConfig) -> list[tuple[str, str, str]]:
+    """The wide export's column per survey item: ``survey_<id>``, described as asked."""
+    out = []
+    for item in config.survey:
+        kind = {"number": "number", "likert": "integer"}.get(item.kind, "string")
+        if item.kind == "likert":
+            scale = "; ".join(f"{i} = {label}" for i, label in enumerate(item.scale, 1))
+            described = f"Likert point ({scale}): {item.text}"
+        elif item.kind == "choice":
+            described = f"one of {'; '.join(item.options or [])}: {item.text}"
+        else:
+            described = f"{item.kind}: {item.text}"
+        out.append((f"survey_{item.id}", kind, described))
+    return out
+
+
+def columns(table: str, config: StudyConfig) -> list[tuple[str, str, str]]:
+    """A table's columns for a study (the wide export has one per survey item)."""
+    if table == "wide":
+        return WIDE + survey_columns(config)
+    return COLUMNS[table]
+
+
 CODEBOOK = [
     ("table", "string", "export table"),
     ("column", "string", "column name"),
@@ -198,6 +247,7 @@ def _long_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
             "complete": int(o.get("complete", True)),
             "points": t.points, "running_score": t.running_score, "seed": t.seed,
             "answered_at": t.answered_at, **{k: getattr(t, k) for k in QUALITY_COLUMNS},
+            "attention": t.attention, "attention_correct": t.attention_correct,
         }  # fmt: skip
 
 
@@ -208,19 +258,32 @@ def _wide_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
             func.count().label("n"),
             func.avg(case((Trial.choice == "pass", 1.0), else_=0.0)).label("pass_rate"),
             func.avg(Trial.reaction_ms).label("rt"),
+            func.sum(case((Trial.attention, 1), else_=0)).label("checks"),
+            func.sum(case((Trial.attention_correct, 1), else_=0)).label("checks_passed"),
         )
         .group_by(Trial.participant_id)
         .subquery()
     )
+    survey = {item.id: item for item in study_config(session.get(Study, study_id)).survey}
+    items = list(survey)
     stmt = (
-        select(Participant, Condition.name, stats.c.n, stats.c.pass_rate, stats.c.rt)
+        select(
+            Participant,
+            Condition.name,
+            stats.c.n,
+            stats.c.pass_rate,
+            stats.c.rt,
+            stats.c.checks,
+            stats.c.checks_passed,
+        )
         .outerjoin(Condition, Participant.condition_id == Condition.id)
         .outerjoin(stats, stats.c.pid == Participant.id)
         .where(Participant.study_id == study_id, ~Participant.preview)
         .order_by(Participant.arrival)
         .execution_options(yield_per=BATCH)
     )
-    for p, condition, n, rate, rt in session.execute(stmt):
+    for p, condition, n, rate, rt, checks, checks_passed in session.execute(stmt):
+        answers = _survey_of(session, p.id, survey) if items else {}
         yield {
             "participant": p.id, "external_id": p.external_id,
             "study_id": p.external.get("STUDY_ID"), "session_id": p.external.get("SESSION_ID"),
@@ -230,6 +293,51 @@ def _wide_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
             "pass_rate": None if rate is None else float(rate),
             "mean_reaction_ms": None if rt is None else float(rt),
             "started_at": p.created_at, "last_seen": p.last_seen,
+            "attention_checks": checks or 0, "attention_passed": checks_passed or 0,
+            **{f"survey_{i}": answers.get(i) for i in items},
+        }  # fmt: skip
+
+
+def _survey_of(
+    session: Session, participant_id: int, config_items: dict[str, SurveyItem]
+) -> dict[str, Any]:
+    """A participant's survey answers for the wide export (a Likert item as its point)."""
+    out: dict[str, Any] = {}
+    rows = session.scalars(
+        select(SurveyResponse).where(SurveyResponse.participant_id == participant_id)
+    )
+    for r in rows:
+        item = config_items.get(r.item)
+        out[r.item] = _answer_value(item, r.answer)
+    return out
+
+
+def _answer_value(item: SurveyItem | None, answer: str | None) -> Any:
+    if answer is None or item is None:
+        return answer
+    if item.kind == "likert":
+        return item.scale.index(answer) + 1 if answer in item.scale else None
+    if item.kind == "number":
+        return float(answer)
+    return answer
+
+
+def _survey_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
+    items = {item.id: item for item in study_config(session.get(Study, study_id)).survey}
+    stmt = (
+        select(SurveyResponse)
+        .join(Participant, SurveyResponse.participant_id == Participant.id)
+        .where(Participant.study_id == study_id, ~Participant.preview)
+        .order_by(SurveyResponse.id)
+        .execution_options(yield_per=BATCH)
+    )
+    for (r,) in session.execute(stmt):
+        item = items.get(r.item)
+        point = _answer_value(item, r.answer) if item and item.kind == "likert" else None
+        yield {
+            "participant": r.participant_id, "item": r.item,
+            "kind": item.kind if item else None, "answer": r.answer, "scale_point": point,
+            "answered_at": r.created_at,
         }  # fmt: skip
 
 
@@ -285,8 +393,9 @@ def _bonus_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
 
 
 def _codebook_rows(session: Session, study_id: int) -> Iterator[dict[str, Any]]:
-    for table, columns in TABLES.items():
-        for column, kind, description in columns:
+    config = study_config(session.get(Study, study_id))
+    for table in TABLES:
+        for column, kind, description in columns(table, config):
             yield {"table": table, "column": column, "type": kind, "description": description}
 
 
@@ -294,6 +403,7 @@ ROWS = {
     "long": _long_rows,
     "wide": _wide_rows,
     "questions": _question_rows,
+    "survey": _survey_rows,
     "events": _event_rows,
     "bonus": _bonus_rows,
     "codebook": _codebook_rows,
@@ -308,9 +418,10 @@ def stream(session: Session, study: str, table: str, fmt: str) -> Iterator[str]:
     if fmt not in ("csv", "json"):
         raise ValueError("format must be csv or json")
     s = get_study(session, study)
-    study_config(s)  # a study whose configuration no longer validates is worth a loud error
-    names = [c[0] for c in COLUMNS[table]]
-    text = {c[0] for c in COLUMNS[table] if c[1] in ("string", "json")}
+    # A study whose configuration no longer validates is worth a loud error.
+    table_columns = columns(table, study_config(s))
+    names = [c[0] for c in table_columns]
+    text = {c[0] for c in table_columns if c[1] in ("string", "json")}
     rows = ROWS[table](session, s.id)
     if fmt == "csv":
         buf = io.StringIO()

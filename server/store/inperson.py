@@ -177,6 +177,8 @@ def record_drive(
             )
         if index + 1 < len(p.schedule):
             p.step = {"kind": "drive", "index": index + 1}
+        elif config_of(session, p).survey:
+            p.step = {"kind": "survey"}
         else:
             finish(session, p)
         return p, trial

@@ -18,6 +18,7 @@ from sqlalchemy import (
     String,
     Text,
     UniqueConstraint,
+    false,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
@@ -179,6 +180,10 @@ class Trial(Base):
     viewport_w: Mapped[int | None] = mapped_column(Integer)
     viewport_h: Mapped[int | None] = mapped_column(Integer)
     device_pixel_ratio: Mapped[float | None] = mapped_column(Float)
+    # An attention check: a clip whose right answer was stated on screen. It changes
+    # neither the score nor the robot's memory, and analyses leave it out by default.
+    attention: Mapped[bool] = mapped_column(default=False, server_default=false())
+    attention_correct: Mapped[bool | None]
 
 
 QUALITY_COLUMNS = (
@@ -208,6 +213,19 @@ class Trajectory(Base):
     complete: Mapped[bool] = mapped_column(default=True)
 
     trial: Mapped[Trial] = relationship()
+
+
+class SurveyResponse(Base):
+    """One answer to a post-study survey item (answers have no correct value)."""
+
+    __tablename__ = "survey_responses"
+    __table_args__ = (UniqueConstraint("participant_id", "item"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id", ondelete="CASCADE"))
+    item: Mapped[str] = mapped_column(String(100))
+    answer: Mapped[str | None] = mapped_column(Text)  # None: an optional item left blank
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
 class QuestionResponse(Base):

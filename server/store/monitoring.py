@@ -141,7 +141,12 @@ def _curves(session: Session, study_id: int) -> list[dict[str, Any]]:
     rows = session.execute(
         select(Trial.setting, Trial.condition, Trial.interaction, Trial.choice)
         .join(Participant, Trial.participant_id == Participant.id)
-        .where(Participant.study_id == study_id, ~Participant.preview, ~Participant.excluded)
+        .where(
+            Participant.study_id == study_id,
+            ~Participant.preview,
+            ~Participant.excluded,
+            ~Trial.attention,
+        )
     ).all()
     frame = pd.DataFrame(rows, columns=["setting", "condition", "interaction", "choice"])
     frame["passed"] = (frame["choice"] == "pass").astype(int)

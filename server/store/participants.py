@@ -29,6 +29,7 @@ from server.store.models import (
     Participant,
     QuestionResponse,
     Study,
+    SurveyResponse,
     Trial,
 )
 from server.store.studies import (
@@ -561,10 +562,14 @@ def record_choice(
             if trial_spec(session, p, index) != spec:
                 raise Conflict("the trial changed while it was being simulated; ask again")
             planned = p.schedule[index]
-            p.score = round(p.score + result.points, 1)
-            memory = dict(p.memory)
-            memory[memory_key(planned)] = result.memory_after
-            p.memory = memory
+            attention = bool(planned.get("attention"))
+            # An attention check changes neither the score nor what the robot remembers.
+            points = 0.0 if attention else result.points
+            p.score = round(p.score + points, 1)
+            if not attention:
+                memory = dict(p.memory)
+                memory[memory_key(planned)] = result.memory_after
+                p.memory = memory
             trial = Trial(
                 participant_id=p.id,
                 index=index,
@@ -580,9 +585,11 @@ def record_choice(
                 choice=choice,
                 reaction_ms=float(reaction_ms),
                 outcome=result.metrics,
-                points=result.points,
+                points=points,
                 running_score=p.score,
                 request_id=request_id,
+                attention=attention,
+                attention_correct=(choice == planned["answer"]) if attention else None,
                 **{k: (quality or {}).get(k) for k in QUALITY_COLUMNS},
             )
             session.add(trial)
@@ -610,8 +617,67 @@ def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Part
         _log(session, p, "next", {"from": p.step["index"]}, request_id)
         if nxt < len(p.schedule):
             p.step = {"kind": "trial", "index": nxt, "phase": "clip"}
+        elif config_of(session, p).survey:
+            p.step = {"kind": "survey"}
         else:
             finish(session, p)
+        return p
+
+
+def survey_answers(config: StudyConfig, given: dict[str, Any]) -> dict[str, str | None]:
+    """The survey's answers as stored text, each checked against its item (``Invalid``
+    naming the item otherwise)."""
+    items = {item.id: item for item in config.survey}
+    unknown = sorted(set(given) - set(items))
+    if unknown:
+        raise Invalid(f"survey: no item(s) {', '.join(unknown)}")
+    out: dict[str, str | None] = {}
+    for item in config.survey:
+        value = given.get(item.id)
+        if value is None or value == "":
+            if item.required:
+                raise Invalid(f"survey item {item.id!r}: an answer is required")
+            out[item.id] = None
+            continue
+        if item.kind == "number":
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise Invalid(f"survey item {item.id!r}: the answer must be a number")
+            low, high = item.min, item.max
+            if (low is not None and value < low) or (high is not None and value > high):
+                raise Invalid(f"survey item {item.id!r}: the answer must be from {low} to {high}")
+            out[item.id] = f"{value:g}"
+            continue
+        if not isinstance(value, str):
+            raise Invalid(f"survey item {item.id!r}: the answer must be text")
+        choices = item.options if item.kind == "choice" else item.scale
+        if item.kind in ("choice", "likert") and value not in (choices or []):
+            raise Invalid(f"survey item {item.id!r}: the answer must be one of {choices}")
+        if item.kind == "text" and len(value) > item.max_length:
+            raise Invalid(
+                f"survey item {item.id!r}: at most {item.max_length} characters, not {len(value)}"
+            )
+        out[item.id] = value
+    return out
+
+
+def submit_survey(
+    factory: sessionmaker[Session], token: str, given: dict[str, Any], request_id: str
+) -> Participant:
+    """Store the post-study survey's answers, then the debrief."""
+    with transaction(factory) as session:
+        p = load(session, token, for_update=True)
+        if _seen(session, p, request_id):
+            return p
+        expect_step(p, "survey")
+        answers = survey_answers(config_of(session, p), given)
+        now = clock_of(session).now()
+        for item, answer in answers.items():
+            session.add(
+                SurveyResponse(participant_id=p.id, item=item, answer=answer, created_at=now)
+            )
+        touch(session, p)
+        _log(session, p, "survey", {"items": len(answers)}, request_id)
+        finish(session, p)
         return p
 
 

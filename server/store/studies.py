@@ -100,20 +100,11 @@ def list_studies(session: Session) -> list[Study]:
     return list(session.scalars(select(Study).order_by(Study.id)))
 
 
-UNAVAILABLE = {
-    "paused": "This study is paused for now and is not taking participants. Please try "
-    "again later, or ask the researchers through the platform that sent you here.",
-    "closed": "This study has closed and is not taking any more participants. Thank you "
-    "for your interest.",
-    "full": "This study is full: every place has been taken. Thank you for your interest.",
-}
-
-
 def unavailable(study: Study, reason: str) -> Unavailable:
     """Why ``study`` takes no one, with the exit the person gets (none while paused)."""
     config = study_config(study)
     exit = None if reason == "paused" else config.full.model_dump()
-    return Unavailable(UNAVAILABLE[reason], reason, exit)
+    return Unavailable(getattr(config.texts, f"{reason}_text"), reason, exit)
 
 
 def require_open(study: Study) -> None:

@@ -17,6 +17,7 @@ from pydantic import (
 from server import planners
 from server.planners.config import PlannerConfig
 from server.sim import scenarios
+from server.study.texts import Texts
 
 # A study's texts are pages a person reads, not documents: long enough, and bounded.
 LONG_TEXT = 20_000
@@ -88,6 +89,71 @@ class Question(Strict):
             raise ValueError(
                 f"question {self.id!r}: answer {self.answer!r} is not one of its options"
             )
+        return self
+
+
+LIKERT_7 = [
+    "Strongly disagree", "Disagree", "Somewhat disagree", "Neither agree nor disagree",
+    "Somewhat agree", "Agree", "Strongly agree",
+]  # fmt: skip
+
+
+class SurveyItem(Strict):
+    """A post-study question. Its answers have no correct value.
+
+    ``choice``: one of ``options`` (demographics such as gender or driving
+    experience); ``likert``: one point of ``scale`` (default a 7-point agreement
+    scale), exported as the point's number from 1 too; ``number``: between
+    ``min`` and ``max`` (age); ``text``: free text of at most ``max_length``.
+    """
+
+    id: str = Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_-]+$")
+    kind: Literal["choice", "likert", "number", "text"]
+    text: str = Field(min_length=1, max_length=SHORT_TEXT)
+    options: list[Annotated[str, StringConstraints(max_length=500)]] | None = Field(
+        default=None, min_length=2, max_length=50
+    )
+    scale: list[Annotated[str, StringConstraints(max_length=200)]] = Field(
+        default_factory=lambda: list(LIKERT_7), min_length=2, max_length=11
+    )
+    min: float | None = None
+    max: float | None = None
+    max_length: int = Field(default=2000, ge=1, le=SHORT_TEXT)
+    required: bool = True
+
+    @model_validator(mode="after")
+    def _fits_its_kind(self) -> SurveyItem:
+        if self.kind == "choice" and not self.options:
+            raise ValueError(f"survey item {self.id!r}: a choice needs its options")
+        if self.kind != "choice" and self.options is not None:
+            raise ValueError(f"survey item {self.id!r}: only a choice has options")
+        if self.min is not None and self.max is not None and self.min > self.max:
+            raise ValueError(f"survey item {self.id!r}: min is above max")
+        return self
+
+
+class AttentionChecks(Strict):
+    """Trials whose right answer is stated on screen (fair, as Prolific requires).
+
+    ``count`` checks in ``setting`` (default the study's first), at trial
+    positions ``positions`` (0-based in the whole schedule; default spread
+    evenly). Each asks for ``answer``; they are scored, exported (``attention``
+    in the long export), change neither the score nor the robot's memory, and
+    are left out of the analysis unless it asks for them.
+    """
+
+    count: int = Field(default=2, ge=1, le=20)
+    positions: list[int] | None = Field(default=None, max_length=20)
+    setting: str | None = None
+    answer: Literal["yield", "pass"] = "yield"
+
+    @model_validator(mode="after")
+    def _positions_match(self) -> AttentionChecks:
+        if self.positions is not None:
+            if len(self.positions) != self.count:
+                raise ValueError("attention_checks: give one position per check")
+            if len(set(self.positions)) != len(self.positions) or min(self.positions) < 0:
+                raise ValueError("attention_checks: positions must be distinct and from 0")
         return self
 
 
@@ -212,6 +278,11 @@ class StudyConfig(Strict):
     full: OutcomeLink = Field(default_factory=lambda: _placeholder("full"))  # full or closed
     unsupported: OutcomeLink = Field(default_factory=lambda: _placeholder("unsupported"))
     requirements: Requirements | None = None  # None: no check before consent
+    # Post-study questions, after the last trial (before the debrief).
+    survey: list[SurveyItem] = Field(default_factory=list, max_length=100)
+    attention_checks: AttentionChecks | None = None
+    # Every participant-facing string of the pages (English by default).
+    texts: Texts = Field(default_factory=Texts)
     # Only Prolific and plain links: MTurk's external question must frame the study and
     # post back to MTurk, which this platform's security policy forbids (see the README).
     recruitment: Literal["prolific", "link"] = "prolific"
@@ -267,6 +338,31 @@ class StudyConfig(Strict):
         return self
 
     @model_validator(mode="after")
+    def _texts_name_known_settings(self) -> StudyConfig:
+        named = set(self.texts.setting_titles) | set(self.texts.choices)
+        unknown = sorted(named - set(self.settings))
+        if unknown:
+            raise ValueError(f"texts: {', '.join(unknown)} not among the study's settings")
+        return self
+
+    @model_validator(mode="after")
+    def _survey_and_checks_fit(self) -> StudyConfig:
+        ids = [item.id for item in self.survey]
+        if len(set(ids)) != len(ids):
+            raise ValueError("survey: item ids must be unique")
+        checks = self.attention_checks
+        if checks is not None:
+            if self.mode != "online":
+                raise ValueError("attention_checks: attention checks are for online studies")
+            if checks.setting is not None and checks.setting not in self.settings:
+                raise ValueError(f"attention_checks: setting {checks.setting!r} is not in settings")
+            if checks.positions and max(checks.positions) >= self.trials:
+                raise ValueError(
+                    f"attention_checks: positions must be below {self.trials} (the trials)"
+                )
+        return self
+
+    @model_validator(mode="after")
     def _tracker_follows_a_walker(self) -> StudyConfig:
         if not self.in_person.tracker:
             return self
@@ -287,8 +383,10 @@ class StudyConfig(Strict):
 
     @property
     def trials(self) -> int:
+        """Trials in a participant's schedule, attention checks included."""
         per_condition = len(self.settings) * self.trials_per_setting
-        return per_condition * (len(self.within) if self.within else 1)
+        checks = self.attention_checks.count if self.attention_checks else 0
+        return per_condition * (len(self.within) if self.within else 1) + checks
 
 
 def validation_errors(exc: Exception) -> list[dict[str, str]]:

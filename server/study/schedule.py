@@ -74,14 +74,31 @@ def build_schedule(
             for s in square[(row + block) % len(square)]:
                 setting = settings[s]
                 seen[setting] += 1
-                index = len(trials)
-                trials.append(
-                    {
-                        "index": index,
-                        "setting": setting,
-                        "condition": cond,
-                        "interaction": seen[setting],
-                        "seed": trial_seed(config.seed, arrival, index),
-                    }
-                )
+                trials.append({"setting": setting, "condition": cond, "interaction": seen[setting]})
+    checks = config.attention_checks
+    if checks is not None:
+        check = {
+            "setting": checks.setting or settings[0],
+            "condition": conditions[0],
+            "interaction": 0,  # not one of the setting's interactions
+            "attention": True,
+            "answer": checks.answer,
+        }
+        for position in sorted(attention_positions(config)):
+            trials.insert(position, dict(check))
+    for index, trial in enumerate(trials):
+        trial["index"] = index
+        trial["seed"] = trial_seed(config.seed, arrival, index)
     return trials
+
+
+def attention_positions(config: StudyConfig) -> list[int]:
+    """Where the attention checks stand in a schedule (0-based): as configured, else spread
+    evenly, never first or last."""
+    checks = config.attention_checks
+    if checks is None:
+        return []
+    if checks.positions is not None:
+        return list(checks.positions)
+    n, k = config.trials, checks.count
+    return sorted({min(n - 2, max(1, round((i + 1) * n / (k + 1)))) for i in range(k)})

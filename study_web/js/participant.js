@@ -10,7 +10,7 @@ const $ = (id) => document.getElementById(id);
 const token = decodeURIComponent(location.pathname.split("/")[2] || "");
 const base = `/api/p/${encodeURIComponent(token)}`;
 const api = new Api({ onConnection: (offline) => ($("notice").hidden = !offline) });
-const SECTIONS = ["check", "consent", "instructions", "question", "trial", "drive", "done"];
+const SECTIONS = ["check", "consent", "instructions", "question", "trial", "survey", "drive", "done"];
 const scenes = new Map(); // setting -> {scenario, still}, fetched once
 const stills = []; // instruction pictures, redrawn on resize
 
@@ -18,6 +18,22 @@ let state = null;
 let drive = null; // the live drive (in-person studies), made when first needed
 let busy = false; // one write at a time: a double click or a held key submits once
 let current = null; // the trial on screen: {index, scenario, scene, clip, chosen, shownAt}
+
+/** The study's words for ``key`` ({name} places filled from ``vars``). */
+function T(key, vars = {}) {
+  const text = state?.texts?.[key] ?? key;
+  return text.replace(/\{(\w+)\}/g, (whole, name) => (name in vars ? String(vars[name]) : whole));
+}
+
+/** Static words of the page (data-t: its text; data-t-label: its accessible name). */
+function applyTexts() {
+  document.documentElement.lang = state.texts.lang || "en";
+  for (const el of document.querySelectorAll("[data-t]")) el.textContent = T(el.dataset.t);
+  for (const el of document.querySelectorAll("[data-t-label]")) el.setAttribute("aria-label", T(el.dataset.tLabel));
+}
+
+const title = (setting, scenario) => state.texts.setting_titles?.[setting] ?? scenario.title;
+const choiceWords = (setting, fallback) => state.texts.choices?.[setting] ?? fallback;
 
 const fmt = (x) => (Math.round(x * 10) / 10).toFixed(1);
 const signed = (x) => (x > 0 ? "+" : x < 0 ? "−" : "") + fmt(Math.abs(x));
@@ -35,7 +51,7 @@ function setScore(score) {
 function fail(error) {
   $("error").hidden = false;
   $("error").textContent =
-    error instanceof ApiError ? error.message : `Something went wrong: ${error.message || error}`;
+    error instanceof ApiError ? error.message : T("error", { message: error.message || error });
 }
 
 /** A write under a request id that survives reloads; null if another write is under way. */
@@ -71,6 +87,7 @@ async function refresh() {
 function render(next) {
   state = next;
   document.title = state.title;
+  applyTexts();
   $("study-title").textContent = state.title;
   $("error").hidden = true;
   const { kind } = state.step;
@@ -82,14 +99,65 @@ function render(next) {
   else if (kind === "trial" && state.step.phase === "clip") startTrial().catch(fail);
   else if (kind === "trial") resumeOutcome().catch(fail);
   else if (kind === "practice" || kind === "drive") renderDrive();
+  else if (kind === "survey") renderSurvey();
   else renderDone();
+}
+
+function surveyField(item, i) {
+  const id = `survey-${i}`;
+  if (item.kind === "choice" || item.kind === "likert") {
+    const fieldset = document.createElement("fieldset");
+    if (item.kind === "likert") fieldset.className = "likert";
+    const legend = Object.assign(document.createElement("legend"), { textContent: item.text });
+    fieldset.append(legend);
+    const choices = item.kind === "choice" ? item.options : item.scale;
+    choices.forEach((text, k) => {
+      const label = Object.assign(document.createElement("label"), { className: "option" });
+      const input = Object.assign(document.createElement("input"), { type: "radio", name: item.id, value: text, id: `${id}-${k}` });
+      input.required = item.required;
+      label.append(input, Object.assign(document.createElement("span"), { textContent: text }));
+      fieldset.append(label);
+    });
+    return fieldset;
+  }
+  const label = Object.assign(document.createElement("label"), { className: "field" });
+  label.append(Object.assign(document.createElement("span"), { textContent: item.text }));
+  const input =
+    item.kind === "text"
+      ? Object.assign(document.createElement("textarea"), { rows: 3, maxLength: item.max_length })
+      : Object.assign(document.createElement("input"), { type: "number", step: "any" });
+  Object.assign(input, { name: item.id, id, required: item.required });
+  if (item.kind === "number") {
+    if (item.min !== null) input.min = item.min;
+    if (item.max !== null) input.max = item.max;
+  }
+  label.append(input);
+  return label;
+}
+
+function renderSurvey() {
+  const { items } = state.content;
+  $("survey-items").replaceChildren(...items.map(surveyField));
+  $("survey-form").dataset.items = JSON.stringify(items.map((it) => [it.id, it.kind]));
+  show("survey");
+}
+
+function submitSurvey(event) {
+  event.preventDefault();
+  const data = new FormData(event.target);
+  const answers = {};
+  for (const [id, kind] of JSON.parse(event.target.dataset.items)) {
+    const value = data.get(id);
+    answers[id] = value === null || value === "" ? null : kind === "number" ? Number(value) : value;
+  }
+  write("survey", "survey", { answers }).then((s) => s && render(s)).catch(fail);
 }
 
 /** The requirements check: measure the browser, and let the server decide. */
 async function runCheck() {
   show("check");
   const { requirements } = state.content;
-  $("check-status").textContent = "Checking that your browser can show the study…";
+  $("check-status").textContent = T("check_status");
   const fps = await measureFps(requirements.probe_ms || 1000);
   const pointer = matchMedia("(any-pointer: fine)").matches
     ? "fine"
@@ -124,10 +192,10 @@ function renderInstructions() {
     canvas.setAttribute("role", "img");
     canvas.setAttribute(
       "aria-label",
-      `Still picture of the ${scenario.title.toLowerCase()} setting: your blue car labelled You and the orange autonomous car`,
+      T("still_label", { setting: title(setting, scenario) }),
     );
     const caption = document.createElement("figcaption");
-    caption.textContent = `${scenario.title}: you drive the blue car; the orange car is autonomous.`;
+    caption.textContent = T("still_caption", { setting: title(setting, scenario) });
     figure.append(canvas, caption);
     box.append(figure);
     const drawn = new Scene(canvas, scenario);
@@ -157,7 +225,7 @@ function renderQuestion() {
   feedback.hidden = !step.feedback;
   if (step.feedback) {
     const left = step.attempts_left;
-    feedback.textContent = `${step.feedback} (${left} ${left === 1 ? "try" : "tries"} left)`;
+    feedback.textContent = `${step.feedback} ${T(left === 1 ? "tries_left_one" : "tries_left_many", { n: left })}`;
   }
   show("question");
 }
@@ -170,8 +238,12 @@ async function startTrial() {
   const scene = new Scene($("clip"), clip.scenario);
   const watch = new Watch();
   current = { index, clip, scenario: clip.scenario, scene, chosen: false, shownAt: null, watch };
-  labelTrial(clip.scenario, clip.choices);
-  $("trial-status").textContent = "Watch the start of the interaction.";
+  labelTrial(clip.setting, clip.scenario, clip.choices);
+  if (clip.attention) {
+    $("attention-note").hidden = false;
+    $("attention-note").textContent = T("attention_note", { choice: clip.choices[clip.attention] });
+  }
+  $("trial-status").textContent = T("watch");
   await play(scene, clip.frames, clip.dt, watch);
   if (current?.index !== index || current.chosen) return;
   $("choices").hidden = false;
@@ -182,11 +254,12 @@ async function startTrial() {
 
 function resetTrial(index) {
   current = null;
-  $("trial-progress").textContent = `Trial ${index + 1} of ${state.trials}`;
+  $("trial-progress").textContent = T("trial_progress", { n: index + 1, of: state.trials });
   $("trial-bar").max = state.trials;
   $("trial-bar").value = index;
   $("choices").hidden = true;
   $("outcome").hidden = true;
+  $("attention-note").hidden = true;
   $("replay").disabled = true;
   $("next").disabled = true;
   for (const b of $("choices").querySelectorAll("button")) {
@@ -195,11 +268,12 @@ function resetTrial(index) {
   }
 }
 
-function labelTrial(scenario, choices) {
-  $("trial-setting").textContent = scenario.title;
+function labelTrial(setting, scenario, choices) {
+  current.choices = choices;
+  $("trial-setting").textContent = title(setting, scenario);
   $("clip").setAttribute(
     "aria-label",
-    `Animation of the ${scenario.title.toLowerCase()} interaction: your blue car labelled You and the orange autonomous car`,
+    T("clip_label", { setting: title(setting, scenario) }),
   );
   $("choose-yield").querySelector("span").textContent = choices.yield;
   $("choose-pass").querySelector("span").textContent = choices.pass;
@@ -215,7 +289,7 @@ async function choose(choice) {
     if (b.dataset.choice === choice) b.setAttribute("aria-pressed", "true");
   }
   $("replay").disabled = true;
-  $("trial-status").textContent = "Saving your choice…";
+  $("trial-status").textContent = T("saving");
   const outcome = await write(`choice:${index}`, "choice", {
     trial: index,
     choice,
@@ -232,7 +306,7 @@ async function resumeOutcome() {
   const outcome = await api.get(`${base}/outcome`);
   const { scenario } = await scene(outcome.setting);
   current = { index, scenario, scene: new Scene($("clip"), scenario), chosen: true, shownAt: null };
-  labelTrial(scenario, scenario.choices);
+  labelTrial(outcome.setting, scenario, choiceWords(outcome.setting, scenario.choices));
   showOutcome(outcome);
 }
 
@@ -241,25 +315,29 @@ function showOutcome(outcome) {
   $("trial-bar").value = index + 1;
   $("choices").hidden = true;
   $("outcome").hidden = false;
-  $("outcome-choice").textContent = scenario.choices[outcome.choice];
+  $("outcome-choice").textContent = current.choices[outcome.choice];
   const points = $("outcome-points");
   points.textContent = signed(outcome.points);
   points.className = `points ${outcome.points >= 0 ? "gain" : "loss"}`;
   $("outcome-score").textContent = fmt(outcome.running_score);
-  $("outcome-note").textContent = outcome.outcome.collision
-    ? "The cars collided."
+  $("outcome-note").textContent = outcome.attention
+    ? outcome.attention_correct
+      ? T("attention_right")
+      : T("attention_wrong")
+    : outcome.outcome.collision
+    ? T("collided")
     : outcome.outcome.first === "human"
-      ? "You went first."
+      ? T("you_first")
       : outcome.outcome.first === "robot"
-        ? "The autonomous car went first."
+        ? T("robot_first")
         : "";
   setScore(outcome.running_score);
-  $("trial-status").textContent = "Here is what happened.";
+  $("trial-status").textContent = T("happened");
   play(scene, outcome.frames, scenario.dt).then(() => {
     if (current?.index !== index) return;
     $("next").disabled = false;
     $("next").focus();
-    $("trial-status").textContent = "Press Next to continue.";
+    $("trial-status").textContent = T("press_next");
   });
 }
 
@@ -283,34 +361,33 @@ function renderDrive() {
 function afterDrive(next) {
   state = next;
   setScore(next.score);
-  if (next.step.kind === "done") render(next);
+  if (next.step.kind === "done" || next.step.kind === "survey") render(next);
 }
 
 const ENDINGS = {
-  completed: { heading: "Thank you", text: (content) => content.debrief },
+  completed: { heading: "completed_heading", text: (content) => content.debrief },
   "screened-out": {
-    heading: "Thank you for your interest",
-    text: () => "Your answers to the questions mean you cannot take part in this study.",
+    heading: "screened_out_heading",
+    text: () => T("screened_out_text"),
   },
   unsupported: {
-    heading: "Your browser cannot show this study",
-    text: (content, step) =>
-      `This study needs a larger window, a keyboard or pointer, or a smoother display than this browser offers: ${step.shortfalls.join("; ")}. Thank you for your interest.`,
+    heading: "unsupported_heading",
+    text: (content, step) => T("unsupported_text", { shortfalls: step.shortfalls.join("; ") }),
   },
   withdrawn: {
-    heading: "You chose not to take part",
-    text: () => "Nothing more is recorded. You can close this page.",
+    heading: "declined_heading",
+    text: () => T("declined_text"),
   },
   full: {
-    heading: "This study is full",
-    text: () => "Every place in this study was taken while you were answering. Thank you for your interest.",
+    heading: "full_heading",
+    text: () => T("full_after_questions"),
   },
 };
 
 function renderDone() {
   const { content, step } = state;
   const ending = ENDINGS[step.outcome] || ENDINGS.completed;
-  $("done-heading").textContent = ending.heading;
+  $("done-heading").textContent = T(ending.heading);
   $("done-text").textContent = ending.text(content, step);
   $("done").dataset.outcome = step.outcome;
   $("done-code").hidden = !content.code;
@@ -347,6 +424,7 @@ function bind() {
     b.addEventListener("click", () => choose(b.dataset.choice).catch(fail));
   }
   $("replay").addEventListener("click", replay);
+  $("survey-form").addEventListener("submit", submitSurvey);
   $("next").addEventListener("click", () => next().catch(fail));
   document.addEventListener("keydown", (event) => {
     if (event.ctrlKey || event.metaKey || event.altKey || $("trial").hidden) return;

@@ -5,14 +5,15 @@
 
 const $ = (id) => document.getElementById(id);
 const study = decodeURIComponent(location.pathname.split("/")[2] || "");
-const HEADINGS = { paused: "This study is paused", closed: "This study has closed", full: "This study is full" };
 
 function only(id) {
   for (const name of ["starting", "elsewhere", "unavailable", "failed"]) $(name).hidden = name !== id;
 }
 
 function unavailable(body) {
-  $("unavailable-heading").textContent = HEADINGS[body.reason] || "This study is not taking participants";
+  // The headings come in the study's words, on the element (the server filled them in).
+  const heading = $("unavailable-heading");
+  heading.textContent = heading.dataset[body.reason] || body.reason;
   $("unavailable-text").textContent = body.detail;
   const exit = body.exit || {};
   $("exit-code-box").hidden = !exit.code;
@@ -34,7 +35,7 @@ async function begin() {
       cache: "no-store",
     });
   } catch {
-    $("failed-text").textContent = "The connection failed. Check it, then try again.";
+    $("failed-text").textContent = $("failed-text").dataset.connection;
     only("failed");
     return;
   }

@@ -1,0 +1,145 @@
+"""Every participant-facing string, from a study's ``texts`` block with English defaults.
+
+The page, the study link's page and the pages of a study that takes no one
+read their words from here, so a study can be run in another language by
+translating this block (and its own consent, instructions, questions, survey
+and debrief). ``{name}`` marks a value filled in where the text is shown.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
+
+Line = Annotated[str, StringConstraints(max_length=1000)]
+
+
+# The two choices of a setting, as its buttons and the outcome say them.
+ChoiceWords = Annotated[dict[Literal["yield", "pass"], Line], Field(min_length=2)]
+
+
+class Texts(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    lang: str = Field(default="en", pattern=r"^[A-Za-z]{2,3}(-[A-Za-z0-9]{2,8})*$")
+    loading: Line = "Loading…"
+    error: Line = "Something went wrong: {message}"
+    connection_lost: Line = "Connection lost. Retrying… your answer is kept."
+    # The study link's page.
+    starting: Line = "Starting the study…"
+    needs_javascript: Line = (
+        "This study needs JavaScript. Please turn it on and open the link again."
+    )
+    started_elsewhere_heading: Line = "This study was already started from another link"
+    started_elsewhere_text: Line = (
+        "Someone has already begun this study with your recruitment ID, from a different "
+        "session link. If that was you, go back to the page you were taking part on: its "
+        "address stays the same until you finish. Otherwise, please contact the researchers "
+        "through the platform that sent you here."
+    )
+    start_failed_heading: Line = "The study could not start"
+    start_failed_text: Line = "The connection failed. Check it, then try again."
+    try_again: Line = "Try again"
+    # A study that takes no one.
+    paused_heading: Line = "This study is paused"
+    paused_text: Line = (
+        "This study is paused for now and is not taking participants. Please try again "
+        "later, or ask the researchers through the platform that sent you here."
+    )
+    closed_heading: Line = "This study has closed"
+    closed_text: Line = (
+        "This study has closed and is not taking any more participants. Thank you for your "
+        "interest."
+    )
+    full_heading: Line = "This study is full"
+    full_text: Line = "This study is full: every place has been taken. Thank you for your interest."
+    your_code: Line = "Your code:"
+    back_to_recruiter: Line = "Go back to the recruiter"
+    # The requirements check.
+    check_heading: Line = "Checking your browser"
+    check_status: Line = "Checking that your browser can show the study…"
+    # Consent, instructions, questions.
+    consent_heading: Line = "Consent"
+    agree: Line = "I agree to take part"
+    decline: Line = "I do not agree"
+    instructions_heading: Line = "Instructions"
+    your_car_long: Line = "your car, labelled “You”"
+    robot_car_long: Line = "the autonomous car"
+    instructions_keys: Line = (
+        "In each trial, press Y or P (or click) to choose what your car does, and N to go "
+        "on to the next trial. R replays the clip."
+    )
+    instructions_done: Line = "I have read the instructions"
+    still_label: Line = (
+        "Still picture of the {setting} setting: your blue car labelled You and the orange "
+        "autonomous car"
+    )
+    still_caption: Line = "{setting}: you drive the blue car; the orange car is autonomous."
+    question_heading: Line = "Before you start"
+    submit_answer: Line = "Submit answer"
+    tries_left_one: Line = "({n} try left)"
+    tries_left_many: Line = "({n} tries left)"
+    # Trials.
+    score: Line = "Score:"
+    trial_progress: Line = "Trial {n} of {of}"
+    clip_label: Line = (
+        "Animation of the {setting} interaction: your blue car labelled You and the orange "
+        "autonomous car"
+    )
+    you: Line = "You"
+    robot_car: Line = "Autonomous car"
+    choices_group: Line = "What does your car do?"
+    watch: Line = "Watch the start of the interaction."
+    choose_now: Line = "What does your car do now?"
+    saving: Line = "Saving your choice…"
+    you_chose: Line = "You chose:"
+    this_trial: Line = "This trial:"
+    points: Line = "points"
+    happened: Line = "Here is what happened."
+    press_next: Line = "Press Next to continue."
+    next: Line = "Next"
+    replay: Line = "Replay the clip"
+    collided: Line = "The cars collided."
+    you_first: Line = "You went first."
+    robot_first: Line = "The autonomous car went first."
+    attention_note: Line = "Attention check: for this clip, choose “{choice}”."
+    attention_right: Line = "Attention check: you chose as asked. It does not change your score."
+    attention_wrong: Line = (
+        "Attention check: that was not the choice asked for. It does not change your score."
+    )
+    # Survey.
+    survey_heading: Line = "A few questions about the study"
+    survey_intro: Line = "There are no right or wrong answers."
+    survey_submit: Line = "Submit answers"
+    # Endings.
+    completed_heading: Line = "Thank you"
+    screened_out_heading: Line = "Thank you for your interest"
+    screened_out_text: Line = (
+        "Your answers to the questions mean you cannot take part in this study."
+    )
+    declined_heading: Line = "You chose not to take part"
+    declined_text: Line = "Nothing more is recorded. You can close this page."
+    full_after_questions: Line = (
+        "Every place in this study was taken while you were answering. Thank you for your interest."
+    )
+    unsupported_heading: Line = "Your browser cannot show this study"
+    unsupported_text: Line = (
+        "This study needs a larger window, a keyboard or pointer, or a smoother display "
+        "than this browser offers: {shortfalls}. Thank you for your interest."
+    )
+    redirecting: Line = "Taking you back in a moment…"
+    continue_now: Line = "Continue now"
+    # The settings' names and choices, where the study words them otherwise.
+    setting_titles: dict[Annotated[str, StringConstraints(max_length=50)], Line] = Field(
+        default_factory=dict, max_length=20
+    )
+    choices: dict[Annotated[str, StringConstraints(max_length=50)], ChoiceWords] = Field(
+        default_factory=dict, max_length=20
+    )
+
+    def title(self, setting: str, default: str) -> str:
+        return self.setting_titles.get(setting, default)
+
+    def choice_words(self, setting: str, default: dict[str, str]) -> dict[str, str]:
+        return dict(self.choices.get(setting, default))
