@@ -130,6 +130,57 @@ class Texts(BaseModel):
     )
     redirecting: Line = "Taking you back in a moment…"
     continue_now: Line = "Continue now"
+    car_label: Line = "You"  # drawn on the participant's car
+    # In person: live drives (and walks across the drone's room).
+    drive_heading: Line = "Drive {n} of {of}"
+    crossing_heading: Line = "Crossing {n} of {of}"
+    practice_drive_heading: Line = "Practice drive {n} of up to {runs}"
+    practice_crossing_heading: Line = "Practice crossing {n} of up to {runs}"
+    drive_help: Line = (
+        "Arrow keys or WASD: ↑ accelerate, ↓ brake, ← → steer. A wheel or gamepad works too."
+    )
+    walk_help: Line = (
+        "Arrow keys or WASD move you across the room (or the lab's tracker does). The orange "
+        "disc is the drone."
+    )
+    practice_status: Line = "Practise without the autonomous car: score {points} points to begin."
+    ready_status: Line = "Press Start when you are ready."
+    drone: Line = "Drone"
+    road_label: Line = "Live view: you in blue, labelled You, and the robot in orange"
+    start_driving: Line = "Start driving"
+    start_crossing: Line = "Start crossing"
+    start_next_drive: Line = "Start the next drive"
+    start_next_crossing: Line = "Start the next crossing"
+    practice_go: Line = "Practice: drive!"
+    go: Line = "Drive!"
+    practice_done: Line = "Practice done. The drives with the autonomous car come next."
+    practice_again: Line = "Not quite: {points} points. Practise once more."
+    stored_next: Line = "Stored. Press Start for the next drive."
+    speed: Line = "Speed:"
+    metres_per_second: Line = "m/s"
+    this_drive: Line = "This drive:"
+    setup_wheel: Line = "Set up a wheel or gamepad"
+    keyboard: Line = "Keyboard"
+    using_device: Line = "Using {device}"
+    setup_heading: Line = "Wheel or gamepad"
+    setup_press: Line = "Press any button on the device so the browser shows it."
+    setup_device: Line = "Device: {device}"
+    setup_no_device: Line = "No device yet: press a button on it, then open this again."
+    setup_axes: Line = "Axes now: {axes}"
+    axis_none: Line = "none"
+    axis_n: Line = "axis {n}"
+    steering_axis: Line = "Steering axis"
+    invert_steering: Line = "Invert steering"
+    throttle_axis: Line = "Throttle axis"
+    invert_throttle: Line = "Invert throttle"
+    brake_axis: Line = "Brake axis"
+    invert_brake: Line = "Invert brake"
+    pedal_range: Line = "Pedal range"
+    pedal_full: Line = "\u22121 to 1 (rest at one end)"
+    pedal_half: Line = "0 to 1"
+    dead_zone: Line = "Dead zone"
+    save_device: Line = "Save for this device"
+    cancel: Line = "Cancel"
     # The settings' names and choices, where the study words them otherwise.
     setting_titles: dict[Annotated[str, StringConstraints(max_length=50)], Line] = Field(
         default_factory=dict, max_length=20

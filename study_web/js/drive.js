@@ -3,6 +3,7 @@
 // gamepad through the Gamepad API) and draws the world at the display's
 // frame rate, interpolating between the server's states one step behind.
 
+import { format } from "./texts.js";
 import { Scene, interpolate } from "./scene.js";
 
 const $ = (id) => document.getElementById(id);
@@ -33,24 +34,25 @@ export class Drive {
     this.bind();
   }
 
+  /** The study's words for ``key``. */
+  T(key, vars = {}) {
+    return format(this.state?.texts, key, vars);
+  }
+
   show(state) {
     this.state = state;
+    const T = (key, vars) => this.T(key, vars);
     const { step, content } = state;
     const practice = step.kind === "practice";
     this.walking = content.setting === "drone";
-    const noun = this.walking ? "crossing" : "drive";
     $("drive-heading").textContent = practice
-      ? `Practice ${noun} ${step.run + 1} of up to ${content.practice_runs}`
-      : `${this.walking ? "Crossing" : "Drive"} ${step.index + 1} of ${state.trials}`;
-    $("drive-help").textContent = this.walking
-      ? "Arrow keys or WASD move you across the room (or the lab's tracker does). The orange disc is the drone."
-      : "Arrow keys or WASD: ↑ accelerate, ↓ brake, ← → steer. A wheel or gamepad works too.";
-    $("drive-status").textContent = practice
-      ? `Practise without the autonomous car: score ${content.practice_points} points to begin.`
-      : "Press Start when you are ready.";
-    $("drive-robot").textContent = this.walking ? "Drone" : "Autonomous car";
+      ? T(this.walking ? "practice_crossing_heading" : "practice_drive_heading", { n: step.run + 1, runs: content.practice_runs })
+      : T(this.walking ? "crossing_heading" : "drive_heading", { n: step.index + 1, of: state.trials });
+    $("drive-help").textContent = T(this.walking ? "walk_help" : "drive_help");
+    $("drive-status").textContent = practice ? T("practice_status", { points: content.practice_points }) : T("ready_status");
+    $("drive-robot").textContent = T(this.walking ? "drone" : "robot_car");
     $("drive-start").disabled = false;
-    $("drive-start").textContent = this.walking ? "Start crossing" : "Start driving";
+    $("drive-start").textContent = T(this.walking ? "start_crossing" : "start_driving");
     $("drive-start").focus();
     // Until the drive starts, a still of the road it will be on.
     fetch(`/api/scenarios/${encodeURIComponent(content.setting)}`)
@@ -94,7 +96,7 @@ export class Drive {
       this.frames = [msg.state];
       this.firstAt = performance.now();
       this.scene = new Scene($("road"), msg.scenario);
-      $("drive-status").textContent = msg.practice ? "Practice: drive!" : "Drive!";
+      $("drive-status").textContent = this.T(msg.practice ? "practice_go" : "go");
       this.lastControl = "";
       this.sendControls(true);
       requestAnimationFrame((t) => this.render(t));
@@ -115,16 +117,16 @@ export class Drive {
     const points = $("drive-points");
     points.textContent = msg.points.toFixed(1);
     points.className = `points ${msg.points >= 0 ? "gain" : "loss"}`;
-    $("drive-note").textContent = msg.outcome.collision ? "The cars collided." : "";
+    $("drive-note").textContent = msg.outcome.collision ? this.T("collided") : "";
     const next = msg.state;
     if (next.step.kind === "practice" || next.step.kind === "drive") {
       this.show(next);
       $("drive-status").textContent = msg.practice
         ? next.step.kind === "drive"
-          ? "Practice done. The drives with the autonomous car come next."
-          : `Not quite: ${msg.points.toFixed(1)} points. Practise once more.`
-        : "Stored. Press Start for the next drive.";
-      $("drive-start").textContent = this.walking ? "Start the next crossing" : "Start the next drive";
+          ? this.T("practice_done")
+          : this.T("practice_again", { points: msg.points.toFixed(1) })
+        : this.T("stored_next");
+      $("drive-start").textContent = this.T(this.walking ? "start_next_crossing" : "start_next_drive");
     }
     this.onState(next);
   }
@@ -210,7 +212,7 @@ export class Drive {
       throttle: dead(pedal(axis(cal.throttle, cal.throttle_invert))),
       brake: dead(pedal(axis(cal.brake, cal.brake_invert))),
     };
-    $("drive-device").textContent = `Using ${this.pad.id}`;
+    $("drive-device").textContent = this.T("using_device", { device: this.pad.id });
   }
 
   openSetup() {
@@ -218,11 +220,11 @@ export class Drive {
     const form = $("setup-form");
     const pads = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean) : [];
     const pad = pads[0];
-    $("setup-pad").textContent = pad ? `Device: ${pad.id}` : "No device yet: press a button on it, then open this again.";
+    $("setup-pad").textContent = pad ? this.T("setup_device", { device: pad.id }) : this.T("setup_no_device");
     const n = pad ? pad.axes.length : 4;
     for (const name of ["steer", "throttle", "brake"]) {
       const select = form.elements[name];
-      select.replaceChildren(new Option("none", ""), ...Array.from({ length: n }, (_, i) => new Option(`axis ${i}`, String(i))));
+      select.replaceChildren(new Option(this.T("axis_none"), ""), ...Array.from({ length: n }, (_, i) => new Option(this.T("axis_n", { n: i }), String(i))));
     }
     const cal = loadCalibration(pad?.id);
     for (const [k, v] of Object.entries(cal)) {
@@ -233,7 +235,7 @@ export class Drive {
     }
     const live = () => {
       const p = navigator.getGamepads ? [...navigator.getGamepads()].filter(Boolean)[0] : null;
-      $("setup-axes").textContent = p ? `Axes now: ${p.axes.map((a, i) => `${i}: ${a.toFixed(2)}`).join(", ")}` : "";
+      $("setup-axes").textContent = p ? this.T("setup_axes", { axes: p.axes.map((a, i) => `${i}: ${a.toFixed(2)}`).join(", ") }) : "";
       if (dialog.open) requestAnimationFrame(live);
     };
     form.onsubmit = () => {

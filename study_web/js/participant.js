@@ -4,7 +4,8 @@
 
 import { Api, ApiError, forgetRequestId, requestId } from "./api.js";
 import { Drive } from "./drive.js";
-import { Scene, Watch, measureFps, play } from "./scene.js";
+import { Scene, Watch, measureFps, play, setCarLabel } from "./scene.js";
+import { format } from "./texts.js";
 
 const $ = (id) => document.getElementById(id);
 const token = decodeURIComponent(location.pathname.split("/")[2] || "");
@@ -20,16 +21,14 @@ let busy = false; // one write at a time: a double click or a held key submits o
 let current = null; // the trial on screen: {index, scenario, scene, clip, chosen, shownAt}
 
 /** The study's words for ``key`` ({name} places filled from ``vars``). */
-function T(key, vars = {}) {
-  const text = state?.texts?.[key] ?? key;
-  return text.replace(/\{(\w+)\}/g, (whole, name) => (name in vars ? String(vars[name]) : whole));
-}
+const T = (key, vars = {}) => format(state?.texts, key, vars);
 
 /** Static words of the page (data-t: its text; data-t-label: its accessible name). */
 function applyTexts() {
   document.documentElement.lang = state.texts.lang || "en";
   for (const el of document.querySelectorAll("[data-t]")) el.textContent = T(el.dataset.t);
   for (const el of document.querySelectorAll("[data-t-label]")) el.setAttribute("aria-label", T(el.dataset.tLabel));
+  setCarLabel(T("car_label"));
 }
 
 const title = (setting, scenario) => state.texts.setting_titles?.[setting] ?? scenario.title;
@@ -248,7 +247,7 @@ async function startTrial() {
   if (current?.index !== index || current.chosen) return;
   $("choices").hidden = false;
   $("replay").disabled = false;
-  $("trial-status").textContent = "What does your car do now?";
+  $("trial-status").textContent = T("choose_now");
   current.shownAt = performance.now();
 }
 

@@ -124,8 +124,8 @@ export class Scene {
     ctx.lineWidth = Math.max(3, size / 5);
     ctx.strokeStyle = "#ffffff";
     ctx.fillStyle = COLORS.human;
-    ctx.strokeText("You", px, py);
-    ctx.fillText("You", px, py);
+    ctx.strokeText(carLabel, px, py);
+    ctx.fillText(carLabel, px, py);
     ctx.restore();
   }
 }
@@ -156,6 +156,12 @@ export function interpolate(frames, f) {
     const b = frames[i + 1][k];
     return [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, lerpAngle(a[2], b[2], t)];
   });
+}
+
+let carLabel = "You"; // the word on the participant's car, in the study's language
+
+export function setCarLabel(text) {
+  carLabel = text;
 }
 
 // The tab's visibility and the window's focus, followed for the whole page: a clip
