@@ -14,6 +14,7 @@ from sqlalchemy import func, select
 
 from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
+from server.store.exports import stream
 from server.store.models import Participant, SurveyResponse
 from server.store.studies import create_study, set_state
 from server.study.config import StudyConfig
@@ -161,6 +162,8 @@ def test_exports_carry_prolific_study_and_session_ids_and_the_bonus_csv(admin, l
     assert bonus == f"5f0c0ffee,{amount}\n"  # no header: Prolific's bulk-bonus form
     as_json = admin.get("/api/admin/studies/pay/export/bonus", params={"format": "json"}).json()
     assert as_json == [{"participant_id": "5f0c0ffee", "amount": amount}]
+    none = admin.get("/api/admin/studies/demo/export/bonus")
+    assert none.status_code == 422 and "no bonus rate" in none.json()["detail"]
     codebook = admin.get("/api/admin/studies/pay/export/codebook").text
     for line in ("long,study_id,string", "wide,session_id,string", "bonus,amount,string"):
         assert line in codebook
@@ -236,6 +239,11 @@ def test_survey_answers_are_checked_item_by_item_and_stored_once(http, live):
     with _sessions(live.db_url)() as s:
         rows = s.execute(select(SurveyResponse.item, SurveyResponse.answer)).all()
     assert sorted(rows) == [("age", "30"), ("note", None), ("trust", "Agree")]
+    with _sessions(live.db_url)() as s:  # the wide export reads answers while it streams
+        wide = list(csv.DictReader(io.StringIO("".join(stream(s, "ask", "wide", "csv")))))
+    assert [(r["survey_age"], r["survey_trust"], r["survey_note"]) for r in wide] == [
+        ("30.0", "6", "")
+    ]
 
 
 def rid_for(answers: dict) -> str:

@@ -188,7 +188,9 @@ def export(
 ) -> StreamingResponse:  # fmt: skip
     if table not in exports.ROWS:
         raise Invalid(f"table must be one of {list(exports.ROWS)}")
-    studies.get_study(session, name)  # 404 before the stream starts
+    study = studies.get_study(session, name)  # 404 before the stream starts
+    if table == "bonus" and studies.study_config(study).bonus is None:
+        raise Invalid(f"study {name!r} has no bonus rate: set bonus.per_point in its configuration")
 
     def chunks():  # a session of its own: the request's closes when the route returns
         with request.app.state.readers() as s:
