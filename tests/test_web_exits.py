@@ -131,3 +131,21 @@ def test_a_study_that_fills_while_someone_reads_gives_them_the_full_exit(site, n
     with session_factory(engine)() as s:
         assert s.scalar(select(func.count()).select_from(Participant)) == 2
     engine.dispose()
+
+
+def test_a_study_link_opened_in_a_background_tab_starts_nobody_until_it_is_shown(site, new_page):
+    _make(site.db_url, name="later")
+    page = new_page()
+    # As a prerendered page or a background tab: hidden until the test shows it.
+    page.add_init_script(
+        """window.__hidden = true;
+        Object.defineProperty(document, "visibilityState",
+            {configurable: true, get: () => (window.__hidden ? "hidden" : "visible")});"""
+    )
+    page.goto(f"{site.url}/s/later?PROLIFIC_PID=bg")
+    expect(page.get_by_role("heading", name="Starting the study…")).to_be_visible()
+    page.wait_for_load_state("networkidle")
+    assert _statuses(site.db_url) == []
+    page.evaluate("window.__hidden = false; document.dispatchEvent(new Event('visibilitychange'))")
+    expect(page.get_by_role("button", name="I agree to take part")).to_be_visible(timeout=WAIT)
+    assert _statuses(site.db_url) == ["started"]

@@ -50,4 +50,13 @@ async function begin() {
 }
 
 $("retry").addEventListener("click", () => begin());
-begin();
+// A page being prerendered, or opened in a background tab, waits until someone looks at it.
+if (document.visibilityState === "visible") begin();
+else {
+  const once = () => {
+    if (document.visibilityState !== "visible") return;
+    document.removeEventListener("visibilitychange", once);
+    begin();
+  };
+  document.addEventListener("visibilitychange", once);
+}
