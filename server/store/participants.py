@@ -94,7 +94,8 @@ def release_timed_out(session: Session, study: Study, now: datetime) -> int:
     idle = now - timedelta(minutes=minutes)
     unconsented = now - timedelta(minutes=min(CONSENT_MINUTES, minutes))
     stale = session.scalars(
-        select(Participant).where(
+        select(Participant)
+        .where(
             Participant.study_id == study.id,
             Participant.status.in_(ACTIVE),
             or_(
@@ -102,6 +103,10 @@ def release_timed_out(session: Session, study: Study, now: datetime) -> int:
                 (Participant.status == "started") & (Participant.last_seen < unconsented),
             ),
         )
+        # A row another request holds is someone active right now (it is touching them):
+        # skip it rather than wait, since that request may be waiting for the study row
+        # this one holds (PostgreSQL; SQLite's writers are serial anyway).
+        .with_for_update(skip_locked=True)
     ).all()
     for p in stale:
         seen = p.last_seen.isoformat()
