@@ -53,6 +53,7 @@ class StudySummary(Out):
     role: str
     version: int
     state: str
+    placeholder_exits: list[str]  # exits still on a new study's codes: Prolific won't know them
     conditions: list[ConditionOut]
     config: StudyConfig
     created_at: str
@@ -86,7 +87,6 @@ class Deleted(Out):
 class Links(Out):
     participant: str
     prolific: str
-    mturk: str
     preview: str
 
 

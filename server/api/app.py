@@ -133,7 +133,7 @@ def create_app(
 
     @app.exception_handler(StoreError)
     async def _store_error(_: Request, exc: StoreError) -> JSONResponse:
-        body: dict[str, object] = {"detail": exc.message}
+        body: dict[str, object] = {"detail": exc.message, **exc.extra}
         headers = {"www-authenticate": "Bearer"} if exc.status == 401 else {}
         if isinstance(exc, TooManyAttempts):
             headers["retry-after"] = str(exc.retry_after)

@@ -97,6 +97,8 @@ def _summary(study: Study, role: str) -> dict[str, Any]:
         "role": role,
         "version": study.version,
         "state": study.state,
+        # Exits still on the codes a new study starts with: Prolific would not know them.
+        "placeholder_exits": studies.study_config(study).placeholder_exits(),
         "conditions": [
             {"name": c.name, "planner": c.planner, "params": c.params}
             for c in study.conditions_of(study.version)
@@ -232,11 +234,11 @@ def links(name: str, request: Request, _: ViewerDep, session: ReaderDep) -> dict
     base = str(request.base_url).rstrip("/") + f"/s/{study.name}"
     prolific = urlencode({"PROLIFIC_PID": "{{%PROLIFIC_PID%}}", "STUDY_ID": "{{%STUDY_ID%}}",
                           "SESSION_ID": "{{%SESSION_ID%}}"}, safe="{}%")  # fmt: skip
+    # No MTurk link: its external question cannot work under this platform's security
+    # policy (frame-ancestors 'none', form-action 'self'), so MTurk is not offered.
     return {
         "participant": base,
         "prolific": f"{base}?{prolific}",
-        # MTurk appends workerId, assignmentId and hitId to an external question's URL.
-        "mturk": base,
         "preview": f"{base}?{urlencode({'preview': study.preview_key})}",
     }
 
@@ -298,8 +300,11 @@ def export(
     ``ids=raw``, which the audit log records."""
     if table not in exports.ROWS:
         raise Invalid(f"table must be one of {list(exports.ROWS)}")
-    studies.get_study(session, name)  # 404 before the stream starts
-    raw = ids == "raw"
+    study = studies.get_study(session, name)  # 404 before the stream starts
+    if table == "bonus" and studies.study_config(study).bonus is None:
+        raise Invalid(f"study {name!r} has no bonus rate: set bonus.per_point in its configuration")
+    # The bonus table is Prolific's own ids by nature (it pays them): an owner's, audited.
+    raw = ids == "raw" or table == "bonus"
     if raw:
         if roles.rank(access.role) < roles.rank("owner"):
             raise Forbidden(f"raw recruitment ids need the owner role; you are {access.role}")

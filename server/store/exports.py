@@ -1,5 +1,6 @@
 """Streaming exports: long (a row per trial), wide (a row per participant), question
-responses, the event log, and a codebook that describes every column.
+responses, the event log, bonuses (Prolific's bulk-bonus form) and a codebook that
+describes every column.
 
 Rows are read in batches and written as they come, so a large study never
 has to fit in memory.
@@ -32,9 +33,19 @@ from typing import Any
 from sqlalchemy import case, func, select
 from sqlalchemy.orm import Session
 
-from server.store.models import Condition, Event, Participant, QuestionResponse, Study, Trial
+from server.store.models import (
+    QUALITY_COLUMNS,
+    Condition,
+    Event,
+    Participant,
+    QuestionResponse,
+    Study,
+    SurveyResponse,
+    Trial,
+)
 from server.store.studies import get_study, study_config
 from server.store.trials import passed
+from server.study.config import StudyConfig, SurveyItem
 
 BATCH = 500
 
@@ -45,8 +56,10 @@ LONG = [
         "external_id",
         "string",
         "pseudonym of the recruitment id (stable within the study; the raw "
-        "prolific:<PROLIFIC_PID> or mturk:<workerId> only in an owner's raw-id export)",
+        "prolific:<PROLIFIC_PID> only in an owner's raw-id export)",
     ),
+    ("study_id", "string", "Prolific STUDY_ID the participant's link carried"),
+    ("session_id", "string", "Prolific SESSION_ID (the submission) the participant's link carried"),
     ("condition", "string", "robot condition of the trial"),
     ("study_version", "integer", "study configuration version the participant started on"),
     ("excluded", "integer", "1 if the experimenter excluded the participant, else 0"),
@@ -64,7 +77,8 @@ LONG = [
     (
         "reaction_ms",
         "number",
-        "time from the end of the clip to the choice, ms (client-measured; online trials)",
+        "time from the moment the choice buttons appeared (the clip's end) to the choice, ms "
+        "(client-measured; online trials)",
     ),
     ("lane_progress_m", "number", "metres the human car travelled up the road in the interaction"),
     ("lane_progress_px", "number", "the same in screen pixels"),
@@ -77,16 +91,47 @@ LONG = [
     ("running_score", "number", "the participant's score after the trial"),
     ("seed", "integer", "seed that reproduces the trial (with memory_before)"),
     ("answered_at", "datetime", "when the choice was stored (UTC)"),
+    # How the clip was seen (the participant's page measured it; empty for bots and drives).
+    ("frame_median_ms", "number", "median display frame interval while the clip played, ms"),
+    ("frame_p95_ms", "number", "95th percentile of the clip's display frame intervals, ms"),
+    ("frame_max_ms", "number", "longest display frame interval while the clip played, ms"),
+    (
+        "dropped_frames",
+        "integer",
+        "display frames missed during the clip: each interval counts round(interval / median) - 1",
+    ),
+    ("hidden_ms", "number", "time the tab was hidden while the clip played, ms (it paused)"),
+    ("blur_events", "integer", "times the window lost focus while the clip played"),
+    ("replays", "integer", "times the participant replayed the clip before choosing"),
+    ("viewport_w", "integer", "viewport width at the choice, CSS pixels"),
+    ("viewport_h", "integer", "viewport height at the choice, CSS pixels"),
+    ("device_pixel_ratio", "number", "device pixels per CSS pixel at the choice"),
+    (
+        "attention",
+        "integer",
+        "1 if the trial was an attention check (its right answer stated on screen; no "
+        "points, no effect on the robot; analyses leave it out by default), else 0",
+    ),
+    ("attention_correct", "integer", "for an attention check, 1 if the stated answer was chosen"),
 ]
 WIDE = [
     ("participant", "integer", "participant id"),
     ("external_id", "string", "pseudonym of the recruitment id (raw in a raw-id export)"),
-    ("condition", "string", "between-subject robot condition"),
+    ("study_id", "string", "Prolific STUDY_ID the participant's link carried"),
+    ("session_id", "string", "Prolific SESSION_ID (the submission) the participant's link carried"),
+    ("condition", "string", "between-subject robot condition (empty before the questions)"),
+    (
+        "latin_row",
+        "integer",
+        "balance row of the trial order (empty until the questions are passed; see "
+        "server/study/schedule.py)",
+    ),
     ("study_version", "integer", "study configuration version"),
     (
         "status",
         "string",
-        "started, consented, screened-out, in-progress, completed, withdrawn, timed-out",
+        "started, consented, screened-out, in-progress, completed, withdrawn, timed-out, full, "
+        "unsupported",
     ),
     ("excluded", "integer", "1 if excluded, else 0"),
     ("score", "number", "final (or current) score"),
@@ -99,6 +144,8 @@ WIDE = [
     ("mean_reaction_ms", "number", "mean reaction time, ms"),
     ("started_at", "datetime", "when the participant arrived (UTC)"),
     ("last_seen", "datetime", "last request (UTC)"),
+    ("attention_checks", "integer", "attention-check trials answered"),
+    ("attention_passed", "integer", "attention-check trials answered as the screen asked"),
 ]
 QUESTIONS = [
     ("participant", "integer", "participant id"),
@@ -115,7 +162,57 @@ EVENTS = [
     ("data", "json", "details, as JSON"),
     ("created_at", "datetime", "when (UTC)"),
 ]
-TABLES = {"long": LONG, "wide": WIDE, "questions": QUESTIONS, "events": EVENTS}
+SURVEY = [
+    ("participant", "integer", "participant id"),
+    (
+        "item",
+        "string",
+        "survey item id (the study's survey; see the wide export's survey_ columns)",
+    ),
+    ("kind", "string", "choice, likert, number or text"),
+    ("answer", "string", "the answer as given (empty: an optional item left blank)"),
+    ("scale_point", "integer", "for a Likert item, the point chosen, from 1 at the scale's start"),
+    ("answered_at", "datetime", "when it was stored (UTC)"),
+]
+BONUS = [
+    ("participant_id", "string", "PROLIFIC_PID of a participant who completed the study"),
+    (
+        "amount",
+        "string",
+        "bonus: final score x the study's bonus.per_point, at least 0, at most bonus.max, "
+        "two decimals (in CSV there is no header line: Prolific's bulk-bonus form takes "
+        "'id,amount' lines)",
+    ),
+]
+TABLES = {
+    "long": LONG, "wide": WIDE, "questions": QUESTIONS, "survey": SURVEY, "events": EVENTS,
+    "bonus": BONUS,
+}  # fmt: skip
+
+
+def survey_columns(config: StudyConfig) -> list[tuple[str, str, str]]:
+    """The wide export's column per survey item: ``survey_<id>``, described as asked."""
+    out = []
+    for item in config.survey:
+        kind = {"number": "number", "likert": "integer"}.get(item.kind, "string")
+        if item.kind == "likert":
+            scale = "; ".join(f"{i} = {label}" for i, label in enumerate(item.scale, 1))
+            described = f"Likert point ({scale}): {item.text}"
+        elif item.kind == "choice":
+            described = f"one of {'; '.join(item.options or [])}: {item.text}"
+        else:
+            described = f"{item.kind}: {item.text}"
+        out.append((f"survey_{item.id}", kind, described))
+    return out
+
+
+def columns(table: str, config: StudyConfig) -> list[tuple[str, str, str]]:
+    """A table's columns for a study (the wide export has one per survey item)."""
+    if table == "wide":
+        return WIDE + survey_columns(config)
+    return COLUMNS[table]
+
+
 CODEBOOK = [
     ("table", "string", "export table"),
     ("column", "string", "column name"),
@@ -181,7 +278,9 @@ def _long_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str,
     for t, p in session.execute(stmt):
         o = t.outcome
         yield {
-            "participant": p.id, "external_id": ids(p.external_id), "condition": t.condition,
+            "participant": p.id, "external_id": ids(p.external_id),
+            "study_id": p.external.get("STUDY_ID"), "session_id": p.external.get("SESSION_ID"),
+            "condition": t.condition,
             "study_version": p.study_version, "excluded": p.excluded, "setting": t.setting,
             "trial": t.index, "kind": t.kind, "interaction": t.interaction, "choice": t.choice,
             "passed": int(passed(t)), "reaction_ms": t.reaction_ms,
@@ -190,7 +289,8 @@ def _long_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str,
             "min_distance_m": o["min_distance_m"], "robot_reversed_s": o["robot_reversed_s"],
             "complete": int(o.get("complete", True)),
             "points": t.points, "running_score": t.running_score, "seed": t.seed,
-            "answered_at": t.answered_at,
+            "answered_at": t.answered_at, **{k: getattr(t, k) for k in QUALITY_COLUMNS},
+            "attention": t.attention, "attention_correct": t.attention_correct,
         }  # fmt: skip
 
 
@@ -204,26 +304,86 @@ def _wide_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str,
                 "pass_rate"
             ),
             func.avg(Trial.reaction_ms).label("rt"),
+            func.sum(case((Trial.attention, 1), else_=0)).label("checks"),
+            func.sum(case((Trial.attention_correct, 1), else_=0)).label("checks_passed"),
         )
         .group_by(Trial.participant_id)
         .subquery()
     )
+    survey = {item.id: item for item in study_config(session.get(Study, study_id)).survey}
+    items = list(survey)
     stmt = (
-        select(Participant, Condition.name, stats.c.n, stats.c.pass_rate, stats.c.rt)
-        .join(Condition, Participant.condition_id == Condition.id)
+        select(
+            Participant,
+            Condition.name,
+            stats.c.n,
+            stats.c.pass_rate,
+            stats.c.rt,
+            stats.c.checks,
+            stats.c.checks_passed,
+        )
+        .outerjoin(Condition, Participant.condition_id == Condition.id)
         .outerjoin(stats, stats.c.pid == Participant.id)
         .where(Participant.study_id == study_id, ~Participant.preview)
         .order_by(Participant.arrival)
         .execution_options(yield_per=BATCH)
     )
-    for p, condition, n, rate, rt in session.execute(stmt):
+    for p, condition, n, rate, rt, checks, checks_passed in session.execute(stmt):
+        answers = _survey_of(session, p.id, survey) if items else {}
         yield {
-            "participant": p.id, "external_id": ids(p.external_id), "condition": condition,
+            "participant": p.id, "external_id": ids(p.external_id),
+            "study_id": p.external.get("STUDY_ID"), "session_id": p.external.get("SESSION_ID"),
+            "condition": condition, "latin_row": p.latin_row,
             "study_version": p.study_version, "status": p.status, "excluded": p.excluded,
             "score": p.score, "trials_done": n or 0,
             "pass_rate": None if rate is None else float(rate),
             "mean_reaction_ms": None if rt is None else float(rt),
             "started_at": p.created_at, "last_seen": p.last_seen,
+            "attention_checks": checks or 0, "attention_passed": checks_passed or 0,
+            **{f"survey_{i}": answers.get(i) for i in items},
+        }  # fmt: skip
+
+
+def _survey_of(
+    session: Session, participant_id: int, config_items: dict[str, SurveyItem]
+) -> dict[str, Any]:
+    """A participant's survey answers for the wide export (a Likert item as its point)."""
+    out: dict[str, Any] = {}
+    rows = session.scalars(
+        select(SurveyResponse).where(SurveyResponse.participant_id == participant_id)
+    )
+    for r in rows:
+        item = config_items.get(r.item)
+        out[r.item] = _answer_value(item, r.answer)
+    return out
+
+
+def _answer_value(item: SurveyItem | None, answer: str | None) -> Any:
+    if answer is None or item is None:
+        return answer
+    if item.kind == "likert":
+        return item.scale.index(answer) + 1 if answer in item.scale else None
+    if item.kind == "number":
+        return float(answer)
+    return answer
+
+
+def _survey_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str, Any]]:
+    items = {item.id: item for item in study_config(session.get(Study, study_id)).survey}
+    stmt = (
+        select(SurveyResponse)
+        .join(Participant, SurveyResponse.participant_id == Participant.id)
+        .where(Participant.study_id == study_id, ~Participant.preview)
+        .order_by(SurveyResponse.id)
+        .execution_options(yield_per=BATCH)
+    )
+    for (r,) in session.execute(stmt):
+        item = items.get(r.item)
+        point = _answer_value(item, r.answer) if item and item.kind == "likert" else None
+        yield {
+            "participant": r.participant_id, "item": r.item,
+            "kind": item.kind if item else None, "answer": r.answer, "scale_point": point,
+            "answered_at": r.created_at,
         }  # fmt: skip
 
 
@@ -250,9 +410,41 @@ def _event_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str
                "data": json.dumps(e.data, sort_keys=True), "created_at": e.created_at}  # fmt: skip
 
 
+def _bonus_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str, Any]]:
+    """Completers with a Prolific id and a bonus above 0, at the study's current rate.
+
+    The ids are Prolific's own whatever ``ids`` says: paying needs them (the route lets
+    only owners export this table, and audits it, as a raw-id export).
+
+    Excluded participants are left out: paying them is the experimenter's call.
+    """
+    bonus = study_config(session.get(Study, study_id)).bonus
+    if bonus is None:
+        return
+    stmt = (
+        select(Participant)
+        .where(
+            Participant.study_id == study_id,
+            ~Participant.preview,
+            ~Participant.excluded,
+            Participant.status == "completed",
+        )
+        .order_by(Participant.arrival)
+        .execution_options(yield_per=BATCH)
+    )
+    for (p,) in session.execute(stmt):
+        pid = p.external.get("PROLIFIC_PID")
+        cents = round(100 * max(0.0, p.score) * bonus.per_point)
+        if bonus.max is not None:
+            cents = min(cents, round(100 * bonus.max))
+        if pid and cents > 0:
+            yield {"participant_id": pid, "amount": f"{cents // 100}.{cents % 100:02d}"}
+
+
 def _codebook_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str, Any]]:
-    for table, columns in TABLES.items():
-        for column, kind, description in columns:
+    config = study_config(session.get(Study, study_id))
+    for table in TABLES:
+        for column, kind, description in columns(table, config):
             yield {"table": table, "column": column, "type": kind, "description": description}
 
 
@@ -260,7 +452,9 @@ ROWS = {
     "long": _long_rows,
     "wide": _wide_rows,
     "questions": _question_rows,
+    "survey": _survey_rows,
     "events": _event_rows,
+    "bonus": _bonus_rows,
     "codebook": _codebook_rows,
 }
 COLUMNS = {**TABLES, "codebook": CODEBOOK}
@@ -278,14 +472,16 @@ def stream(
     if fmt not in ("csv", "json"):
         raise ValueError("format must be csv or json")
     s = get_study(session, study)
-    study_config(s)  # a study whose configuration no longer validates is worth a loud error
-    names = [c[0] for c in COLUMNS[table]]
-    text = {c[0] for c in COLUMNS[table] if c[1] in ("string", "json")}
+    # A study whose configuration no longer validates is worth a loud error.
+    table_columns = columns(table, study_config(s))
+    names = [c[0] for c in table_columns]
+    text = {c[0] for c in table_columns if c[1] in ("string", "json")}
     rows = ROWS[table](session, s.id, _Ids(s, raw_ids))
     if fmt == "csv":
         buf = io.StringIO()
         writer = csv.writer(buf, lineterminator="\n")
-        writer.writerow(names)
+        if table != "bonus":  # Prolific's bulk-bonus form takes bare "id,amount" lines
+            writer.writerow(names)
         for i, row in enumerate(rows, 1):
             writer.writerow([_cell(row[n], n in text) for n in names])
             if i % BATCH == 0:

@@ -18,6 +18,7 @@ from sqlalchemy import (
     String,
     Text,
     UniqueConstraint,
+    false,
 )
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
@@ -26,6 +27,7 @@ STUDY_STATES = ("open", "paused", "closed")
 ROLES = ("viewer", "editor", "owner")  # each may do what the ones before it may
 PARTICIPANT_STATUSES = (
     "started", "consented", "screened-out", "in-progress", "completed", "withdrawn", "timed-out",
+    "full", "unsupported",
 )  # fmt: skip
 
 
@@ -114,6 +116,7 @@ class Participant(Base):
         UniqueConstraint("study_id", "external_id"),
         UniqueConstraint("study_id", "arrival"),
         CheckConstraint(_in("status", PARTICIPANT_STATUSES), name="participant_status"),
+        CheckConstraint("latin_row >= 0", name="latin_row_nonnegative"),
         Index("ix_participants_study_status", "study_id", "status"),
     )
 
@@ -123,7 +126,11 @@ class Participant(Base):
     external_id: Mapped[str | None] = mapped_column(String(200))
     external: Mapped[dict[str, Any]]
     arrival: Mapped[int] = mapped_column(Integer)
-    condition_id: Mapped[int] = mapped_column(ForeignKey("conditions.id"))
+    # Given when the participant has passed the questions (None until then): a condition
+    # slot and a Latin-square row, balanced among those who count; both go back to the
+    # pool when their holder drops out.
+    condition_id: Mapped[int | None] = mapped_column(ForeignKey("conditions.id"))
+    latin_row: Mapped[int | None] = mapped_column(Integer)
     study_version: Mapped[int] = mapped_column(Integer, default=1)
     excluded: Mapped[bool] = mapped_column(default=False)
     status: Mapped[str] = mapped_column(String(16), default="started")
@@ -138,7 +145,7 @@ class Participant(Base):
     # stored): no other page, in any worker, may start one meanwhile.
     driving_until: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
 
-    condition: Mapped[Condition] = relationship()
+    condition: Mapped[Condition | None] = relationship()
 
 
 class Trial(Base):
@@ -179,6 +186,29 @@ class Trial(Base):
     running_score: Mapped[float] = mapped_column(Float)
     answered_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
     request_id: Mapped[str] = mapped_column(String(64))
+    # How the clip was seen, as the participant's page measured it (empty for bots and
+    # live drives): display frame intervals while it played, frames dropped, time the
+    # tab was hidden and window blurs during it, replays before the choice, the viewport.
+    frame_median_ms: Mapped[float | None] = mapped_column(Float)
+    frame_p95_ms: Mapped[float | None] = mapped_column(Float)
+    frame_max_ms: Mapped[float | None] = mapped_column(Float)
+    dropped_frames: Mapped[int | None] = mapped_column(Integer)
+    hidden_ms: Mapped[float | None] = mapped_column(Float)
+    blur_events: Mapped[int | None] = mapped_column(Integer)
+    replays: Mapped[int | None] = mapped_column(Integer)
+    viewport_w: Mapped[int | None] = mapped_column(Integer)
+    viewport_h: Mapped[int | None] = mapped_column(Integer)
+    device_pixel_ratio: Mapped[float | None] = mapped_column(Float)
+    # An attention check: a clip whose right answer was stated on screen. It changes
+    # neither the score nor the robot's memory, and analyses leave it out by default.
+    attention: Mapped[bool] = mapped_column(default=False, server_default=false())
+    attention_correct: Mapped[bool | None]
+
+
+QUALITY_COLUMNS = (
+    "frame_median_ms", "frame_p95_ms", "frame_max_ms", "dropped_frames", "hidden_ms",
+    "blur_events", "replays", "viewport_w", "viewport_h", "device_pixel_ratio",
+)  # fmt: skip
 
 
 class Trajectory(Base):
@@ -202,6 +232,19 @@ class Trajectory(Base):
     complete: Mapped[bool] = mapped_column(default=True)
 
     trial: Mapped[Trial] = relationship()
+
+
+class SurveyResponse(Base):
+    """One answer to a post-study survey item (answers have no correct value)."""
+
+    __tablename__ = "survey_responses"
+    __table_args__ = (UniqueConstraint("participant_id", "item"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    participant_id: Mapped[int] = mapped_column(ForeignKey("participants.id", ondelete="CASCADE"))
+    item: Mapped[str] = mapped_column(String(100))
+    answer: Mapped[str | None] = mapped_column(Text)  # None: an optional item left blank
+    created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
 class QuestionResponse(Base):

@@ -8,7 +8,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from server.store import audit
-from server.store.errors import Closed, Invalid, NotFound
+from server.store.errors import Invalid, NotFound, Unavailable
 from server.store.models import STUDY_STATES, Condition, Event, Participant, Study, StudyVersion
 from server.study.config import StudyConfig
 
@@ -106,9 +106,16 @@ def list_studies(session: Session) -> list[Study]:
     return list(session.scalars(select(Study).order_by(Study.id)))
 
 
+def unavailable(study: Study, reason: str) -> Unavailable:
+    """Why ``study`` takes no one, with the exit the person gets (none while paused)."""
+    config = study_config(study)
+    exit = None if reason == "paused" else config.full.model_dump()
+    return Unavailable(getattr(config.texts, f"{reason}_text"), reason, exit)
+
+
 def require_open(study: Study) -> None:
     if study.state != "open":
-        raise Closed(f"study {study.name!r} is {study.state}; it is not taking participants")
+        raise unavailable(study, study.state)
 
 
 def study_config(study: Study) -> StudyConfig:

@@ -32,13 +32,15 @@ def save(
     reaction_ms: float | None = None,
     hashes: tuple[str, str] | None = None,
     trajectory: dict[str, Any] | None = None,
+    extra: dict[str, Any] | None = None,
 ) -> Trial:
     """Add trial ``index`` of ``p`` (its ``planned`` schedule entry) and its points to the
     participant's running score.
 
     ``states`` ``(T + 1, 2, 4)`` is the whole interaction; ``hashes`` the (clip, outcome)
     hashes of its frames when the caller has them already; ``trajectory`` the step-by-step
-    record (controls, tick times, completeness) kept for live and simulated trials.
+    record (controls, tick times, completeness) kept for live and simulated trials;
+    ``extra`` the online trial's own columns (attention check, how the clip was seen).
     """
     sc = scenarios.get(planned["setting"])
     p.score = round(p.score + points, 1)
@@ -62,6 +64,7 @@ def save(
         points=points,
         running_score=p.score,
         request_id=request_id,
+        **(extra or {}),
     )
     session.add(trial)
     if trajectory is not None:

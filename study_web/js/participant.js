@@ -4,13 +4,14 @@
 
 import { Api, ApiError, forgetRequestId, requestId } from "./api.js";
 import { Drive } from "./drive.js";
-import { Scene, play } from "./scene.js";
+import { Scene, Watch, measureFps, play, setCarLabel } from "./scene.js";
+import { format } from "./texts.js";
 
 const $ = (id) => document.getElementById(id);
 const token = decodeURIComponent(location.pathname.split("/")[2] || "");
 const base = `/api/p/${encodeURIComponent(token)}`;
 const api = new Api({ onConnection: (offline) => ($("notice").hidden = !offline) });
-const SECTIONS = ["consent", "instructions", "question", "trial", "drive", "done"];
+const SECTIONS = ["check", "consent", "instructions", "question", "trial", "survey", "drive", "done"];
 const scenes = new Map(); // setting -> {scenario, still}, fetched once
 const stills = []; // instruction pictures, redrawn on resize
 
@@ -18,6 +19,20 @@ let state = null;
 let drive = null; // the live drive (in-person studies), made when first needed
 let busy = false; // one write at a time: a double click or a held key submits once
 let current = null; // the trial on screen: {index, scenario, scene, clip, chosen, shownAt}
+
+/** The study's words for ``key`` ({name} places filled from ``vars``). */
+const T = (key, vars = {}) => format(state?.texts, key, vars);
+
+/** Static words of the page (data-t: its text; data-t-label: its accessible name). */
+function applyTexts() {
+  document.documentElement.lang = state.texts.lang || "en";
+  for (const el of document.querySelectorAll("[data-t]")) el.textContent = T(el.dataset.t);
+  for (const el of document.querySelectorAll("[data-t-label]")) el.setAttribute("aria-label", T(el.dataset.tLabel));
+  setCarLabel(T("car_label"));
+}
+
+const title = (setting, scenario) => state.texts.setting_titles?.[setting] ?? scenario.title;
+const choiceWords = (setting, fallback) => state.texts.choices?.[setting] ?? fallback;
 
 const fmt = (x) => (Math.round(x * 10) / 10).toFixed(1);
 const signed = (x) => (x > 0 ? "+" : x < 0 ? "−" : "") + fmt(Math.abs(x));
@@ -35,7 +50,7 @@ function setScore(score) {
 function fail(error) {
   $("error").hidden = false;
   $("error").textContent =
-    error instanceof ApiError ? error.message : `Something went wrong: ${error.message || error}`;
+    error instanceof ApiError ? error.message : T("error", { message: error.message || error });
 }
 
 /** A write under a request id that survives reloads; null if another write is under way. */
@@ -71,17 +86,91 @@ async function refresh() {
 function render(next) {
   state = next;
   document.title = state.title;
+  applyTexts();
   $("study-title").textContent = state.title;
   $("error").hidden = true;
   const { kind } = state.step;
   if (["trial", "drive", "practice", "done"].includes(kind)) setScore(state.score);
-  if (kind === "consent") renderConsent();
+  if (kind === "check") runCheck().catch(fail);
+  else if (kind === "consent") renderConsent();
   else if (kind === "instructions") renderInstructions();
   else if (kind === "question") renderQuestion();
   else if (kind === "trial" && state.step.phase === "clip") startTrial().catch(fail);
   else if (kind === "trial") resumeOutcome().catch(fail);
   else if (kind === "practice" || kind === "drive") renderDrive();
+  else if (kind === "survey") renderSurvey();
   else renderDone();
+}
+
+function surveyField(item, i) {
+  const id = `survey-${i}`;
+  if (item.kind === "choice" || item.kind === "likert") {
+    const fieldset = document.createElement("fieldset");
+    if (item.kind === "likert") fieldset.className = "likert";
+    const legend = Object.assign(document.createElement("legend"), { textContent: item.text });
+    fieldset.append(legend);
+    const choices = item.kind === "choice" ? item.options : item.scale;
+    choices.forEach((text, k) => {
+      const label = Object.assign(document.createElement("label"), { className: "option" });
+      const input = Object.assign(document.createElement("input"), { type: "radio", name: item.id, value: text, id: `${id}-${k}` });
+      input.required = item.required;
+      label.append(input, Object.assign(document.createElement("span"), { textContent: text }));
+      fieldset.append(label);
+    });
+    return fieldset;
+  }
+  const label = Object.assign(document.createElement("label"), { className: "field" });
+  label.append(Object.assign(document.createElement("span"), { textContent: item.text }));
+  const input =
+    item.kind === "text"
+      ? Object.assign(document.createElement("textarea"), { rows: 3, maxLength: item.max_length })
+      : Object.assign(document.createElement("input"), { type: "number", step: "any" });
+  Object.assign(input, { name: item.id, id, required: item.required });
+  if (item.kind === "number") {
+    if (item.min !== null) input.min = item.min;
+    if (item.max !== null) input.max = item.max;
+  }
+  label.append(input);
+  return label;
+}
+
+function renderSurvey() {
+  const { items } = state.content;
+  $("survey-items").replaceChildren(...items.map(surveyField));
+  $("survey-form").dataset.items = JSON.stringify(items.map((it) => [it.id, it.kind]));
+  show("survey");
+}
+
+function submitSurvey(event) {
+  event.preventDefault();
+  const data = new FormData(event.target);
+  const answers = {};
+  for (const [id, kind] of JSON.parse(event.target.dataset.items)) {
+    const value = data.get(id);
+    answers[id] = value === null || value === "" ? null : kind === "number" ? Number(value) : value;
+  }
+  write("survey", "survey", { answers }).then((s) => s && render(s)).catch(fail);
+}
+
+/** The requirements check: measure the browser, and let the server decide. */
+async function runCheck() {
+  show("check");
+  const { requirements } = state.content;
+  $("check-status").textContent = T("check_status");
+  const fps = await measureFps(requirements.probe_ms || 1000);
+  const pointer = matchMedia("(any-pointer: fine)").matches
+    ? "fine"
+    : matchMedia("(any-pointer: coarse)").matches
+      ? "coarse"
+      : "none";
+  const answer = await write("check", "check", {
+    width: Math.round(window.innerWidth),
+    height: Math.round(window.innerHeight),
+    pointer,
+    keyboard: pointer === "fine", // a computer with a mouse or trackpad has keys too
+    fps: Math.round(fps * 10) / 10,
+  });
+  if (answer) render(answer);
 }
 
 function renderConsent() {
@@ -102,10 +191,10 @@ function renderInstructions() {
     canvas.setAttribute("role", "img");
     canvas.setAttribute(
       "aria-label",
-      `Still picture of the ${scenario.title.toLowerCase()} setting: your blue car labelled You and the orange autonomous car`,
+      T("still_label", { setting: title(setting, scenario) }),
     );
     const caption = document.createElement("figcaption");
-    caption.textContent = `${scenario.title}: you drive the blue car; the orange car is autonomous.`;
+    caption.textContent = T("still_caption", { setting: title(setting, scenario) });
     figure.append(canvas, caption);
     box.append(figure);
     const drawn = new Scene(canvas, scenario);
@@ -135,7 +224,7 @@ function renderQuestion() {
   feedback.hidden = !step.feedback;
   if (step.feedback) {
     const left = step.attempts_left;
-    feedback.textContent = `${step.feedback} (${left} ${left === 1 ? "try" : "tries"} left)`;
+    feedback.textContent = `${step.feedback} ${T(left === 1 ? "tries_left_one" : "tries_left_many", { n: left })}`;
   }
   show("question");
 }
@@ -146,24 +235,30 @@ async function startTrial() {
   resetTrial(index);
   const clip = await api.get(`${base}/trial`);
   const scene = new Scene($("clip"), clip.scenario);
-  current = { index, clip, scenario: clip.scenario, scene, chosen: false, shownAt: null };
-  labelTrial(clip.scenario, clip.choices);
-  $("trial-status").textContent = "Watch the start of the interaction.";
-  await play(scene, clip.frames, clip.dt);
+  const watch = new Watch();
+  current = { index, clip, scenario: clip.scenario, scene, chosen: false, shownAt: null, watch };
+  labelTrial(clip.setting, clip.scenario, clip.choices);
+  if (clip.attention) {
+    $("attention-note").hidden = false;
+    $("attention-note").textContent = T("attention_note", { choice: clip.choices[clip.attention] });
+  }
+  $("trial-status").textContent = T("watch");
+  await play(scene, clip.frames, clip.dt, watch);
   if (current?.index !== index || current.chosen) return;
   $("choices").hidden = false;
   $("replay").disabled = false;
-  $("trial-status").textContent = "What does your car do now?";
+  $("trial-status").textContent = T("choose_now");
   current.shownAt = performance.now();
 }
 
 function resetTrial(index) {
   current = null;
-  $("trial-progress").textContent = `Trial ${index + 1} of ${state.trials}`;
+  $("trial-progress").textContent = T("trial_progress", { n: index + 1, of: state.trials });
   $("trial-bar").max = state.trials;
   $("trial-bar").value = index;
   $("choices").hidden = true;
   $("outcome").hidden = true;
+  $("attention-note").hidden = true;
   $("replay").disabled = true;
   $("next").disabled = true;
   for (const b of $("choices").querySelectorAll("button")) {
@@ -172,11 +267,12 @@ function resetTrial(index) {
   }
 }
 
-function labelTrial(scenario, choices) {
-  $("trial-setting").textContent = scenario.title;
+function labelTrial(setting, scenario, choices) {
+  current.choices = choices;
+  $("trial-setting").textContent = title(setting, scenario);
   $("clip").setAttribute(
     "aria-label",
-    `Animation of the ${scenario.title.toLowerCase()} interaction: your blue car labelled You and the orange autonomous car`,
+    T("clip_label", { setting: title(setting, scenario) }),
   );
   $("choose-yield").querySelector("span").textContent = choices.yield;
   $("choose-pass").querySelector("span").textContent = choices.pass;
@@ -192,11 +288,12 @@ async function choose(choice) {
     if (b.dataset.choice === choice) b.setAttribute("aria-pressed", "true");
   }
   $("replay").disabled = true;
-  $("trial-status").textContent = "Saving your choice…";
+  $("trial-status").textContent = T("saving");
   const outcome = await write(`choice:${index}`, "choice", {
     trial: index,
     choice,
     reaction_ms: reaction,
+    quality: current.watch.summary(),
   });
   if (outcome) showOutcome(outcome);
 }
@@ -208,7 +305,7 @@ async function resumeOutcome() {
   const outcome = await api.get(`${base}/outcome`);
   const { scenario } = await scene(outcome.setting);
   current = { index, scenario, scene: new Scene($("clip"), scenario), chosen: true, shownAt: null };
-  labelTrial(scenario, scenario.choices);
+  labelTrial(outcome.setting, scenario, choiceWords(outcome.setting, scenario.choices));
   showOutcome(outcome);
 }
 
@@ -217,25 +314,29 @@ function showOutcome(outcome) {
   $("trial-bar").value = index + 1;
   $("choices").hidden = true;
   $("outcome").hidden = false;
-  $("outcome-choice").textContent = scenario.choices[outcome.choice];
+  $("outcome-choice").textContent = current.choices[outcome.choice];
   const points = $("outcome-points");
   points.textContent = signed(outcome.points);
   points.className = `points ${outcome.points >= 0 ? "gain" : "loss"}`;
   $("outcome-score").textContent = fmt(outcome.running_score);
-  $("outcome-note").textContent = outcome.outcome.collision
-    ? "The cars collided."
+  $("outcome-note").textContent = outcome.attention
+    ? outcome.attention_correct
+      ? T("attention_right")
+      : T("attention_wrong")
+    : outcome.outcome.collision
+    ? T("collided")
     : outcome.outcome.first === "human"
-      ? "You went first."
+      ? T("you_first")
       : outcome.outcome.first === "robot"
-        ? "The autonomous car went first."
+        ? T("robot_first")
         : "";
   setScore(outcome.running_score);
-  $("trial-status").textContent = "Here is what happened.";
+  $("trial-status").textContent = T("happened");
   play(scene, outcome.frames, scenario.dt).then(() => {
     if (current?.index !== index) return;
     $("next").disabled = false;
     $("next").focus();
-    $("trial-status").textContent = "Press Next to continue.";
+    $("trial-status").textContent = T("press_next");
   });
 }
 
@@ -259,23 +360,35 @@ function renderDrive() {
 function afterDrive(next) {
   state = next;
   setScore(next.score);
-  if (next.step.kind === "done") render(next);
+  if (next.step.kind === "done" || next.step.kind === "survey") render(next);
 }
+
+const ENDINGS = {
+  completed: { heading: "completed_heading", text: (content) => content.debrief },
+  "screened-out": {
+    heading: "screened_out_heading",
+    text: () => T("screened_out_text"),
+  },
+  unsupported: {
+    heading: "unsupported_heading",
+    text: (content, step) => T("unsupported_text", { shortfalls: step.shortfalls.join("; ") }),
+  },
+  withdrawn: {
+    heading: "declined_heading",
+    text: () => T("declined_text"),
+  },
+  full: {
+    heading: "full_heading",
+    text: () => T("full_after_questions"),
+  },
+};
 
 function renderDone() {
   const { content, step } = state;
-  const heading = {
-    completed: "Thank you",
-    "screened-out": "Thank you for your interest",
-    withdrawn: "You chose not to take part",
-  }[step.outcome];
-  $("done-heading").textContent = heading || "Thank you";
-  $("done-text").textContent =
-    step.outcome === "completed"
-      ? content.debrief
-      : step.outcome === "screened-out"
-        ? "Your answers to the questions mean you cannot take part in this study."
-        : "Nothing more is recorded. You can close this page.";
+  const ending = ENDINGS[step.outcome] || ENDINGS.completed;
+  $("done-heading").textContent = T(ending.heading);
+  $("done-text").textContent = ending.text(content, step);
+  $("done").dataset.outcome = step.outcome;
   $("done-code").hidden = !content.code;
   $("done-code-value").textContent = content.code || "";
   $("done-redirect").hidden = !content.redirect_url;
@@ -310,6 +423,7 @@ function bind() {
     b.addEventListener("click", () => choose(b.dataset.choice).catch(fail));
   }
   $("replay").addEventListener("click", replay);
+  $("survey-form").addEventListener("submit", submitSurvey);
   $("next").addEventListener("click", () => next().catch(fail));
   document.addEventListener("keydown", (event) => {
     if (event.ctrlKey || event.metaKey || event.altKey || $("trial").hidden) return;
@@ -330,7 +444,8 @@ function bind() {
 
 function replay() {
   if (!current?.clip || $("replay").disabled) return;
-  play(current.scene, current.clip.frames, current.clip.dt);
+  current.watch.replays += 1;
+  play(current.scene, current.clip.frames, current.clip.dt, current.watch);
 }
 
 bind();
