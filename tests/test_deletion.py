@@ -26,7 +26,9 @@ from server.store.models import (
 from tests.participant_client import Walker
 
 PASSWORD = "correct horse battery"
-STUDY = {"name": "wd", "trials_per_setting": 1, "conditions": [{"name": "a"}, {"name": "b"}]}
+# With a bonus rate, so the bonus export (Prolific ids by nature) is checked too.
+STUDY = {"name": "wd", "trials_per_setting": 1, "conditions": [{"name": "a"}, {"name": "b"}],
+         "bonus": {"per_point": 0.01}}  # fmt: skip
 
 
 def _owner(http: httpx.Client, db_url: str) -> None:
@@ -73,7 +75,8 @@ def test_deleting_a_participant_removes_their_rows_from_the_database_exports_and
         first = s.scalar(select(Trial).where(Trial.participant_id == alice.id).limit(1))
         # A trajectory, as in-person and simulated trials store them.
         s.add(Trajectory(trial_id=first.id, dt=0.1, states=[[0.0]], controls=[], late_ticks=0))
-    alice_id, alice_arrival, alice_condition = alice.id, alice.arrival, alice.condition_id
+    alice_id, alice_arrival = alice.id, alice.arrival
+    alice_place = (alice.condition_id, alice.latin_row)
     alias = pseudonym(key, "prolific:alice")
     # Excluded and included again: two more events of hers (and two audit entries).
     for action in ("exclude", "include"):
@@ -126,13 +129,15 @@ def test_deleting_a_participant_removes_their_rows_from_the_database_exports_and
     assert deleted[0]["data"]["participant"] == alice_id and deleted[0]["data"]["trials"] == 3
     assert "alice" not in json.dumps(log)
     # Every raw-id export above is on record too (each table in both formats, twice).
-    assert [e["action"] for e in log].count("raw-ids-exported") == 2 * len(ROWS) * 2
+    # The bonus table is Prolific's ids by nature: on record whichever ids were asked for.
+    assert [e["action"] for e in log].count("raw-ids-exported") == 2 * (len(ROWS) * 2 + 2)
 
-    # The study still runs: the next arrival takes her condition and her Latin row.
-    Walker(http, "wd", PROLIFIC_PID="eve", SESSION_ID="s-eve")
+    # The study still runs: the next arrival takes her arrival number (her trials' seeds)
+    # and, once through the questions, her condition and her Latin row.
+    Walker(http, "wd", PROLIFIC_PID="eve", SESSION_ID="s-eve").qualify()
     with sessions() as s:
         eve = s.scalar(select(Participant).where(Participant.external_id == "prolific:eve"))
-        assert (eve.arrival, eve.condition_id) == (alice_arrival, alice_condition)
+        assert eve.arrival == alice_arrival and (eve.condition_id, eve.latin_row) == alice_place
         assert s.scalar(select(Study.free_arrivals).where(Study.name == "wd")) == []
 
     # After it closes, deleting (from the command line, by token) frees nothing.

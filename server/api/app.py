@@ -16,6 +16,7 @@ from fastapi.staticfiles import StaticFiles
 from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime
 from server.api.limits import BodyLimit
+from server.api.web import WEB
 from server.clock import SYSTEM, Clock
 from server.realtime.drives import Drives
 from server.settings import Settings
@@ -182,5 +183,5 @@ def create_app(
     app.include_router(realtime.router)
     app.include_router(experimenter.router)
     app.include_router(pages.router)
-    app.mount("/static", StaticFiles(directory=pages.WEB), name="static")
+    app.mount("/static", StaticFiles(directory=WEB), name="static")
     return app

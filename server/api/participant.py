@@ -9,91 +9,31 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from pydantic import ValidationError
 
-from server.api.pages import page_for, start_page
 from server.api.schemas import (
     AckBody,
     AnswerBody,
+    Answered,
     CheckBody,
     ChoiceBody,
+    Clip,
     ConsentBody,
+    Scene,
     StartBody,
     State,
     SurveyBody,
+    TrialOutcome,
 )
+from server.api.state import state_of
+from server.api.web import page_for, start_page
 from server.sim import scenarios
 from server.store import participants as ops
 from server.store.errors import NotFound
 from server.store.models import Participant
 from server.store.studies import get_study, study_config, unavailable
-from server.study.config import StudyConfig
 from server.study.texts import Texts
 from server.study.trial import TrialSpec, frames, trial_hashes
 
 router = APIRouter()
-
-
-def _content(request: Request, config: StudyConfig, p: Participant) -> dict[str, Any]:
-    """The words and links the current step shows."""
-    step = p.step
-    kind = step["kind"]
-    if kind == "check":
-        return {"requirements": config.requirements.model_dump() if config.requirements else {}}
-    if kind == "consent":
-        return {"text": config.consent}
-    if kind == "instructions":
-        scenes = request.app.state.scenes
-        return {
-            "text": config.instructions,
-            "settings": config.settings,
-            "scenes": {s: scenes[s] for s in config.settings},
-        }
-    if kind == "question":
-        q = config.questions[step["index"]]
-        return {"id": q.id, "text": q.text, "options": q.options}
-    if kind == "trial":
-        t = p.schedule[step["index"]]
-        sc = scenarios.get(t["setting"])
-        choices = config.texts.choice_words(t["setting"], sc.choices)
-        return {"setting": t["setting"], "choices": choices, "attention": t.get("answer")}
-    if kind == "survey":
-        return {"items": [item.model_dump() for item in config.survey]}
-    if kind in ("practice", "drive"):
-        rules = config.in_person
-        setting = p.schedule[step.get("index", 0)]["setting"]
-        return {
-            "setting": setting,
-            "practice_points": rules.practice_points,
-            "practice_runs": rules.practice_runs,
-        }
-    if kind == "done":
-        link = {
-            "completed": config.completed,
-            "screened-out": config.screened_out,
-            "withdrawn": config.declined,
-            "full": config.full,
-            "unsupported": config.unsupported,
-        }.get(step["outcome"])
-        return {"debrief": config.debrief, **(link.model_dump() if link else {})}
-    return {}
-
-
-def state_of(request: Request | Any, p: Participant) -> State:
-    """The participant's state for a page (``request`` may be a WebSocket: it has ``.app``)."""
-    factory = request.app.state.readers
-    with factory() as session:
-        config = ops.config_of(session, p)
-        name = ops.study_name(session, p)
-    return State(
-        token=p.token,
-        study=name,
-        title=config.title,
-        status=p.status,
-        step=p.step,
-        score=p.score,
-        trials=len(p.schedule) or config.trials,
-        content=_content(request, config, p),
-        texts=config.texts.model_dump(),
-    )
 
 
 def _warm_first_trial(request: Request, p: Participant) -> None:
@@ -109,7 +49,7 @@ def _warm_first_trial(request: Request, p: Participant) -> None:
         request.app.state.trials.warm(ops.trial_spec(session, p, 0))
 
 
-@router.get("/api/scenarios/{name}")
+@router.get("/api/scenarios/{name}", response_model=Scene)
 def scene(name: str, request: Request) -> dict[str, Any]:
     """A road setting's geometry and a typical start, for the page to draw."""
     scenes = request.app.state.scenes
@@ -180,7 +120,7 @@ def instructions(token: str, body: AckBody, request: Request) -> State:
     return state_of(request, p)
 
 
-@router.post("/api/p/{token}/answer")
+@router.post("/api/p/{token}/answer", response_model=Answered)
 def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
     p, correct = ops.answer(
         request.app.state.sessions, token, body.question, body.answer, body.request_id
@@ -189,7 +129,7 @@ def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
     return {"correct": correct, "state": state_of(request, p).model_dump()}
 
 
-@router.get("/api/p/{token}/trial")
+@router.get("/api/p/{token}/trial", response_model=Clip)
 def trial_clip(token: str, request: Request) -> dict[str, Any]:
     """The clip of the current trial: frames of the start of the interaction, and its road."""
     p, spec = ops.current_trial_spec(request.app.state.readers, token)
@@ -215,7 +155,7 @@ def trial_clip(token: str, request: Request) -> dict[str, Any]:
     }
 
 
-@router.post("/api/p/{token}/choice")
+@router.post("/api/p/{token}/choice", response_model=TrialOutcome)
 def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
     """Commit the participant's choice and return the outcome of the interaction."""
     factory, cache = request.app.state.sessions, request.app.state.trials
@@ -246,7 +186,7 @@ def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
     return _outcome(trial, all_frames[sc.clip_steps :])
 
 
-@router.get("/api/p/{token}/outcome")
+@router.get("/api/p/{token}/outcome", response_model=TrialOutcome)
 def outcome(token: str, request: Request) -> dict[str, Any]:
     """The outcome of the trial just answered, again (after a reload at the outcome step)."""
     with request.app.state.readers() as session:

@@ -33,7 +33,7 @@ from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
-from server.api.participant import state_of
+from server.api.state import state_of
 from server.clock import Clock
 from server.realtime.drives import ALREADY_DRIVING, AlreadyDriving, Running
 from server.realtime.limits import DRIVE_BURST, DRIVE_RATE, BadMessage, Pace, receive

@@ -95,3 +95,47 @@ class State(BaseModel):
     trials: int
     content: dict[str, Any] = Field(default_factory=dict)
     texts: dict[str, Any] = Field(default_factory=dict)  # the study's participant-facing words
+
+
+Frame = list[list[float]]  # per agent (robot, human): x, y, heading
+
+
+class Scene(BaseModel):
+    """A setting's description (``Scenario.to_dict``) and one typical start, to draw."""
+
+    scenario: dict[str, Any]
+    still: Frame
+
+
+class Answered(BaseModel):
+    correct: bool
+    state: State
+
+
+class Clip(BaseModel):
+    """The start of the current trial's interaction, to play before the choice."""
+
+    trial: int
+    of: int
+    setting: str
+    interaction: int
+    scenario: dict[str, Any]
+    dt: float
+    frames: list[Frame]
+    choices: dict[str, str]
+    score: float
+    attention: str | None  # an attention check: the choice it asks for, stated on screen
+
+
+class TrialOutcome(BaseModel):
+    """What the choice led to: the rest of the interaction, the points and the score."""
+
+    trial: int
+    setting: str
+    choice: str
+    frames: list[Frame]
+    points: float
+    running_score: float
+    outcome: dict[str, Any]
+    attention: bool
+    attention_correct: bool | None

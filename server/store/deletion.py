@@ -21,7 +21,7 @@ from server.store import audit
 from server.store.db import clock_of
 from server.store.errors import Conflict, Invalid, NotFound
 from server.store.models import Event, Participant, QuestionResponse, Study, Trial
-from server.store.participants import COUNTED
+from server.store.participants import HOLDING
 from server.store.studies import get_study
 
 RECRUITERS = ("prolific", "mturk")
@@ -82,9 +82,11 @@ def delete_participant(
         "events": _count(session, Event, p.id),
     }
     running = study.state != "closed"
-    # A counted arrival held a condition slot and a Latin row; give them back while the
-    # study still takes people, so the next arrival completes the balance.
-    freed = running and not p.preview and p.status in COUNTED
+    # A holder's condition place and Latin row are counted from the rows that exist, so
+    # deleting the row gives them back. While the study still takes people the next
+    # arrival also takes the arrival number, and with it the same trial seeds, so the
+    # replacement meets exactly what the deleted participant met.
+    freed = running and not p.preview and p.status in HOLDING
     if freed:
         study.free_arrivals = sorted([*study.free_arrivals, p.arrival])
     pid = p.id
