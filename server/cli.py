@@ -182,8 +182,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
             return 0
         else:
             study = studies.get_study(session, args.name)
+        config = studies.study_config(study).model_dump(mode="json")
         print(json.dumps({"name": study.name, "version": study.version, "state": study.state,
-                          "config": study.config}, indent=2))  # fmt: skip
+                          "config": config}, indent=2))  # fmt: skip
     return 0
 
 

@@ -46,7 +46,7 @@ def _participants(url: str) -> int:
 @pytest.fixture
 def admin(http, live) -> httpx.Client:
     with transaction(_sessions(live.db_url)) as s:
-        create_experimenter(s, "ada", PASSWORD)
+        create_experimenter(s, "ada", PASSWORD, admin=True)
     r = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD})
     http.headers["authorization"] = f"Bearer {r.json()['token']}"
     return http

@@ -42,7 +42,7 @@ def test_an_attention_check_and_the_questionnaire_in_chromium(site, new_page, sh
                 survey=SURVEY,
             ),
         )
-        create_experimenter(s, "ada", PASSWORD)
+        create_experimenter(s, "ada", PASSWORD, admin=True)
     page = new_page(width=390, height=844)  # at phone width
     me = ParticipantPage(page, site.url)
     me.open("ask")

@@ -47,7 +47,7 @@ def downgrade() -> None:
     # The made-up answers come back: who went first, and 0 ms.
     op.execute(
         """UPDATE trials SET reaction_ms = 0, choice = CASE
-        WHEN outcome LIKE '%"first": "human"%' THEN 'pass' ELSE 'yield' END
+        WHEN CAST(outcome AS TEXT) LIKE '%"first": "human"%' THEN 'pass' ELSE 'yield' END
         WHERE kind <> 'online'"""
     )
     with op.batch_alter_table("trials", schema=None) as batch_op:

@@ -92,18 +92,18 @@ class ReasonBody(BaseModel):
 
 
 def _summary(study: Study, role: str) -> dict[str, Any]:
+    config = studies.study_config(study)
     return {
         "name": study.name,
         "role": role,
         "version": study.version,
         "state": study.state,
         # Exits still on the codes a new study starts with: Prolific would not know them.
-        "placeholder_exits": studies.study_config(study).placeholder_exits(),
+        "placeholder_exits": config.placeholder_exits(),
         "conditions": [
-            {"name": c.name, "planner": c.planner, "params": c.params}
-            for c in study.conditions_of(study.version)
+            {"name": c.name, "planner": c.planner, "params": c.params} for c in config.conditions
         ],
-        "config": study.config,
+        "config": config.model_dump(mode="json"),
         "created_at": study.created_at.isoformat(),
     }
 

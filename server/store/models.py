@@ -59,10 +59,10 @@ class Study(Base):
 
     id: Mapped[int] = mapped_column(primary_key=True)
     name: Mapped[str] = mapped_column(String(100), unique=True)
+    # The current configuration's number; the configurations themselves (the one place
+    # they are stored) are the study's versions.
     version: Mapped[int] = mapped_column(Integer, default=1)
-    config: Mapped[dict[str, Any]]
     state: Mapped[str] = mapped_column(String(16), default="open")
-    seed: Mapped[int] = mapped_column(BigInteger)
     # Lets an experimenter run the study without counting as a participant.
     preview_key: Mapped[str] = mapped_column(String(64))
     # Bumped by every arrival: the row lock it takes serialises condition assignment.
@@ -78,6 +78,7 @@ class Study(Base):
     conditions: Mapped[list[Condition]] = relationship(
         back_populates="study", order_by="Condition.id"
     )
+    versions: Mapped[list[StudyVersion]] = relationship(order_by="StudyVersion.version")
 
     def conditions_of(self, version: int) -> list[Condition]:
         return [c for c in self.conditions if c.version == version]
@@ -97,6 +98,9 @@ class StudyVersion(Base):
 
 
 class Condition(Base):
+    """A condition of one version of a study, for participants to refer to: its planner
+    and parameters are in that version's configuration."""
+
     __tablename__ = "conditions"
     __table_args__ = (UniqueConstraint("study_id", "version", "name"),)
 
@@ -104,8 +108,6 @@ class Condition(Base):
     study_id: Mapped[int] = mapped_column(ForeignKey("studies.id", ondelete="CASCADE"))
     version: Mapped[int] = mapped_column(Integer, default=1)
     name: Mapped[str] = mapped_column(String(100))
-    planner: Mapped[str] = mapped_column(String(50))
-    params: Mapped[dict[str, Any]]
 
     study: Mapped[Study] = relationship(back_populates="conditions")
 

@@ -40,7 +40,7 @@ from server.store.studies import (
     unavailable,
     version_config,
 )
-from server.study.config import StudyConfig
+from server.study.config import ConditionConfig, StudyConfig
 from server.study.schedule import balance_rows, build_schedule
 from server.study.trial import CHOICES, TrialSpec
 
@@ -84,25 +84,32 @@ def _same_attempt(known: Participant, captured: dict[str, str]) -> bool:
 
 
 def release_timed_out(session: Session, study: Study, now: datetime) -> int:
-    """Mark participants inactive past the study's timeout; a condition slot and Latin row
+    """Mark participants inactive past their version's timeout; a condition slot and Latin row
     they held go back to the pool (``allocate`` counts only who is in progress or done).
 
     An arrival who has not consented is marked sooner, after ``CONSENT_MINUTES``
     (it holds no slot, but the monitor should not count a link opened and left
     as someone taking part).
     """
-    minutes = study_config(study).timeout_minutes
-    idle = now - timedelta(minutes=minutes)
-    unconsented = now - timedelta(minutes=min(CONSENT_MINUTES, minutes))
+    # Each participant by the timeout of the version they started on, as every step does.
+    per_version = []
+    for v in study.versions:
+        minutes = StudyConfig.model_validate(v.config).timeout_minutes
+        idle = now - timedelta(minutes=minutes)
+        unconsented = now - timedelta(minutes=min(CONSENT_MINUTES, minutes))
+        per_version.append(
+            (Participant.study_version == v.version)
+            & or_(
+                Participant.last_seen < idle,
+                (Participant.status == "started") & (Participant.last_seen < unconsented),
+            )
+        )
     stale = session.scalars(
         select(Participant)
         .where(
             Participant.study_id == study.id,
             Participant.status.in_(ACTIVE),
-            or_(
-                Participant.last_seen < idle,
-                (Participant.status == "started") & (Participant.last_seen < unconsented),
-            ),
+            or_(*per_version),
         )
         # A row another request holds is someone active right now (it is touching them):
         # skip it rather than wait, since that request may be waiting for the study row
@@ -320,14 +327,9 @@ def config_of(session: Session, p: Participant) -> StudyConfig:
     return version_config(session, p.study_id, p.study_version)
 
 
-def _condition(session: Session, p: Participant, name: str) -> Condition:
-    return session.scalar(
-        select(Condition).where(
-            Condition.study_id == p.study_id,
-            Condition.version == p.study_version,
-            Condition.name == name,
-        )
-    )
+def _condition(session: Session, p: Participant, name: str) -> ConditionConfig:
+    """Condition ``name`` as the participant's own version of the study configures it."""
+    return next(c for c in config_of(session, p).conditions if c.name == name)
 
 
 def touch(session: Session, p: Participant) -> None:

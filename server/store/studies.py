@@ -14,10 +14,7 @@ from server.study.config import StudyConfig
 
 
 def _conditions(config: StudyConfig, version: int) -> list[Condition]:
-    return [
-        Condition(name=c.name, planner=c.planner, params=c.params, version=version)
-        for c in config.conditions
-    ]
+    return [Condition(name=c.name, version=version) for c in config.conditions]
 
 
 def create_study(session: Session, config: StudyConfig, actor: audit.Actor = audit.SYSTEM) -> Study:
@@ -25,13 +22,13 @@ def create_study(session: Session, config: StudyConfig, actor: audit.Actor = aud
         raise Invalid(f"a study named {config.name!r} exists already")
     data = config.model_dump(mode="json")
     study = Study(
-        name=config.name, version=1, config=data, state="open", seed=config.seed, arrivals=0,
+        name=config.name, version=1, state="open", arrivals=0,
         preview_key=secrets.token_urlsafe(16), pseudonym_key=secrets.token_hex(32),
     )  # fmt: skip
     study.conditions = _conditions(config, 1)
+    study.versions = [StudyVersion(version=1, config=data)]
     session.add(study)
     session.flush()
-    session.add(StudyVersion(study_id=study.id, version=1, config=data))
     session.add(Event(study_id=study.id, kind="study-created", data={"version": 1}))
     audit.record(session, actor, study.id, "study-created", version=1)
     return study
@@ -55,21 +52,14 @@ def update_study(
     )  # fmt: skip
     if started:
         study.version += 1
-        session.add(StudyVersion(study_id=study.id, version=study.version, config=data))
+        study.versions.append(StudyVersion(version=study.version, config=data))
         study.conditions.extend(_conditions(config, study.version))
     else:
-        version = session.scalar(
-            select(StudyVersion).where(
-                StudyVersion.study_id == study.id, StudyVersion.version == study.version
-            )
-        )
-        version.config = data
+        _current(study).config = data
         for c in study.conditions_of(study.version):
             session.delete(c)
         session.flush()
         study.conditions.extend(_conditions(config, study.version))
-    study.config = data
-    study.seed = config.seed
     session.add(Event(study_id=study.id, kind="study-updated", data={"version": study.version}))
     audit.record(session, actor, study.id, "config-updated", version=study.version)
     return study
@@ -118,8 +108,13 @@ def require_open(study: Study) -> None:
         raise unavailable(study, study.state)
 
 
+def _current(study: Study) -> StudyVersion:
+    return next(v for v in study.versions if v.version == study.version)
+
+
 def study_config(study: Study) -> StudyConfig:
-    return StudyConfig.model_validate(study.config)
+    """The study's current configuration (its newest version; participants keep theirs)."""
+    return StudyConfig.model_validate(_current(study).config)
 
 
 def version_config(session: Session, study_id: int, version: int) -> StudyConfig:
