@@ -3,6 +3,8 @@
 import dataclasses
 import itertools
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -16,8 +18,13 @@ from server.sim.world import on_road
 ALL = scenarios.names()
 
 
-def test_the_four_settings_are_registered():
-    assert set(ALL) == {"highway", "intersection", "roundabout", "drone"}
+def test_the_package_registers_the_four_settings_its_modules_hold():
+    # In a fresh interpreter: this one also holds what test modules registered.
+    out = subprocess.run(
+        [sys.executable, "-c", "from server.sim import scenarios; print(scenarios.names())"],
+        capture_output=True, text=True, check=True,
+    ).stdout  # fmt: skip
+    assert out.strip() == str(["drone", "highway", "intersection", "roundabout"])
 
 
 @pytest.mark.parametrize("name", ALL)
