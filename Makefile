@@ -1,28 +1,36 @@
 # Every target bootstraps .venv itself, so each README command works alone on
-# a fresh clone. The stamp makes `make venv` a no-op when pyproject.toml has
-# not changed since the last install.
+# a fresh clone: `make run` with what serving needs, the others with the test extras.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed
+# What each target needs: serving only the package, the tests and benchmarks its test
+# extras. Each stamp makes its install a no-op while pyproject.toml is unchanged.
+SERVE_STAMP := $(VENV)/.installed-serve
+TEST_STAMP := $(VENV)/.installed-test
 
 CHROMIUM := /usr/bin/chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 .PHONY: venv run test lint bench clean chromium
 
-venv: $(STAMP)
+venv: $(TEST_STAMP)
 
-$(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
-	touch $(STAMP)
 
-run: venv
+$(SERVE_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e .
+	touch $@
+
+$(TEST_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $@ $(SERVE_STAMP)
+
+run: $(SERVE_STAMP)
 	$(BIN)/influence serve
 
-lint: venv
+lint: $(TEST_STAMP)
 	$(BIN)/ruff check server analysis bench tests migrations
 	$(BIN)/ruff format --check server analysis bench tests migrations
 
@@ -32,10 +40,10 @@ chromium:
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium >/dev/null; }
 
-test: venv lint chromium
+test: $(TEST_STAMP) lint chromium
 	$(BIN)/python -m pytest
 
-bench: venv
+bench: $(TEST_STAMP)
 	$(BIN)/influence bench sim --json
 	$(BIN)/influence bench planner --json
 	$(BIN)/influence bench simulate --json
