@@ -132,3 +132,19 @@ def steps(clock: ManualClock, dt: float, n: int, *, last: bool = False) -> None:
         clock.advance(dt)
         if not (last and i == n - 1):
             clock.settle()
+
+
+def drive_at_full_throttle(
+    server: LiveServer, clock: ManualClock, token: str, sc: Any
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One whole drive of ``token`` in scenario ``sc``, the throttle held from the first
+    step on: the drive's ``start`` and ``end`` messages."""
+    with ws(server.url, token) as page:
+        page.send(json.dumps({"type": "begin"}))
+        start = until("start", page)
+        drive = running(server, token)
+        clock.settle()
+        page.send(json.dumps({"type": "control", "throttle": 1}))
+        until_command(drive, 0.0, sc.human.max_accel)
+        steps(clock, sc.dt, sc.steps - 1, last=True)
+        return start, until("end", page)

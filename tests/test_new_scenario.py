@@ -20,14 +20,10 @@ from server.study.config import StudyConfig
 from tests.crossroads_scenario import CROSSROADS
 from tests.participant_client import Walker
 from tests.realtime_helpers import (
+    drive_at_full_throttle,
     make_study,
     participant,
     rows,
-    running,
-    steps,
-    until,
-    until_command,
-    ws,
 )
 from tests.test_realtime import NO_PRACTICE
 
@@ -57,16 +53,8 @@ def test_a_live_drive_over_the_websocket_runs_in_the_registered_scenario(clocked
     make_study(live.db_url, name="cross-live", settings=["crossroads"], trials_per_setting=1,
                in_person=NO_PRACTICE)  # fmt: skip
     token = participant(live.url, "cross-live")
-    with ws(live.url, token) as page:
-        page.send(json.dumps({"type": "begin"}))
-        start = until("start", page)
-        assert start["scenario"]["name"] == "crossroads"
-        drive = running(live, token)
-        clock.settle()
-        page.send(json.dumps({"type": "control", "throttle": 1}))
-        until_command(drive, 0.0, CROSSROADS.human.max_accel)
-        steps(clock, CROSSROADS.dt, CROSSROADS.steps - 1, last=True)
-        end = until("end", page)
+    start, end = drive_at_full_throttle(live, clock, token, CROSSROADS)
+    assert start["scenario"]["name"] == "crossroads"
     assert end["state"]["step"] == {"kind": "done", "outcome": "completed"}
     _, ((trial, traj),), _ = rows(live.db_url, token)
     assert trial.setting == "crossroads" and traj.complete

@@ -10,7 +10,7 @@ from sqlalchemy import select, update
 from server import cli
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Trajectory, Trial
-from tests.realtime_helpers import make_study, participant, running, steps, until, ws
+from tests.realtime_helpers import drive_at_full_throttle, make_study, participant
 from tests.test_realtime import HIGHWAY, NO_PRACTICE
 
 
@@ -27,17 +27,10 @@ def test_a_live_drive_replays_with_no_difference_and_a_changed_robot_control_is_
     make_study(live.db_url, name="drives", settings=["highway"], trials_per_setting=1,
                in_person=NO_PRACTICE)  # fmt: skip
     token = participant(live.url, "drives")
-    with ws(live.url, token) as page:
-        page.send(json.dumps({"type": "begin"}))
-        until("start", page)
-        drive = running(live, token)
-        clock.settle()
-        page.send(json.dumps({"type": "control", "throttle": 1}))
-        steps(clock, HIGHWAY.dt, HIGHWAY.steps - 1, last=True)
-        until("end", page)
+    _, end = drive_at_full_throttle(live, clock, token, HIGHWAY)
+    assert end["state"]["step"] == {"kind": "done", "outcome": "completed"}
     capsys.readouterr()
     code, clean = _replay(live.db_url, "drives", capsys)
-    assert drive.live.done
     assert code == 0 and clean["by_kind"] == {"online": 0, "live": 1, "simulated": 0}
     assert clean["differences"] == []
     engine = make_engine(live.db_url)
