@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from server.sim.agents import AgentSpec
-from server.sim.fastmath import clip
+from server.sim.fastmath import clip, norm2, sincos
 from server.sim.geometry import Shape
 
 
@@ -47,6 +47,37 @@ def _point_at(route: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.stack([np.interp(s, cum, route[:, 0]), np.interp(s, cum, route[:, 1])], axis=-1)
 
 
+def pursue(
+    states: np.ndarray,
+    target: np.ndarray,
+    target_speed: np.ndarray | float,
+    spec: AgentSpec,
+    speed_gain: float = 2.0,
+) -> np.ndarray:
+    """Controls ``(B, 2)`` that take ``(B, 4)`` states towards look-ahead points ``(B, 2)``.
+
+    Cars: pure pursuit, converted to a steering angle for the mid-body bicycle
+    (curvature ``kappa = 2 sin(alpha) / L`` gives ``sin(beta) = kappa * lr``),
+    and a proportional speed controller. Point masses: accelerate towards the
+    velocity pointing at the target with the target speed. The one steering law
+    of every route-following agent: the scripted humans and the demo call it
+    through ``follow_route``, the planners' candidates through ``tracking.track``.
+    """
+    to = target - states[:, :2]
+    dist = np.maximum(norm2(to), 1e-9)
+    v_goal = np.broadcast_to(np.asarray(target_speed, dtype=float), dist.shape)
+    if spec.kind == "car":
+        sin_h, cos_h = sincos(states[:, 2])
+        # sin of the bearing to the target relative to the heading, without atan2:
+        # this runs once per step for every candidate of a plan.
+        sin_alpha = (cos_h * to[:, 1] - sin_h * to[:, 0]) / dist
+        sin_beta = clip(sin_alpha * spec.length / dist, -1.0, 1.0)  # kappa * lr
+        tan_beta = sin_beta / np.sqrt(1.0 - sin_beta * sin_beta + 1e-300)
+        return np.stack([np.arctan(2.0 * tan_beta), speed_gain * (v_goal - states[:, 3])], axis=-1)
+    desired = to / dist[:, None] * v_goal[:, None]
+    return speed_gain * (desired - states[:, 2:])
+
+
 def follow_route(
     states: np.ndarray,
     route: np.ndarray,
@@ -57,25 +88,12 @@ def follow_route(
 ) -> np.ndarray:
     """Controls ``(B, 2)`` that steer ``(B, 4)`` states along ``route (P, 2)``.
 
-    Cars: pure pursuit towards the route point ``lookahead`` metres ahead of
-    the closest one, converted to a steering angle for the mid-body bicycle
-    (curvature ``kappa = 2 sin(alpha) / L`` gives ``sin(beta) = kappa * lr``),
-    and a proportional speed controller. Point masses: accelerate towards the
-    velocity pointing at the look-ahead point with the target speed.
+    Pure pursuit (``pursue``) of the route point ``lookahead`` metres ahead of
+    the closest one. The closest point is the exact projection onto the
+    polyline: one agent per call, where ``tracking.RouteSet``'s sampled routes
+    serve the thousands of candidates a plan rolls out.
     """
     states = np.asarray(states, dtype=float)
     route = np.asarray(route, dtype=float)
-    pos = states[:, :2]
-    target = _point_at(route, project(pos, route) + lookahead)
-    to_target = target - pos
-    dist = np.maximum(np.hypot(to_target[:, 0], to_target[:, 1]), 1e-9)
-    v_goal = np.broadcast_to(np.asarray(target_speed, dtype=float), dist.shape)
-    if spec.kind == "car":
-        alpha = np.arctan2(to_target[:, 1], to_target[:, 0]) - states[:, 2]
-        kappa = 2.0 * np.sin(alpha) / dist
-        beta = np.arcsin(clip(kappa * spec.length / 2.0, -1.0, 1.0))
-        steer = np.arctan(2.0 * np.tan(beta))
-        accel = speed_gain * (v_goal - states[:, 3])
-        return np.stack([steer, accel], axis=-1)
-    desired = to_target / dist[:, None] * v_goal[:, None]
-    return speed_gain * (desired - states[:, 2:])
+    target = _point_at(route, project(states[:, :2], route) + lookahead)
+    return pursue(states, target, target_speed, spec, speed_gain)

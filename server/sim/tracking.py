@@ -12,7 +12,8 @@ import numpy as np
 
 from server.sim import dynamics
 from server.sim.agents import AgentSpec
-from server.sim.fastmath import clip, norm2, sincos
+from server.sim.controllers import pursue
+from server.sim.fastmath import clip, norm2
 
 
 class RouteSet:
@@ -132,19 +133,7 @@ def track(
     for t in range(horizon):
         s = states[:, t]
         target = selected.lookahead_points(s[:, :2], lookahead)
-        to = target - s[:, :2]
-        dist = np.maximum(norm2(to), 1e-9)
-        if spec.kind == "car":
-            sin_h, cos_h = sincos(s[:, 2])
-            # sin of the bearing to the target relative to the heading, without atan2.
-            sin_alpha = (cos_h * to[:, 1] - sin_h * to[:, 0]) / dist
-            sin_beta = clip(sin_alpha * spec.length / dist, -1.0, 1.0)  # kappa * lr
-            tan_beta = sin_beta / np.sqrt(1.0 - sin_beta * sin_beta + 1e-300)
-            controls[:, t, 0] = np.arctan(2.0 * tan_beta)
-            controls[:, t, 1] = speed_gain * (speeds[:, t] - s[:, 3])
-        else:
-            desired = to / dist[:, None] * speeds[:, t, None]
-            controls[:, t] = speed_gain * (desired - s[:, 2:])
+        controls[:, t] = pursue(s, target, speeds[:, t], spec, speed_gain)
         if speed_bounds is None:
             states[:, t + 1] = dynamics.step(s, controls[:, t], dt, spec)
         else:
