@@ -169,7 +169,7 @@ async def _step_and_store(
     factory = app.state.sessions
     if practice:
         p = await asyncio.to_thread(
-            inperson.record_practice, factory, token, index, result["points"], complete
+            inperson.record_practice, factory, token, index, result.points, complete
         )
     else:
         p, _ = await asyncio.to_thread(
@@ -190,8 +190,8 @@ async def _step_and_store(
             {
                 "type": "end",
                 "practice": practice,
-                "points": result["points"],
-                "outcome": result["metrics"],
+                "points": result.points,
+                "outcome": result.metrics,
                 "late_ticks": live.late,
                 "state": after.model_dump(),
             }

@@ -8,7 +8,6 @@ world's episode is exactly what ``run`` gives it alone.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -16,18 +15,8 @@ import numpy as np
 from server.humans.base import SimulatedHuman
 from server.planners.policy import Replanning
 from server.planners.stackelberg import Plan, StackelbergPlanner
-from server.sim.episode import closed_loop
+from server.sim.episode import Episode, closed_loop
 from server.sim.scenarios.base import Scenario
-
-
-@dataclass(frozen=True)
-class Episode:
-    """states : (T + 1, 2, 4); controls : (T, 2, 2), robot then human; memories after it."""
-
-    states: np.ndarray
-    controls: np.ndarray
-    robot_memory: dict[str, Any]
-    human_memory: dict[str, Any]
 
 
 def run(
@@ -93,10 +82,13 @@ def run_batch(
     )  # fmt: skip
     human = People(people, human_memories, human_rngs)
     states, controls = closed_loop(sc, starts, robot, human, 0, sc.steps)
-    memories, human_memories = robot.memories, human.memories
-    episodes = []
-    for w in range(len(starts)):
-        robot_after = planner.end_interaction(memories[w], states[w])
-        human_after = people[w].end_interaction(human_memories[w], states[w])
-        episodes.append(Episode(states[w], controls[w], robot_after, human_after))
-    return episodes
+    return [
+        Episode.measured(
+            sc, states[w], controls[w],
+            robot_memory_before=robot_memories[w],
+            robot_memory_after=planner.end_interaction(robot.memories[w], states[w]),
+            human_memory_before=human_memories[w],
+            human_memory_after=people[w].end_interaction(human.memories[w], states[w]),
+        )
+        for w in range(len(starts))
+    ]  # fmt: skip

@@ -30,7 +30,6 @@ from server import humans, planners
 from server.humans.episode import run_batch
 from server.planners.config import PlannerConfig
 from server.sim import allocator, scenarios
-from server.sim.outcome import measure
 from server.sim.records import Interaction
 
 SETTING = "highway"
@@ -115,13 +114,13 @@ def run_group(
         starts = np.repeat(start[None], len(people), axis=0)
         episodes = run_batch(sc, starts, planner, p_mems, robot_rngs, people, h_mems, human_rngs)
         for w, (h, ep) in enumerate(zip(human_types, episodes, strict=True)):
-            p_mems[w], h_mems[w] = ep.robot_memory, ep.human_memory
-            record = measure(sc, ep.states[None]).records()[0]
+            p_mems[w], h_mems[w] = ep.robot_memory_after, ep.human_memory_after
+            assert h_mems[w] is not None  # a simulated human always has one
             states, controls = ep.states.round(4).tolist(), ep.controls.round(5).tolist()
             kept = (_keep(p_mems[w]), _keep(h_mems[w]))
             out[w].append(
                 Interaction(
-                    robot, h, i, trial_seed(seed, i), states, controls, record, *kept, setting
+                    robot, h, i, trial_seed(seed, i), states, controls, ep.metrics, *kept, setting
                 )
             )
             if tick is not None:

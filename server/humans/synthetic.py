@@ -79,7 +79,7 @@ def generate(kind: str, drivers: int = 12, interactions: int = 4, seed: int = 0)
         for i in range(interactions):
             start = sc.sample_initial(rng)
             ep = run(sc, start, planner, p_mem, rng, driver, h_mem, rng)
-            p_mem, h_mem = ep.robot_memory, ep.human_memory
+            p_mem, h_mem = ep.robot_memory_after, ep.human_memory_after
             s, u = ep.states[:-1], ep.controls[:, HUMAN]
             rows.append(
                 pd.DataFrame(

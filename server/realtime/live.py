@@ -19,7 +19,7 @@ from server import planners
 from server.planners.policy import Replanning
 from server.sim import world
 from server.sim.agents import HUMAN, ROBOT
-from server.sim.outcome import measure, points
+from server.sim.episode import Episode
 from server.sim.scenarios.base import Scenario
 from server.study.trial import TrialSpec, frames
 
@@ -120,18 +120,13 @@ class LiveTrial:
     def frame(self) -> list[list[float]]:
         return frames(self.sc, np.asarray(self.states[-1:]))[0]
 
-    def result(self) -> dict[str, Any]:
-        """What a stored trial keeps: states, controls, metrics, points, robot memory after."""
-        states = np.asarray(self.states)
-        record = measure(self.sc, states[None]).records()[0]
+    def result(self) -> Episode:
+        """The drive so far, at full precision: ``influence replay`` plans again from
+        these very states."""
         memory = {}
         if self.planner is not None:
-            memory = self.planner.end_interaction(self.robot.memories[0], states)
-        return {
-            # Full precision: ``influence replay`` plans again from these very states.
-            "states": states.tolist(),
-            "controls": np.asarray(self.controls).reshape(-1, 2, 2).tolist(),
-            "metrics": record,
-            "points": points(record, self.sc.dt),
-            "memory_after": memory,
-        }
+            memory = self.planner.end_interaction(self.robot.memories[0], np.asarray(self.states))
+        return Episode.measured(
+            self.sc, self.states, np.asarray(self.controls).reshape(-1, 2, 2),
+            robot_memory_before=self.spec and self.spec.memory, robot_memory_after=memory,
+        )  # fmt: skip

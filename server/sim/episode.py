@@ -8,17 +8,61 @@ policy is anything with ``act(states, t) -> (controls, plans)``, a human
 policy anything with ``act(states, t, plans) -> controls`` (a scripted
 manoeuvre, a live person's input, a simulated human). Shapes carry a leading
 batch axis of ``B`` worlds, stepped in lockstep.
+
+Every path records what it ran as one ``Episode``: the states and controls,
+what they measure and score, and the memories before and after, which is what
+``store.trials.save`` keeps of any kind of trial.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 
 from server.sim import world
 from server.sim.agents import HUMAN, ROBOT
+from server.sim.outcome import measure, points
 from server.sim.scenarios.base import Scenario
+
+
+@dataclass(frozen=True, kw_only=True)
+class Episode:
+    """One whole interaction.
+
+    states : (T + 1, 2, 4), the start first.
+    controls : (T, 2, 2), robot then human.
+    metrics : ``outcome.measure``'s record of the states; ``points`` its score.
+    robot_memory_* : the planner's memory before (``None``: a new one) and after.
+    human_memory_* : a simulated human's, ``None`` for a person.
+    """
+
+    states: np.ndarray
+    controls: np.ndarray
+    metrics: dict[str, Any]
+    points: float
+    robot_memory_before: dict[str, Any] | None = None
+    robot_memory_after: dict[str, Any] = field(default_factory=dict)
+    human_memory_before: dict[str, Any] | None = None
+    human_memory_after: dict[str, Any] | None = None
+
+    @classmethod
+    def measured(cls, sc: Scenario, states: Any, controls: Any, **memories: Any) -> Episode:
+        """The episode of ``states`` and ``controls``, measured and scored in ``sc``."""
+        states = np.asarray(states, dtype=float)
+        record = measure(sc, states[None]).records()[0]
+        return cls(
+            states=states, controls=np.asarray(controls, dtype=float), metrics=record,
+            points=points(record, sc.dt), **memories,
+        )  # fmt: skip
+
+    @property
+    def stored_memory(self) -> dict[str, Any]:
+        """The memory a trial row keeps: the planner's, with a simulated human's beside it."""
+        if self.human_memory_after is None:
+            return self.robot_memory_after
+        return {"robot": self.robot_memory_after, "human": self.human_memory_after}
 
 
 class RobotPolicy(Protocol):

@@ -9,12 +9,13 @@ incomplete and the session moves on, so nothing of what happened is lost.
 from __future__ import annotations
 
 import secrets
+from dataclasses import replace
 from datetime import timedelta
-from typing import Any
 
 from sqlalchemy import or_, update
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.sim.episode import Episode
 from server.store import trials
 from server.store.db import clock_of, transaction
 from server.store.errors import Conflict
@@ -114,7 +115,7 @@ def record_drive(
     token: str,
     index: int,
     spec: TrialSpec,
-    result: dict[str, Any],
+    result: Episode,
     tick_ms: list[float],
     late_ticks: int,
     complete: bool,
@@ -125,18 +126,14 @@ def record_drive(
         expect_step(p, "drive", index=index)
         p.driving_until = None
         planned = p.schedule[index]
-        outcome = {**result["metrics"], "complete": complete}
-        points = result["points"] if complete else 0.0
-        if result["memory_after"]:
-            p.memory = {**p.memory, memory_key(planned): result["memory_after"]}
+        if result.robot_memory_after:
+            p.memory = {**p.memory, memory_key(planned): result.robot_memory_after}
         trial = trials.save(
-            session, p, planned, kind="live", index=index, seed=spec.seed,
-            states=result["states"], memory_before=spec.memory,
-            memory_after=result["memory_after"], outcome=outcome, points=points,
+            session, p, planned, replace(result, metrics={**result.metrics, "complete": complete}),
+            kind="live", index=index, seed=spec.seed, scored=complete,
             # Random, like the page's: a guessable id would let anyone else's request claim it.
             request_id=f"live-{secrets.token_urlsafe(16)}",
-            trajectory={"states": result["states"], "controls": result["controls"],
-                        "tick_ms": tick_ms, "late_ticks": late_ticks, "complete": complete},
+            timing={"tick_ms": tick_ms, "late_ticks": late_ticks, "complete": complete},
         )  # fmt: skip
         touch(session, p)
         if not complete:

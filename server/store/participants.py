@@ -579,16 +579,14 @@ def record_choice(
             planned = p.schedule[index]
             attention = bool(planned.get("attention"))
             # An attention check changes neither the score nor what the robot remembers.
-            points = 0.0 if attention else result.points
             if not attention:
                 memory = dict(p.memory)
-                memory[memory_key(planned)] = result.memory_after
+                memory[memory_key(planned)] = result.robot_memory_after
                 p.memory = memory
             trial = trials.save(
-                session, p, planned, kind="online", index=index, seed=spec.seed,
-                states=result.states, memory_before=spec.memory,
-                memory_after=result.memory_after, outcome=result.metrics, points=points,
-                request_id=request_id, choice=choice, reaction_ms=reaction_ms,
+                session, p, planned, result, kind="online", index=index, seed=spec.seed,
+                scored=not attention, request_id=request_id, choice=choice,
+                reaction_ms=reaction_ms,
                 hashes=(clip_hash, outcome_hash),
                 extra={
                     "attention": attention,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -23,12 +24,13 @@ from server import planners
 from server.planners.policy import Replanning
 from server.sim import scenarios
 from server.sim.agents import ROBOT
-from server.sim.outcome import measure, points
+from server.sim.episode import Episode
+from server.sim.scenarios.base import Scenario
 from server.store.errors import NotFound
 from server.store.models import Event, Participant, Study, Trajectory, Trial
 from server.store.participants import trial_spec_before
 from server.store.studies import get_study, study_config
-from server.study.trial import digest, frames, run_clip, run_outcome, trial_hashes
+from server.study.trial import frames, run_clip, run_outcome, trial_hashes
 
 # (robots, humans, interactions, seed, setting) -> the run's interaction records
 Simulate = Callable[[list[str], list[str], int, int, str], list[Any]]
@@ -44,16 +46,19 @@ def _stored(t: Trial) -> dict[str, Any]:
     return {k: getattr(t, k) for k in FIELDS}
 
 
+def _fields(sc: Scenario, episode: Episode, scored: bool = True) -> dict[str, Any]:
+    """What a trial row keeps of ``episode``: the fields replay compares."""
+    clip_hash, outcome_hash = trial_hashes(sc, frames(sc, episode.states))
+    return {
+        "clip_hash": clip_hash, "outcome_hash": outcome_hash, "outcome": episode.metrics,
+        "points": episode.points if scored else 0.0, "memory_after": episode.stored_memory,
+    }  # fmt: skip
+
+
 def _online(session: Session, p: Participant, t: Trial) -> dict[str, Any]:
     spec = trial_spec_before(session, p, t)
-    clip = run_clip(spec)
-    out = run_outcome(spec, clip, t.choice)
-    sc = scenarios.get(t.setting)
-    return {
-        "clip_hash": digest(frames(sc, clip.states)),
-        "outcome_hash": digest(frames(sc, out.states)),
-        "outcome": out.metrics, "points": out.points, "memory_after": out.memory_after,
-    }  # fmt: skip
+    episode = run_outcome(spec, run_clip(spec), t.choice)
+    return _fields(scenarios.get(t.setting), episode, scored=not t.attention)
 
 
 def _live(session: Session, p: Participant, t: Trial, traj: Trajectory) -> dict[str, Any]:
@@ -68,16 +73,13 @@ def _live(session: Session, p: Participant, t: Trial, traj: Trajectory) -> dict[
     for k in range(len(stored_u)):
         u, _ = robot.act(states[k][None], k)
         robot_ok &= np.array_equal(u[0], stored_u[k])
-    record = measure(sc, states[None]).records()[0]
+    episode = Episode.measured(
+        sc, states, traj.controls,
+        robot_memory_after=planner.end_interaction(robot.memories[0], states),
+    )  # fmt: skip
     complete = bool(traj.complete)
-    clip_hash, outcome_hash = trial_hashes(sc, frames(sc, states))
-    return {
-        "clip_hash": clip_hash, "outcome_hash": outcome_hash,
-        "outcome": {**record, "complete": complete},
-        "points": points(record, sc.dt) if complete else 0.0,
-        "memory_after": planner.end_interaction(robot.memories[0], states),
-        "robot_controls": bool(robot_ok),
-    }  # fmt: skip
+    episode = replace(episode, metrics={**episode.metrics, "complete": complete})
+    return {**_fields(sc, episode, scored=complete), "robot_controls": bool(robot_ok)}
 
 
 def _simulated_runs(
@@ -90,19 +92,13 @@ def _simulated_runs(
     if event is None or simulate is None:
         return {}
     run = event.data
-    setting = study_config(study).settings[0]
-    sc = scenarios.get(setting)
-    records = simulate(run["robots"], run["humans"], run["interactions"], run["seed"], setting)
-    out = {}
-    for human in run["humans"]:
-        for k, x in enumerate(r for r in records if r.human == human):
-            clip_hash, outcome_hash = trial_hashes(sc, frames(sc, np.asarray(x.states)))
-            out[(human, k)] = {
-                "clip_hash": clip_hash, "outcome_hash": outcome_hash, "outcome": x.metrics,
-                "points": points(x.metrics, sc.dt),
-                "memory_after": {"robot": x.robot_memory, "human": x.human_memory},
-            }  # fmt: skip
-    return out
+    sc = scenarios.get(study_config(study).settings[0])
+    records = simulate(run["robots"], run["humans"], run["interactions"], run["seed"], sc.name)
+    return {
+        (human, k): _fields(sc, x.episode(sc))
+        for human in run["humans"]
+        for k, x in enumerate(r for r in records if r.human == human)
+    }
 
 
 def replay(

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 from sqlalchemy.orm import Session
 
-from server.sim import outcome, scenarios
+from server.sim import scenarios
 from server.sim.records import Interaction
 from server.store import trials
 from server.store.models import Event, Participant, Study
@@ -78,13 +78,9 @@ def store_run(
         session.flush()
         for k, x in enumerate(own):
             trials.save(
-                session, p, schedule[k], kind="simulated", index=k, seed=x.seed,
-                states=x.states, memory_before={},
-                memory_after={"robot": x.robot_memory, "human": x.human_memory},
-                outcome=x.metrics, points=outcome.points(x.metrics, sc.dt),
+                session, p, schedule[k], x.episode(sc), kind="simulated", index=k, seed=x.seed,
                 request_id=f"sim-{study.id}-{arrival}-{k}",
-                trajectory={"states": x.states, "controls": x.controls, "tick_ms": None,
-                            "late_ticks": 0, "complete": True},
+                timing={"tick_ms": None, "late_ticks": 0, "complete": True},
             )  # fmt: skip
     session.add(
         Event(

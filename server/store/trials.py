@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from sqlalchemy.orm import Session
 
 from server.sim import scenarios
+from server.sim.episode import Episode
 from server.sim.outcome import choice_from_first
 from server.store.models import Participant, Trajectory, Trial
 from server.study.trial import frames, trial_hashes
@@ -18,33 +18,32 @@ def save(
     session: Session,
     p: Participant,
     planned: dict[str, Any],
+    episode: Episode,
     *,
     kind: str,
     index: int,
     seed: int,
-    states: Any,
-    memory_before: dict[str, Any] | None,
-    memory_after: dict[str, Any],
-    outcome: dict[str, Any],
-    points: float,
     request_id: str,
+    scored: bool = True,
     choice: str | None = None,
     reaction_ms: float | None = None,
     hashes: tuple[str, str] | None = None,
-    trajectory: dict[str, Any] | None = None,
+    timing: dict[str, Any] | None = None,
     extra: dict[str, Any] | None = None,
 ) -> Trial:
-    """Add trial ``index`` of ``p`` (its ``planned`` schedule entry) and its points to the
-    participant's running score.
+    """Add trial ``index`` of ``p`` (its ``planned`` schedule entry), the ``episode`` it
+    ran, and its points to the participant's running score.
 
-    ``states`` ``(T + 1, 2, 4)`` is the whole interaction; ``hashes`` the (clip, outcome)
-    hashes of its frames when the caller has them already; ``trajectory`` the step-by-step
-    record (controls, tick times, completeness) kept for live and simulated trials;
-    ``extra`` the online trial's own columns (attention check, how the clip was seen).
+    ``scored`` false stores no points (an attention check, a drive cut short);
+    ``hashes`` are the (clip, outcome) hashes of its frames when the caller has them
+    already; ``timing`` (``tick_ms``, ``late_ticks``, ``complete``) keeps the episode
+    step by step as a ``Trajectory`` (live and simulated trials); ``extra`` the online
+    trial's own columns (attention check, how the clip was seen).
     """
     sc = scenarios.get(planned["setting"])
+    points = episode.points if scored else 0.0
     p.score = round(p.score + points, 1)
-    clip_hash, outcome_hash = hashes or trial_hashes(sc, frames(sc, np.asarray(states)))
+    clip_hash, outcome_hash = hashes or trial_hashes(sc, frames(sc, episode.states))
     trial = Trial(
         participant_id=p.id,
         index=index,
@@ -53,22 +52,23 @@ def save(
         interaction=planned["interaction"],
         condition=planned["condition"],
         seed=seed,
-        initial_state=np.asarray(states[0]).tolist(),
-        memory_before=memory_before or {},
-        memory_after=memory_after,
+        initial_state=episode.states[0].tolist(),
+        memory_before=episode.robot_memory_before or {},
+        memory_after=episode.stored_memory,
         clip_hash=clip_hash,
         outcome_hash=outcome_hash,
         choice=choice,
         reaction_ms=None if reaction_ms is None else float(reaction_ms),
-        outcome=outcome,
+        outcome=episode.metrics,
         points=points,
         running_score=p.score,
         request_id=request_id,
         **(extra or {}),
     )
     session.add(trial)
-    if trajectory is not None:
-        session.add(Trajectory(trial=trial, dt=sc.dt, **trajectory))
+    if timing is not None:
+        states, controls = episode.states.tolist(), episode.controls.tolist()
+        session.add(Trajectory(trial=trial, dt=sc.dt, states=states, controls=controls, **timing))
     return trial
 
 

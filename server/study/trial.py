@@ -20,8 +20,7 @@ from server.planners.config import PlannerConfig
 from server.planners.policy import Replanning
 from server.sim import dynamics, scenarios
 from server.sim.agents import HUMAN, ROBOT
-from server.sim.episode import closed_loop
-from server.sim.outcome import measure, points
+from server.sim.episode import Episode, closed_loop
 from server.sim.scenarios.base import Scenario
 
 CHOICES = ("yield", "pass")
@@ -43,17 +42,16 @@ class TrialSpec:
 class Clip:
     start: np.ndarray  # (2, 4)
     states: np.ndarray  # (clip_steps + 1, 2, 4)
+    controls: np.ndarray  # (clip_steps, 2, 2)
     memory: dict[str, Any]  # planner memory at the end of the clip (mid-interaction)
     robot_action: np.ndarray  # the action the robot is holding when the clip ends
 
 
-@dataclass(frozen=True)
-class Outcome:
+@dataclass(frozen=True, kw_only=True)
+class Outcome(Episode):
+    """The whole interaction (clip and rest) after the participant's ``choice``."""
+
     choice: str
-    states: np.ndarray  # (steps + 1, 2, 4): the whole interaction
-    memory_after: dict[str, Any]
-    metrics: dict[str, Any]
-    points: float
 
 
 def frames(sc: Scenario, states: np.ndarray) -> list[list[list[float]]]:
@@ -90,9 +88,9 @@ def run_clip(spec: TrialSpec) -> Clip:
     planner = spec.planner_for(sc)
     memory = planner.begin_interaction(spec.memory)
     robot = Replanning(planner, [memory], [planners.restore_rng(memory, spec.seed)])
-    states, _ = closed_loop(sc, start[None], robot, Nominal(sc, start), 0, sc.clip_steps)
+    states, controls = closed_loop(sc, start[None], robot, Nominal(sc, start), 0, sc.clip_steps)
     assert robot.held is not None  # the clip is at least one step long
-    return Clip(start, states[0], robot.memories[0], robot.held[0])
+    return Clip(start, states[0], controls[0], robot.memories[0], robot.held[0])
 
 
 def run_outcome(spec: TrialSpec, clip: Clip, choice: str) -> Outcome:
@@ -105,10 +103,13 @@ def run_outcome(spec: TrialSpec, clip: Clip, choice: str) -> Outcome:
     rng = planners.restore_rng(memory, spec.seed)
     robot = Replanning(planner, [memory], [rng], held=np.asarray(clip.robot_action)[None])
     human = ScriptedHuman(sc, choice, clip.states[-1], chosen_at=sc.clip_steps)
-    rest, _ = closed_loop(
+    rest, rest_u = closed_loop(
         sc, clip.states[-1][None], robot, human, sc.clip_steps, sc.steps - sc.clip_steps
     )
     traj = np.concatenate([clip.states, rest[0, 1:]])
-    memory_after = planner.end_interaction(robot.memories[0], traj)
-    record = measure(sc, traj[None]).records()[0]
-    return Outcome(choice, traj, memory_after, record, points(record, sc.dt))
+    episode = Episode.measured(
+        sc, traj, np.concatenate([clip.controls, rest_u[0]]),
+        robot_memory_before=spec.memory,
+        robot_memory_after=planner.end_interaction(robot.memories[0], traj),
+    )  # fmt: skip
+    return Outcome(choice=choice, **vars(episode))
