@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from server import humans, planners
+from server.humans.base import Moment
 from server.planners import belief
 from server.planners.candidates import ManeuverTable
 from server.planners.config import PlannerConfig
@@ -91,10 +92,10 @@ def test_a_human_keeps_its_lean_through_an_interaction_and_draws_anew_after():
     human = humans.make("memory", HIGHWAY, PAPER)
     start = HIGHWAY.sample_initial(np.random.default_rng(1))
     rng = np.random.default_rng(2)
-    _, mem = human.act(start, human.initial_memory(), None, rng, 0)
+    _, mem = human.act(Moment(start, 0), human.initial_memory(), rng)
     lean = mem["gumbel"]
     assert len(lean) == len(human.tables.human.labels)
-    _, mem = human.act(start, mem, None, rng, 3)
+    _, mem = human.act(Moment(start, 3), mem, rng)
     assert mem["gumbel"] == lean
     after = human.end_interaction(mem, np.repeat(start[None], 101, axis=0))
     assert after["gumbel"] is None

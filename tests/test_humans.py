@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from server import humans
+from server.humans.base import Moment
 from server.humans.belief import BeliefHuman
 from server.humans.cloning import FEATURES, ClonedPolicy, features, fit, shipped
 from server.humans.memory import MemoryHuman, predict
@@ -54,7 +55,9 @@ def test_memory_predicts_the_mean_of_the_last_three_robot_trajectories():
     assert len(mem["history"]) == 3  # the oldest (speed 9) is forgotten
     now = np.array([66.0, 40.0, math.pi / 2, 1.0])
     t = 12
-    got = human.expected_robot(np.stack([now, np.zeros(4)]), mem, None, np.random.default_rng(0), t)
+    got = human.expected_robot(
+        Moment(np.stack([now, np.zeros(4)]), t), mem, np.random.default_rng(0)
+    )
     idx = np.minimum(t + human.stride * np.arange(human.horizon + 1), HIGHWAY.steps)
     # By hand: each of the three kept runs moved speed * (idx - t) * dt up the road from step t.
     mean_speed = (2.0 + 4.0 + 6.0) / 3
@@ -72,9 +75,8 @@ def test_memory_predicts_the_mean_of_the_last_three_robot_trajectories():
 def test_memory_without_history_expects_the_robot_to_keep_its_speed():
     human = MemoryHuman(HIGHWAY)
     robot = np.array([65.0, 30.0, math.pi / 2, 4.0])  # within the highway robot's 2.25-4.5 m/s
-    got = human.expected_robot(
-        np.stack([robot, np.zeros(4)]), human.initial_memory(), None, np.random.default_rng(0), 0
-    )
+    now = Moment(np.stack([robot, np.zeros(4)]), 0)
+    got = human.expected_robot(now, human.initial_memory(), np.random.default_rng(0))
     assert got[-1, 1] == pytest.approx(30.0 + 4.0 * human.horizon * human.config.plan_dt)
 
 
@@ -122,10 +124,9 @@ def test_the_stackelberg_human_best_responds_to_the_plan_it_is_shown():
     rng = np.random.default_rng(0)
     away = straight(65.0, 22.0, 0.5, human.horizon, human.config.plan_dt)  # in its own lane
     state = np.stack([away[0], state[1]])
-    free = human.respond(state, human.initial_memory(), plan_of(human, away), rng, 0)
-    blocked = human.respond(
-        _state(), human.initial_memory(), plan_of(human, _blocking(human, _state())), rng, 0
-    )
+    free = human.respond(Moment(state, 0, plan_of(human, away)), human.initial_memory(), rng)
+    blocking = Moment(_state(), 0, plan_of(human, _blocking(human, _state())))
+    blocked = human.respond(blocking, human.initial_memory(), rng)
     assert free.label.endswith(f"@{max(HIGHWAY.maneuver_speeds['human']):g}")  # full speed ahead
     # Blocked, it takes another manoeuvre (slower, or the other lane) that does not touch the robot.
     assert blocked.label != free.label
@@ -133,7 +134,7 @@ def test_the_stackelberg_human_best_responds_to_the_plan_it_is_shown():
     assert not world.collide(HIGHWAY, robot, blocked.human_states).any()
     assert world.collide(HIGHWAY, robot, free.human_states).any()
     with pytest.raises(ValueError, match="current state"):
-        human.respond(state, human.initial_memory(), plan_of(human, away[::-1]), rng, 0)
+        human.respond(Moment(state, 0, plan_of(human, away[::-1])), human.initial_memory(), rng)
 
 
 def test_the_belief_human_pays_for_contact_only_as_far_as_it_believes_the_robot_aggressive():
@@ -143,8 +144,8 @@ def test_the_belief_human_pays_for_contact_only_as_far_as_it_believes_the_robot_
     rng = np.random.default_rng(0)
     sure_aggressive = {**human.initial_memory(), "log_belief": [-50.0, 0.0]}
     sure_cooperative = {**human.initial_memory(), "log_belief": [0.0, -50.0]}
-    cautious = human.respond(state, sure_aggressive, plan, rng, 0)
-    bold = human.respond(state, sure_cooperative, plan, rng, 0)
+    cautious = human.respond(Moment(state, 0, plan), sure_aggressive, rng)
+    bold = human.respond(Moment(state, 0, plan), sure_cooperative, rng)
     # Believing the robot gives way, it drives on through the robot's plan.
     assert bold.human_states[-1, 1] > cautious.human_states[-1, 1] + 5
 

@@ -9,6 +9,7 @@ import pytest
 from pydantic import ValidationError
 
 from server import humans, planners
+from server.humans.base import Moment
 from server.planners.config import PlannerConfig
 from server.planners.stackelberg import Prediction
 from server.sim import scenarios
@@ -71,8 +72,8 @@ def test_the_authors_human_holds_back_near_the_robot_where_the_papers_drives_on(
     paper = humans.make("stackelberg", HIGHWAY, PlannerConfig(rewards="paper"))
     authors = humans.make("stackelberg", HIGHWAY, PlannerConfig(rewards="authors"))
     rng = np.random.default_rng(0)
-    free = paper.respond(state, paper.initial_memory(), _plan(paper, robot), rng, 0)
-    wary = authors.respond(state, authors.initial_memory(), _plan(authors, robot), rng, 0)
+    free = paper.respond(Moment(state, 0, _plan(paper, robot)), paper.initial_memory(), rng)
+    wary = authors.respond(Moment(state, 0, _plan(authors, robot)), authors.initial_memory(), rng)
     assert free.label == "own_lane@8"  # U2 pays only for contact: flat out past the robot
     # The authors' human pays for every metre inside 30 m of the robot, so it does not close in.
     assert wary.human_states[-1, 1] < free.human_states[-1, 1] - 5.0

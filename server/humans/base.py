@@ -40,6 +40,22 @@ class Response:
     label: str
 
 
+@dataclass(frozen=True)
+class Moment:
+    """What a simulated human sees at control step ``t``.
+
+    state : (2, 4) the joint state. ``robot_plan``: the plan the robot made at this
+    step, None where it made none. ``options``: the human's own manoeuvres from this
+    state when the caller has them already (``StackelbergPlanner.plan_batch`` tracks
+    them beside the robot's), None to generate them.
+    """
+
+    state: np.ndarray
+    t: int
+    robot_plan: Prediction | None = None
+    options: Candidates | None = None
+
+
 class SimulatedHuman:
     """Base class: subclasses say how the robot's motion is predicted (``respond``)."""
 
@@ -66,61 +82,33 @@ class SimulatedHuman:
         }  # fmt: skip
 
     # -- deciding -------------------------------------------------------------------
-    def expected_robot(
-        self,
-        state: np.ndarray,
-        memory: Memory,
-        robot_plan: Prediction | None,
-        rng: np.random.Generator,
-        t: int,
-    ) -> np.ndarray:
-        """The robot's states ``(H + 1, 4)`` the human expects from control step ``t`` on.
-
-        ``robot_plan`` is the robot's plan made at this step (a Stackelberg
-        human reads it; others ignore it), None where there is none.
-        """
+    def expected_robot(self, now: Moment, memory: Memory, rng: np.random.Generator) -> np.ndarray:
+        """The robot's states ``(H + 1, 4)`` the human expects from ``now`` on (a
+        Stackelberg human reads the robot's plan; others ignore it)."""
         raise NotImplementedError
 
     def value(self, pairs: PairRollout, memory: Memory) -> np.ndarray:
         """(M,) what the human makes of each of its manoeuvres against the expected robot."""
         return pairs.human_return[0]
 
-    def respond(
-        self,
-        state: np.ndarray,
-        memory: Memory,
-        robot_plan: Prediction | None,
-        rng: np.random.Generator,
-        t: int,
-        options: Candidates | None = None,
-    ) -> Response:
-        """The human's response at joint state ``(2, 4)``, control step ``t``.
-
-        ``options`` are its manoeuvres from this state when the caller has them
-        already (``StackelbergPlanner.plan_batch`` tracks them beside the robot's).
-        """
-        robot = self.expected_robot(state, memory, robot_plan, rng, t)
-        human = options if options is not None else self.options(state)
+    def respond(self, now: Moment, memory: Memory, rng: np.random.Generator) -> Response:
+        """The human's response ``now``."""
+        robot = self.expected_robot(now, memory, rng)
+        human = now.options if now.options is not None else self.options(now.state)
         margin = self.config.collision_margin
         pairs = score_pairs(self.model, robot[None], human.states, margin, self.costs, reach=margin)
         m = self.pick(self.value(pairs, memory), memory)
         return Response(human.controls[m], human.states[m], robot, human.labels[m])
 
     def act(
-        self,
-        state: np.ndarray,
-        memory: Memory,
-        robot_plan: Prediction | None,
-        rng: np.random.Generator,
-        t: int,
-        options: Candidates | None = None,
+        self, now: Moment, memory: Memory, rng: np.random.Generator
     ) -> tuple[np.ndarray, Memory]:
-        """The control ``(2,)`` at control step ``t``: replanned each planning step, then held."""
+        """The control ``(2,)`` ``now``: replanned each planning step, then held."""
         if memory.get("gumbel") is None and math.isfinite(self.config.human_beta):
             # This interaction's taste for each manoeuvre (see ``pick``), drawn once.
             memory = {**memory, "gumbel": rng.gumbel(size=len(self.tables.human.labels)).tolist()}
-        if t % self.stride == 0 or memory.get("held") is None:
-            r = self.respond(state, memory, robot_plan, rng, t, options)
+        if now.t % self.stride == 0 or memory.get("held") is None:
+            r = self.respond(now, memory, rng)
             memory = {**memory, "held": r.actions[0].tolist()}
         return np.asarray(memory["held"], dtype=float), memory
 
@@ -132,7 +120,7 @@ class SimulatedHuman:
         if math.isfinite(self.config.human_beta):
             taste = rng.gumbel(size=len(self.tables.human.labels)).tolist()
             memory = {**memory, "gumbel": taste}
-        r = self.respond(state, memory, None, rng, t)
+        r = self.respond(Moment(state, t), memory, rng)
         both = np.stack([r.robot_states, r.human_states], axis=1)
         return choice_from_first(measure(self.model, both[None]).records()[0]["first"])
 

@@ -17,10 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from server.humans.base import Memory, SimulatedHuman
+from server.humans.base import Memory, Moment, SimulatedHuman
 from server.planners import belief
 from server.planners.belief_entropy import expected_human_return
-from server.planners.stackelberg import Prediction
 from server.sim.rollout import PairRollout
 
 
@@ -40,15 +39,8 @@ class BeliefHuman(SimulatedHuman):
         mem["log_belief"] = belief.updated(self, memory, states)
         return mem
 
-    def expected_robot(
-        self,
-        state: np.ndarray,
-        memory: Memory,
-        robot_plan: Prediction | None,
-        rng: np.random.Generator,
-        t: int,
-    ) -> np.ndarray:
-        return self.plan_seen(state, robot_plan, rng)
+    def expected_robot(self, now: Moment, memory: Memory, rng: np.random.Generator) -> np.ndarray:
+        return self.plan_seen(now.state, now.robot_plan, rng)
 
     def value(self, pairs: PairRollout, memory: Memory) -> np.ndarray:
         """Expected return: contact costs only if the robot is aggressive."""

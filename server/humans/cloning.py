@@ -18,10 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from server.humans.base import Memory, Response, SimulatedHuman
-from server.planners.candidates import Candidates
+from server.humans.base import Memory, Moment, Response, SimulatedHuman
 from server.planners.config import PlannerConfig
-from server.planners.stackelberg import Prediction
 from server.sim import world
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.fastmath import clip
@@ -156,28 +154,14 @@ class ClonedHuman(SimulatedHuman):
         self.policy = policy
 
     def act(
-        self,
-        state: np.ndarray,
-        memory: Memory,
-        robot_plan: Prediction | None,
-        rng: np.random.Generator,
-        t: int,
-        options: Candidates | None = None,
+        self, now: Moment, memory: Memory, rng: np.random.Generator
     ) -> tuple[np.ndarray, Memory]:
         """Its policy's control now (it has no manoeuvres to choose among)."""
-        return self.policy.control(self.scenario, state[None])[0], memory
+        return self.policy.control(self.scenario, now.state[None])[0], memory
 
-    def respond(
-        self,
-        state: np.ndarray,
-        memory: Memory,
-        robot_plan: Prediction | None,
-        rng: np.random.Generator,
-        t: int,
-        options: Candidates | None = None,
-    ) -> Response:
+    def respond(self, now: Moment, memory: Memory, rng: np.random.Generator) -> Response:
         sc = self.scenario
-        s = np.asarray(state, dtype=float)
+        s = np.asarray(now.state, dtype=float)
         states, actions = [s], []
         for _ in range(self.horizon * self.stride):
             u_h = self.policy.control(sc, s[None])[0]

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from server.humans.base import SimulatedHuman
+from server.humans.base import Moment, SimulatedHuman
 from server.planners.policy import Replanning
 from server.planners.stackelberg import Plan, StackelbergPlanner
 from server.sim.episode import Episode, closed_loop
@@ -53,10 +53,8 @@ class People:
         u = np.empty((len(states), 2))
         for w, person in enumerate(self.people):
             plan = plans[w] if plans is not None else None
-            u[w], self.memories[w] = person.act(
-                states[w], self.memories[w], plan and plan.prediction, self.rngs[w], t,
-                plan.options[0] if plan is not None else None,
-            )  # fmt: skip
+            now = Moment(states[w], t, plan and plan.prediction, plan and plan.options[0])
+            u[w], self.memories[w] = person.act(now, self.memories[w], self.rngs[w])
         return u
 
 

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from server.humans.base import Memory, SimulatedHuman
-from server.planners.stackelberg import Prediction
+from server.humans.base import Memory, Moment, SimulatedHuman
 from server.sim.agents import ROBOT
 from server.sim.scenarios.base import Scenario
 
@@ -62,14 +61,8 @@ class MemoryHuman(SimulatedHuman):
         mem["history"] = [*memory["history"], robot][-REMEMBERED:]
         return mem
 
-    def expected_robot(
-        self,
-        state: np.ndarray,
-        memory: Memory,
-        robot_plan: Prediction | None,
-        rng: np.random.Generator,
-        t: int,
-    ) -> np.ndarray:
+    def expected_robot(self, now: Moment, memory: Memory, rng: np.random.Generator) -> np.ndarray:
         if not memory["history"]:
-            return self.constant_velocity(state[ROBOT])
-        return predict(memory["history"], state[ROBOT], t, self.stride, self.horizon, self.car)
+            return self.constant_velocity(now.state[ROBOT])
+        robot = now.state[ROBOT]
+        return predict(memory["history"], robot, now.t, self.stride, self.horizon, self.car)

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from server.humans.base import Memory, SimulatedHuman
-from server.planners.stackelberg import Prediction
+from server.humans.base import Memory, Moment, SimulatedHuman
 
 
 class StackelbergHuman(SimulatedHuman):
@@ -17,12 +16,5 @@ class StackelbergHuman(SimulatedHuman):
 
     name = "stackelberg"
 
-    def expected_robot(
-        self,
-        state: np.ndarray,
-        memory: Memory,
-        robot_plan: Prediction | None,
-        rng: np.random.Generator,
-        t: int,
-    ) -> np.ndarray:
-        return self.plan_seen(state, robot_plan, rng)
+    def expected_robot(self, now: Moment, memory: Memory, rng: np.random.Generator) -> np.ndarray:
+        return self.plan_seen(now.state, now.robot_plan, rng)

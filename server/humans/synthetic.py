@@ -15,10 +15,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from server.humans.base import Memory, Response, SimulatedHuman
+from server.humans.base import Memory, Moment, Response, SimulatedHuman
 from server.humans.scripted import ScriptedHuman
-from server.planners.candidates import Candidates
-from server.planners.stackelberg import Prediction, StackelbergPlanner
+from server.planners.stackelberg import StackelbergPlanner
 from server.sim import scenarios
 from server.sim.agents import HUMAN
 from server.sim.controllers import follow_route
@@ -37,15 +36,9 @@ class ScriptedDriver(SimulatedHuman):
         self.yield_share, self.gain = yield_share, gain
 
     def act(
-        self,
-        state: np.ndarray,
-        memory: Memory,
-        robot_plan: Prediction | None,
-        rng: np.random.Generator,
-        t: int,
-        options: Candidates | None = None,
+        self, now: Moment, memory: Memory, rng: np.random.Generator
     ) -> tuple[np.ndarray, Memory]:
-        sc = self.scenario
+        sc, state, t = self.scenario, now.state, now.t
         if t == 0:
             choice = "yield" if rng.random() < self.yield_share else "pass"
             memory = {**memory, "choice": choice, "cruise": float(state[HUMAN, 3])}
