@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hmac
 import secrets
+from collections.abc import Callable
 from datetime import UTC, datetime, timedelta
 from typing import Any
 
@@ -360,6 +361,27 @@ def expect_step(p: Participant, kind: str, **fields: Any) -> None:
         raise Conflict(f"this is not the current step (the current step is {step.get('kind')!r})")
 
 
+def _take_step(
+    factory: sessionmaker[Session],
+    token: str,
+    request_id: str,
+    act: Callable[[Session, Participant], None],
+    kind: str,
+    **fields: Any,
+) -> Participant:
+    """One request of a participant at step ``kind``: ``act`` on their locked row in one
+    transaction. A request id already seen answers with the participant as they are (the
+    page retried); any other step than ``kind`` is refused with ``Conflict``."""
+    with transaction(factory) as session:
+        p = load(session, token, for_update=True)
+        if _seen(session, p, request_id):
+            return p
+        expect_step(p, kind, **fields)
+        touch(session, p)
+        act(session, p)
+        return p
+
+
 def _log(
     session: Session, p: Participant, kind: str, data: dict[str, Any], request_id: str
 ) -> None:
@@ -408,12 +430,8 @@ def check_requirements(
     factory: sessionmaker[Session], token: str, measured: dict[str, Any], request_id: str
 ) -> Participant:
     """The browser check before consent: on to consent, or the ``unsupported`` exit."""
-    with transaction(factory) as session:
-        p = load(session, token, for_update=True)
-        if _seen(session, p, request_id):
-            return p
-        expect_step(p, "check")
-        touch(session, p)
+
+    def act(session: Session, p: Participant) -> None:
         short = shortfalls(config_of(session, p), measured)
         _log(session, p, "requirements", {**measured, "shortfalls": short}, request_id)
         if short:
@@ -421,42 +439,35 @@ def check_requirements(
             p.step = {"kind": "done", "outcome": "unsupported", "shortfalls": short}
         else:
             p.step = {"kind": "consent"}
-        return p
+
+    return _take_step(factory, token, request_id, act, "check")
 
 
 def consent(
     factory: sessionmaker[Session], token: str, agree: bool, request_id: str
 ) -> Participant:
-    with transaction(factory) as session:
-        p = load(session, token, for_update=True)
-        if _seen(session, p, request_id):
-            return p
-        expect_step(p, "consent")
-        touch(session, p)
+    def act(session: Session, p: Participant) -> None:
         _log(session, p, "consent", {"agree": agree}, request_id)
         if agree:
             p.status, p.step = "consented", {"kind": "instructions"}
         else:
             p.status, p.step = "withdrawn", {"kind": "done", "outcome": "withdrawn"}
-        return p
+
+    return _take_step(factory, token, request_id, act, "consent")
 
 
 def acknowledge_instructions(
     factory: sessionmaker[Session], token: str, request_id: str
 ) -> Participant:
-    with transaction(factory) as session:
-        p = load(session, token, for_update=True)
-        if _seen(session, p, request_id):
-            return p
-        expect_step(p, "instructions")
-        touch(session, p)
+    def act(session: Session, p: Participant) -> None:
         _log(session, p, "instructions-read", {}, request_id)
         config = config_of(session, p)
         if config.questions:
             p.step = {"kind": "question", "index": 0}
         else:
             _begin_trials(session, p, config)
-        return p
+
+    return _take_step(factory, token, request_id, act, "instructions")
 
 
 def answer(
@@ -608,12 +619,8 @@ def record_choice(
 
 def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Participant:
     """From a trial's outcome to the next trial, or to the end."""
-    with transaction(factory) as session:
-        p = load(session, token, for_update=True)
-        if _seen(session, p, request_id):
-            return p
-        expect_step(p, "trial", phase="outcome")
-        touch(session, p)
+
+    def act(session: Session, p: Participant) -> None:
         nxt = p.step["index"] + 1
         _log(session, p, "next", {"from": p.step["index"]}, request_id)
         if nxt < len(p.schedule):
@@ -622,7 +629,8 @@ def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Part
             p.step = {"kind": "survey"}
         else:
             finish(session, p)
-        return p
+
+    return _take_step(factory, token, request_id, act, "trial", phase="outcome")
 
 
 def survey_answers(config: StudyConfig, given: dict[str, Any]) -> dict[str, str | None]:
@@ -665,21 +673,18 @@ def submit_survey(
     factory: sessionmaker[Session], token: str, given: dict[str, Any], request_id: str
 ) -> Participant:
     """Store the post-study survey's answers, then the debrief."""
-    with transaction(factory) as session:
-        p = load(session, token, for_update=True)
-        if _seen(session, p, request_id):
-            return p
-        expect_step(p, "survey")
+
+    def act(session: Session, p: Participant) -> None:
         answers = survey_answers(config_of(session, p), given)
         now = clock_of(session).now()
         for item, answer in answers.items():
             session.add(
                 SurveyResponse(participant_id=p.id, item=item, answer=answer, created_at=now)
             )
-        touch(session, p)
         _log(session, p, "survey", {"items": len(answers)}, request_id)
         finish(session, p)
-        return p
+
+    return _take_step(factory, token, request_id, act, "survey")
 
 
 def finish(session: Session, p: Participant) -> None:
