@@ -45,6 +45,14 @@ def _tag(name: str, body: str = "", **attrs: Any) -> str:
     return f"<{name} {_attrs(**attrs)}>{body}</{name}>" if body else f"<{name} {_attrs(**attrs)}/>"
 
 
+def _figure(label: str, parts: list[str], width: float, height: float, **attrs: Any) -> str:
+    """A standalone SVG image of ``parts`` that a screen reader names by ``label``."""
+    return _tag(
+        "svg", _tag("title", escape(label)) + "".join(parts),
+        viewBox=f"0 0 {width:.0f} {height:.0f}", role="img", aria_label=label, **attrs,
+    )  # fmt: skip
+
+
 def _text(x: float, y: float, s: str, size: int = 11, anchor: str = "start", **attrs: Any) -> str:
     return _tag(
         "text",
@@ -153,15 +161,7 @@ def line_panel(
             )
         )
     label = f"{title}: {ylabel} by interaction"
-    return _tag(
-        "svg",
-        _tag("title", escape(label)) + "".join(parts),
-        viewBox=f"0 0 {width} {height}",
-        role="img",
-        aria_label=label,
-        class_="panel",
-        data_panel=key or title,
-    )
+    return _figure(label, parts, width, height, class_="panel", data_panel=key or title)
 
 
 def legend(palette: dict[str, str]) -> str:
@@ -293,14 +293,7 @@ def bars(
             )
             parts.append(_text((xa + xb) / 2, y - 1, "*", 13, "middle"))
     label = f"Average lane progress per {('group and ' if len(groups) > 1 else '')}robot"
-    return _tag(
-        "svg",
-        _tag("title", escape(label)) + "".join(parts),
-        viewBox=f"0 0 {width:.0f} {height:.0f}",
-        role="img",
-        aria_label=label,
-        class_="bars",
-    )
+    return _figure(label, parts, width, height, class_="bars")
 
 
 def trajectory_svg(ex: dict[str, Any], palette: dict[str, str]) -> tuple[str, str]:
@@ -361,16 +354,7 @@ def trajectory_svg(ex: dict[str, Any], palette: dict[str, str]) -> tuple[str, st
             )
         )
     label = f"{ex['condition']}: {ex['label']}"
-    svg = _tag(
-        "svg",
-        _tag("title", escape(label)) + "".join(parts),
-        viewBox=f"0 0 {w:.0f} 300",
-        role="img",
-        aria_label=label,
-        class_="trajectory",
-        data_condition=ex["condition"],
-    )
-    return svg, label
+    return _figure(label, parts, w, 300, class_="trajectory", data_condition=ex["condition"]), label
 
 
 def trajectories(examples: Sequence[dict[str, Any]], palette: dict[str, str]) -> str:
