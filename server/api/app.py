@@ -6,6 +6,7 @@ import os
 import secrets
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -16,6 +17,7 @@ from fastapi.staticfiles import StaticFiles
 from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime
 from server.api.limits import BodyLimit
+from server.api.schemas import InvalidRequest
 from server.api.web import WEB
 from server.clock import SYSTEM, Clock
 from server.realtime.drives import Drives
@@ -184,4 +186,27 @@ def create_app(
     app.include_router(experimenter.router)
     app.include_router(pages.router)
     app.mount("/static", StaticFiles(directory=WEB), name="static")
+    _describe_invalid_requests(app)
     return app
+
+
+def _describe_invalid_requests(app: FastAPI) -> None:
+    """Make the description's 422 the one ``_invalid`` sends, not FastAPI's default.
+
+    FastAPI refers every route's 422 to ``HTTPValidationError``; its body is replaced
+    with ours, so clients (and the fuzzer) read what the server really answers.
+    """
+    described = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            spec = described()
+            schemas = spec.setdefault("components", {}).setdefault("schemas", {})
+            ours = InvalidRequest.model_json_schema(ref_template="#/components/schemas/{model}")
+            schemas.update(ours.pop("$defs", {}))
+            schemas["HTTPValidationError"] = ours
+            schemas.pop("ValidationError", None)
+            app.openapi_schema = spec
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]

@@ -11,7 +11,7 @@ from datetime import timedelta
 from typing import Annotated, Any, Literal
 from urllib.parse import urlencode
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Path, Query, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -50,6 +50,11 @@ from server.store.models import Study
 from server.study.config import StudyConfig
 
 router = APIRouter(prefix="/api/admin")
+# Ids and offsets the databases cannot hold are no participant's, refused as invalid:
+# else the driver fails to bind them (a 500). The tables' keys are INTEGER (32 bits on
+# PostgreSQL); an offset is a 64-bit integer on both databases.
+RowId = Annotated[int, Path(ge=1, le=2**31 - 1)]
+MAX_OFFSET = 2**63 - 1
 
 
 class SignIn(BaseModel):
@@ -246,7 +251,7 @@ def links(name: str, request: Request, _: ViewerDep, session: ReaderDep) -> dict
 @router.get("/studies/{name}/monitor", response_model=Monitor)
 def monitor(
     name: str, _: ViewerDep, session: ReaderDep,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_OFFSET)] = 0,
     limit: Annotated[int, Query(ge=1, le=monitoring.MAX_PAGE)] = monitoring.PAGE,
 ) -> dict[str, Any]:  # fmt: skip
     """Counts over every participant; ``people`` lists ``limit`` of them from ``offset``;
@@ -257,8 +262,8 @@ def monitor(
 
 @router.post("/studies/{name}/participants/{pid}/{action}", response_model=Exclusion)
 def exclude_or_include(
-    name: str, pid: int, action: Literal["exclude", "include"], body: ReasonBody, request: Request,
-    access: EditorDep,
+    name: str, pid: RowId, action: Literal["exclude", "include"], body: ReasonBody,
+    request: Request, access: EditorDep,
 ) -> dict[str, Any]:  # fmt: skip
     """Exclude a participant from the analysis, or include them again; the reason is logged."""
     with writing(request) as session:
@@ -270,7 +275,7 @@ def exclude_or_include(
 
 @router.get("/studies/{name}/participants/{pid}/tracker", response_model=Tracker)
 def tracker(
-    name: str, pid: int, request: Request, _: EditorDep, session: ReaderDep
+    name: str, pid: RowId, request: Request, _: EditorDep, session: ReaderDep
 ) -> dict[str, Any]:
     """The secret the lab's motion tracker presents to feed this participant's running drive.
 

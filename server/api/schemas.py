@@ -139,3 +139,16 @@ class TrialOutcome(BaseModel):
     outcome: dict[str, Any]
     attention: bool
     attention_correct: bool | None
+
+
+class FieldProblem(BaseModel):
+    field: str
+    message: str
+
+
+class InvalidRequest(BaseModel):
+    """What a 422 answers: the problems, joined; by field when the request's shape was
+    wrong (``app._invalid``), none when it broke a rule of the study's (a name taken)."""
+
+    detail: str
+    errors: list[FieldProblem] = []
