@@ -11,7 +11,7 @@ TEST_STAMP := $(VENV)/.installed-test
 CHROMIUM := /usr/bin/chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: venv run test lint bench clean chromium
+.PHONY: venv run test lint bench clean chromium postgresql
 
 venv: $(TEST_STAMP)
 
@@ -40,7 +40,15 @@ chromium:
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium >/dev/null; }
 
-test: $(TEST_STAMP) lint chromium
+# With no PostgreSQL answering at 127.0.0.1:5432, the tests start a throw-away cluster
+# of their own from Debian's binaries (tests/pg_server.py); only those are needed.
+postgresql:
+	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || command -v initdb >/dev/null || { \
+	  echo "installing Debian's postgresql for the tests"; \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq postgresql >/dev/null; }
+
+test: $(TEST_STAMP) lint chromium postgresql
 	$(BIN)/python -m pytest
 
 bench: $(TEST_STAMP)

@@ -29,6 +29,7 @@ from server.registry import Registry, UnknownName
 
 Policy = Callable[[dict[str, Any], random.Random], str]
 READING_S = 10.0  # a watching bot's time on the consent form and instructions (people take longer)
+RETRY_FOR_S = 90.0  # how long a bot keeps retrying one request, as a patient page would
 
 
 def _always(choice: str) -> Policy:
@@ -84,6 +85,8 @@ class Tally:
     retries: int = 0
     choice_ms: list[float] = field(default_factory=list)
     acked: list[str] = field(default_factory=list)  # request ids of choices the server confirmed
+    # What the server confirmed of each of those choices: the participant, the trial, the answer.
+    confirmed: list[dict[str, Any]] = field(default_factory=list)
     clip_ms: list[float] = field(default_factory=list)
     messages: list[str] = field(default_factory=list)
     lock: threading.Lock = field(default_factory=threading.Lock)
@@ -111,18 +114,25 @@ class Bot:
         self.token = ""
 
     def _send(self, method: str, path: str, body: dict[str, Any] | None = None) -> httpx.Response:
-        """Send, retrying transport errors and 5xx with the same body (same request id)."""
-        for attempt in range(6):
+        """Send, retrying transport errors and 5xx with the same body (same request id).
+
+        For up to ``RETRY_FOR_S``: long enough for a server that died to be restarted.
+        """
+        deadline = time.monotonic() + RETRY_FOR_S
+        attempt = 0
+        while True:
             try:
                 r = self.c.request(method, path, json=body)
             except httpx.TransportError:
                 r = None
             if r is not None and r.status_code < 500:
                 return r
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{method} {path}: no answer after {attempt + 1} tries")
             self.tally.add(retries=1)
             asked = r.headers.get("retry-after", "") if r is not None else ""
-            time.sleep(float(asked) if asked.isdigit() else 0.2 * 2**attempt)
-        raise RuntimeError(f"{method} {path}: no answer after retries")
+            time.sleep(float(asked) if asked.isdigit() else min(0.2 * 2**attempt, 2.0))
+            attempt += 1
 
     def _write(self, path: str, **body: Any) -> dict[str, Any]:
         r = self._send(
@@ -179,6 +189,10 @@ class Bot:
             with self.tally.lock:
                 self.tally.choice_ms.append(1e3 * (time.perf_counter() - t0))
                 self.tally.acked.append(request_id)
+                self.tally.confirmed.append(
+                    {"request_id": request_id, "token": self.token, "choice": choice}
+                    | {k: v for k, v in out.items() if k != "frames"}
+                )
             self.tally.add(trials=1)
             self.player.observe(clip, out)
             if self.watch:
@@ -254,7 +268,8 @@ def run_bots(
     """Run ``n`` bots, ``concurrency`` at a time; returns the tally as plain data.
 
     ``watch`` scales the time a bot spends watching each clip and outcome
-    (1.0 = real time, 0 = not at all).
+    (1.0 = real time, 0 = not at all). ``acks``: also return the request ids of the
+    choices the server confirmed (``acked``) and what it answered to each (``confirmed``).
     """
     if policy not in policy_names():
         raise UnknownName(f"unknown bot policy {policy!r}; registered: {', '.join(policy_names())}")
@@ -298,5 +313,5 @@ def run_bots(
         "wall_s": round(wall, 2),
         "trials_per_s": round(tally.trials / wall, 2) if wall > 0 else None,
         "error_messages": tally.messages,
-        **({"acked": tally.acked} if acks else {}),
+        **({"acked": tally.acked, "confirmed": tally.confirmed} if acks else {}),
     }

@@ -22,20 +22,36 @@ from server.api.app import create_app
 from server.api.limits import UVICORN
 from server.bots import free_port
 from server.clock import ManualClock
+from tests.pg_server import Server
 
-PG_ADMIN = "postgresql://postgres@127.0.0.1:5432/postgres"
+# The machine's PostgreSQL, or one the tests start when it does not answer (tests/pg_server.py).
+PG = Server()
+
+
+def __getattr__(name: str) -> str:
+    # PG_ADMIN, the admin URL of the server in use, is known once it was found (or started).
+    if name == "PG_ADMIN":
+        return PG.admin_url
+    raise AttributeError(name)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _own_postgresql_stopped() -> Iterator[None]:
+    """A cluster the tests started is stopped and removed when they end."""
+    yield
+    PG.close()
 
 
 @contextmanager
 def _throwaway_postgresql() -> Iterator[str]:
-    """A fresh PostgreSQL database on the machine's server, dropped afterwards."""
+    """A fresh PostgreSQL database on the server in use, dropped afterwards."""
     name = f"influence_test_{uuid.uuid4().hex[:12]}"
-    with psycopg.connect(PG_ADMIN, autocommit=True) as conn:
+    with psycopg.connect(PG.admin_url, autocommit=True) as conn:
         conn.execute(f'CREATE DATABASE "{name}"')
     try:
-        yield f"postgresql+psycopg://postgres@127.0.0.1:5432/{name}"
+        yield PG.database_url(name)
     finally:
-        with psycopg.connect(PG_ADMIN, autocommit=True) as conn:
+        with psycopg.connect(PG.admin_url, autocommit=True) as conn:
             conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
 
 
