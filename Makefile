@@ -11,7 +11,7 @@ TEST_STAMP := $(VENV)/.installed-test
 CHROMIUM := /usr/bin/chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: venv run test lint bench clean chromium postgresql
+.PHONY: venv run test test-lowest lint bench clean chromium postgresql
 
 venv: $(TEST_STAMP)
 
@@ -51,6 +51,19 @@ postgresql:
 test: $(TEST_STAMP) lint chromium postgresql
 	$(BIN)/python -m pytest
 
+# The lowest versions pyproject.toml declares, in a venv of their own: the unit tests
+# show the lower bounds are real (uv resolves each direct dependency to its lowest).
+LOWEST := .venv-lowest
+UNIT_TESTS := $(addprefix tests/test_,$(addsuffix .py,belief dynamics geometry humans layers \
+  outcome_and_rollout planners reward_sets rewards scripted_human stats study_config \
+  study_versions openapi scenarios))
+
+test-lowest: $(TEST_STAMP)
+	$(BIN)/python -m pip install --quiet uv
+	$(BIN)/uv venv --quiet --allow-existing --python $(BIN)/python $(LOWEST)
+	$(BIN)/uv pip install --quiet --python $(LOWEST)/bin/python --resolution lowest-direct -e '.[test]'
+	$(LOWEST)/bin/python -m pytest -p no:cacheprovider $(UNIT_TESTS)
+
 bench: $(TEST_STAMP)
 	$(BIN)/influence bench sim --json
 	$(BIN)/influence bench planner --json
@@ -59,4 +72,4 @@ bench: $(TEST_STAMP)
 	$(BIN)/influence bench realtime --json
 
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info test-output
+	rm -rf $(VENV) $(LOWEST) .pytest_cache .hypothesis build *.egg-info test-output

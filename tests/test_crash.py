@@ -10,6 +10,7 @@ as it was confirmed, and every participant completed.
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -22,11 +23,13 @@ from typing import Any
 import httpx
 import pytest
 from sqlalchemy import func, select
+from websockets.exceptions import ConnectionClosed
 
 from server.bots import free_port, run_bots, wait_until_up
 from server.store.db import make_engine, reader_factory
 from server.store.models import Participant, Study, Trial
 from tests.conftest import _throwaway_postgresql
+from tests.realtime_helpers import participant, rows, until, ws
 
 PASSWORD = "correct horse battery"
 STUDY = {
@@ -192,3 +195,50 @@ def test_bots_finish_through_server_kills_and_the_database_holds_exactly_what_wa
             indices = sorted(t.index for (token_, _), t in rows.items() if token_ == p.token)
             assert indices == list(range(TRIALS))
     engine.dispose()
+
+
+LIVE = {
+    "name": "crash-live",
+    "mode": "in-person",
+    "settings": ["highway"],
+    "trials_per_setting": 2,
+    "questions": [],
+    "in_person": {"practice_points": None},
+}
+
+
+def test_a_live_drive_cut_by_a_server_kill_is_stored_incomplete_and_the_next_drive_works(
+    served,
+):
+    served.start()
+    token = _admin_token(served.db, served.url)
+    auth = {"authorization": f"Bearer {token}"}
+    r = httpx.post(f"{served.url}/api/admin/studies", json=LIVE, headers=auth)
+    assert r.status_code == 201, r.text
+    who = participant(served.url, LIVE["name"])
+    with ws(served.url, who) as page:
+        page.send(json.dumps({"type": "begin"}))
+        assert until("start", page)["index"] == 0
+        page.send(json.dumps({"type": "control", "throttle": 1}))
+        while until("tick", page)["step"] < 10:  # the drive is under way
+            pass
+        served.kill()
+        with pytest.raises(ConnectionClosed):
+            while True:
+                page.recv(timeout=DEADLINE_S)
+    served.start()
+    # The restarted server stored the cut drive as incomplete; the participant moved on.
+    p, found, events = rows(served.db, who)
+    assert p.step == {"kind": "drive", "index": 1} and p.driving_until is None
+    ((trial, traj),) = found
+    assert trial.index == 0 and trial.points == 0 and trial.outcome["complete"] is False
+    assert not traj.complete and len(traj.states) == 1
+    assert "drive-incomplete" in events
+    with ws(served.url, who) as page:  # the next drive runs to its end
+        page.send(json.dumps({"type": "begin"}))
+        assert until("start", page)["index"] == 1
+        end = until("end", page)
+    assert end["state"]["step"] == {"kind": "done", "outcome": "completed"}
+    p, found, _ = rows(served.db, who)
+    assert p.status == "completed"
+    assert [(t.index, j.complete) for t, j in found] == [(0, False), (1, True)]

@@ -16,6 +16,7 @@ from fastapi.staticfiles import StaticFiles
 
 from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime
+from server.api.cut_drives import store_cut_drives
 from server.api.limits import BodyLimit
 from server.api.schemas import InvalidRequest
 from server.api.web import WEB
@@ -58,13 +59,15 @@ def app_from_env() -> FastAPI:
 
 
 def prepare(db_url: str) -> None:
-    """Migrate the database and make sure the demo study exists."""
+    """Migrate the database, make sure the demo study exists, store the drives a killed
+    server left (``cut_drives``)."""
     migrate(db_url)
     engine = make_engine(db_url)
     try:
         with transaction(session_factory(engine)) as session:
             for config in presets.DEMOS:
                 ensure_study(session, config)
+        store_cut_drives(session_factory(engine), reader_factory(engine))
     finally:
         engine.dispose()
 
@@ -97,6 +100,8 @@ def create_app(
             with transaction(app.state.sessions) as session:
                 for config in presets.DEMOS:
                     ensure_study(session, config)
+        if run_migrations:  # the server's first process: no drive of its own runs yet
+            store_cut_drives(app.state.sessions, app.state.readers)
         yield
         app.state.trials.shutdown()
         app.state.engine.dispose()

@@ -12,7 +12,7 @@ import secrets
 from datetime import timedelta
 from typing import Any
 
-from sqlalchemy import or_, update
+from sqlalchemy import or_, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.store import trials
@@ -50,6 +50,13 @@ def hold(factory: sessionmaker[Session], token: str, seconds: float) -> bool:
             .values(driving_until=now + timedelta(seconds=seconds + HOLD_MARGIN_S))
         )
         return taken.rowcount == 1
+
+
+def held(session: Session) -> list[str]:
+    """The links of the participants held for a drive (running, or left by a dead server)."""
+    return list(
+        session.scalars(select(Participant.token).where(Participant.driving_until.is_not(None)))
+    )
 
 
 def let_go(factory: sessionmaker[Session], token: str) -> None:
