@@ -22,10 +22,9 @@ from server.api.app import create_app
 from server.api.limits import UVICORN
 from server.bots import free_port
 from server.clock import ManualClock
-from tests.pg_server import Server
+from tests.pg_server import PG
 
 # The machine's PostgreSQL, or one the tests start when it does not answer (tests/pg_server.py).
-PG = Server()
 
 
 def __getattr__(name: str) -> str:

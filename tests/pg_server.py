@@ -10,6 +10,7 @@ root, whom PostgreSQL refuses to run as, it runs as the ``postgres`` user.
 
 from __future__ import annotations
 
+import atexit
 import glob
 import os
 import shutil
@@ -131,3 +132,9 @@ class Server:
             self.cluster.stop()
             self.cluster = None
             self._admin = None
+
+
+# One for the whole run: pytest loads tests/conftest.py as ``conftest`` and the tests
+# import it again as ``tests.conftest``; both use this one, so one cluster is started.
+PG = Server()
+atexit.register(PG.close)  # also when the session's own teardown is never reached
