@@ -60,7 +60,8 @@ UNIT_TESTS := $(addprefix tests/test_,$(addsuffix .py,belief dynamics geometry h
 
 test-lowest: $(TEST_STAMP)
 	$(BIN)/python -m pip install --quiet uv
-	$(BIN)/uv venv --quiet --allow-existing --python $(BIN)/python $(LOWEST)
+	rm -rf $(LOWEST)  # anew each time: versions left from an earlier run would be kept
+	$(BIN)/uv venv --quiet --python $(BIN)/python $(LOWEST)
 	$(BIN)/uv pip install --quiet --python $(LOWEST)/bin/python --resolution lowest-direct -e '.[test]'
 	$(LOWEST)/bin/python -m pytest -p no:cacheprovider $(UNIT_TESTS)
 
