@@ -11,7 +11,7 @@ TEST_STAMP := $(VENV)/.installed-test
 CHROMIUM := /usr/bin/chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: venv run test lint bench clean chromium
+.PHONY: venv run test test-lowest lint bench clean chromium postgresql
 
 venv: $(TEST_STAMP)
 
@@ -40,8 +40,30 @@ chromium:
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium >/dev/null; }
 
-test: $(TEST_STAMP) lint chromium
+# With no PostgreSQL answering at 127.0.0.1:5432, the tests start a throw-away cluster
+# of their own from Debian's binaries (tests/pg_server.py); only those are needed.
+postgresql:
+	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || command -v initdb >/dev/null || { \
+	  echo "installing Debian's postgresql for the tests"; \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq postgresql >/dev/null; }
+
+test: $(TEST_STAMP) lint chromium postgresql
 	$(BIN)/python -m pytest
+
+# The lowest versions pyproject.toml declares, in a venv of their own: the unit tests
+# show the lower bounds are real (uv resolves each direct dependency to its lowest).
+LOWEST := .venv-lowest
+UNIT_TESTS := $(addprefix tests/test_,$(addsuffix .py,belief dynamics geometry humans layers \
+  outcome_and_rollout planners reward_sets rewards scripted_human stats study_config \
+  study_versions openapi scenarios))
+
+test-lowest: $(TEST_STAMP)
+	$(BIN)/python -m pip install --quiet uv
+	rm -rf $(LOWEST)  # anew each time: versions left from an earlier run would be kept
+	$(BIN)/uv venv --quiet --python $(BIN)/python $(LOWEST)
+	$(BIN)/uv pip install --quiet --python $(LOWEST)/bin/python --resolution lowest-direct -e '.[test]'
+	$(LOWEST)/bin/python -m pytest -p no:cacheprovider $(UNIT_TESTS)
 
 bench: $(TEST_STAMP)
 	$(BIN)/influence bench sim --json
@@ -51,4 +73,4 @@ bench: $(TEST_STAMP)
 	$(BIN)/influence bench realtime --json
 
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info test-output
+	rm -rf $(VENV) $(LOWEST) .pytest_cache .hypothesis build *.egg-info test-output

@@ -6,6 +6,7 @@ import os
 import secrets
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
@@ -15,7 +16,9 @@ from fastapi.staticfiles import StaticFiles
 
 from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime
+from server.api.cut_drives import store_cut_drives
 from server.api.limits import BodyLimit
+from server.api.schemas import InvalidRequest
 from server.api.web import WEB
 from server.clock import SYSTEM, Clock
 from server.realtime.drives import Drives
@@ -56,13 +59,15 @@ def app_from_env() -> FastAPI:
 
 
 def prepare(db_url: str) -> None:
-    """Migrate the database and make sure the demo study exists."""
+    """Migrate the database, make sure the demo study exists, store the drives a killed
+    server left (``cut_drives``)."""
     migrate(db_url)
     engine = make_engine(db_url)
     try:
         with transaction(session_factory(engine)) as session:
             for config in presets.DEMOS:
                 ensure_study(session, config)
+        store_cut_drives(session_factory(engine), reader_factory(engine))
     finally:
         engine.dispose()
 
@@ -95,6 +100,8 @@ def create_app(
             with transaction(app.state.sessions) as session:
                 for config in presets.DEMOS:
                     ensure_study(session, config)
+        if run_migrations:  # the server's first process: no drive of its own runs yet
+            store_cut_drives(app.state.sessions, app.state.readers)
         yield
         app.state.trials.shutdown()
         app.state.engine.dispose()
@@ -184,4 +191,27 @@ def create_app(
     app.include_router(experimenter.router)
     app.include_router(pages.router)
     app.mount("/static", StaticFiles(directory=WEB), name="static")
+    _describe_invalid_requests(app)
     return app
+
+
+def _describe_invalid_requests(app: FastAPI) -> None:
+    """Make the description's 422 the one ``_invalid`` sends, not FastAPI's default.
+
+    FastAPI refers every route's 422 to ``HTTPValidationError``; its body is replaced
+    with ours, so clients (and the fuzzer) read what the server really answers.
+    """
+    described = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            spec = described()
+            schemas = spec.setdefault("components", {}).setdefault("schemas", {})
+            ours = InvalidRequest.model_json_schema(ref_template="#/components/schemas/{model}")
+            schemas.update(ours.pop("$defs", {}))
+            schemas["HTTPValidationError"] = ours
+            schemas.pop("ValidationError", None)
+            app.openapi_schema = spec
+        return app.openapi_schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
