@@ -103,7 +103,10 @@ def _admin_token(db: str, url: str) -> str:
          "--username", "ada", "--password-stdin", "--admin"],
         input=f"{PASSWORD}\n", text=True, check=True, capture_output=True,
     )  # fmt: skip
-    r = httpx.post(f"{url}/api/admin/token", json={"username": "ada", "password": PASSWORD})
+    # Signing in runs scrypt: on a loaded machine it takes longer than httpx's 5 s default.
+    r = httpx.post(
+        f"{url}/api/admin/token", json={"username": "ada", "password": PASSWORD}, timeout=60
+    )
     r.raise_for_status()
     return r.json()["token"]
 
@@ -143,7 +146,10 @@ def test_bots_finish_through_server_kills_and_the_database_holds_exactly_what_wa
     token = _admin_token(served.db, served.url)
     auth = {"authorization": f"Bearer {token}"}
     assert (
-        httpx.post(f"{served.url}/api/admin/studies", json=STUDY, headers=auth).status_code == 201
+        httpx.post(
+            f"{served.url}/api/admin/studies", json=STUDY, headers=auth, timeout=60
+        ).status_code
+        == 201
     )
     engine = make_engine(served.db)
     readers = reader_factory(engine)
@@ -213,7 +219,7 @@ def test_a_live_drive_cut_by_a_server_kill_is_stored_incomplete_and_the_next_dri
     served.start()
     token = _admin_token(served.db, served.url)
     auth = {"authorization": f"Bearer {token}"}
-    r = httpx.post(f"{served.url}/api/admin/studies", json=LIVE, headers=auth)
+    r = httpx.post(f"{served.url}/api/admin/studies", json=LIVE, headers=auth, timeout=60)
     assert r.status_code == 201, r.text
     who = participant(served.url, LIVE["name"])
     with ws(served.url, who) as page:

@@ -41,7 +41,7 @@ def fuzzed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]
         with transaction(session_factory(engine)) as s:
             create_experimenter(s, "ada", PASSWORD, admin=True)
         engine.dispose()
-        with httpx.Client(base_url=server.url) as h:
+        with httpx.Client(base_url=server.url, timeout=60) as h:
             token = h.post("/api/admin/token", json={"username": "ada", "password": PASSWORD})
             started = h.post("/api/studies/demo/start", json={"params": {"PROLIFIC_PID": "fz"}})
         yield {
@@ -119,7 +119,7 @@ def test_ids_and_offsets_past_the_databases_integers_are_refused_not_a_server_er
     with transaction(session_factory(engine)) as s:
         create_experimenter(s, "ada", PASSWORD, admin=True)
     engine.dispose()
-    with httpx.Client(base_url=live.url) as h:
+    with httpx.Client(base_url=live.url, timeout=60) as h:
         token = h.post("/api/admin/token", json={"username": "ada", "password": PASSWORD})
         h.headers["authorization"] = f"Bearer {token.json()['token']}"
         pid, offset = 2**31, 2**63  # one past a PostgreSQL INTEGER key, a 64-bit offset
