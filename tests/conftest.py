@@ -22,6 +22,8 @@ from server.api.app import create_app
 from server.api.limits import UVICORN
 from server.bots import free_port
 from server.clock import ManualClock
+from server.store.auth import create_experimenter
+from server.store.db import make_engine, session_factory, transaction
 from tests.pg_server import PG
 
 # The machine's PostgreSQL, or one the tests start when it does not answer (tests/pg_server.py).
@@ -113,6 +115,21 @@ def clocked(db_url: str) -> Iterator[tuple[LiveServer, ManualClock]]:
 def http(live: LiveServer) -> Iterator[httpx.Client]:
     with httpx.Client(base_url=live.url, timeout=60) as client:
         yield client
+
+
+ADMIN_PASSWORD = "correct horse battery"
+
+
+@pytest.fixture
+def admin(http: httpx.Client, live: LiveServer) -> httpx.Client:
+    """``http`` signed in as ``ada``, an admin experimenter of the live server's database."""
+    engine = make_engine(live.db_url)
+    with transaction(session_factory(engine)) as s:
+        create_experimenter(s, "ada", ADMIN_PASSWORD, admin=True)
+    engine.dispose()
+    r = http.post("/api/admin/token", json={"username": "ada", "password": ADMIN_PASSWORD})
+    http.headers["authorization"] = f"Bearer {r.json()['token']}"
+    return http
 
 
 # ---- the browser tests: Debian's Chromium driven by Playwright ----

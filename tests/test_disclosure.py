@@ -8,27 +8,12 @@ import hashlib
 import io
 import os
 
-import httpx
-import pytest
-
 from analysis.load import from_csv, trials
-from server.store.auth import create_experimenter
-from server.store.db import make_engine, session_factory, transaction
 from server.store.exports import COLUMNS, FORMULA_STARTS
+from tests.conftest import ADMIN_PASSWORD
 from tests.participant_client import Walker
 
-PASSWORD = "correct horse battery"
-
-
-@pytest.fixture
-def admin(http, live) -> httpx.Client:
-    engine = make_engine(live.db_url)
-    with transaction(session_factory(engine)) as s:
-        create_experimenter(s, "ada", PASSWORD, admin=True)
-    engine.dispose()
-    token = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD})
-    http.headers["authorization"] = f"Bearer {token.json()['token']}"
-    return http
+PASSWORD = ADMIN_PASSWORD  # the admin fixture's (conftest)
 
 
 def test_signing_in_as_an_unknown_user_costs_the_same_scrypt_as_a_known_one(admin, monkeypatch):

@@ -12,15 +12,15 @@ import pytest
 from pydantic import ValidationError
 from sqlalchemy import func, select
 
-from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
 from server.store.exports import stream
 from server.store.models import Participant, SurveyResponse
 from server.store.studies import create_study, set_state
 from server.study.config import StudyConfig
+from tests.conftest import ADMIN_PASSWORD
 from tests.participant_client import Walker
 
-PASSWORD = "correct horse battery"
+PASSWORD = ADMIN_PASSWORD  # the admin fixture's (conftest)
 COMPLETE = "https://app.prolific.com/submissions/complete?cc=C0FFEE"
 
 
@@ -41,15 +41,6 @@ def _state(url: str, name: str, state: str) -> None:
 def _participants(url: str) -> int:
     with _sessions(url)() as s:
         return s.scalar(select(func.count()).select_from(Participant))
-
-
-@pytest.fixture
-def admin(http, live) -> httpx.Client:
-    with transaction(_sessions(live.db_url)) as s:
-        create_experimenter(s, "ada", PASSWORD, admin=True)
-    r = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD})
-    http.headers["authorization"] = f"Bearer {r.json()['token']}"
-    return http
 
 
 EXITS = {

@@ -13,29 +13,17 @@ import pytest
 from sqlalchemy import func, select, update
 
 from server.bots import free_port, run_bots, spawn_server, wait_until_up
-from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
 from server.store.exports import pseudonym, unguard
 from server.store.models import Condition, Participant, QuestionResponse, Study, Trial
-from tests.conftest import LiveServer
+from tests.conftest import ADMIN_PASSWORD, LiveServer
 from tests.participant_client import Walker
 
-PASSWORD = "correct horse battery"
+PASSWORD = ADMIN_PASSWORD  # the admin fixture's (conftest)
 
 
 def _sessions(url):
     return session_factory(make_engine(url))
-
-
-@pytest.fixture
-def admin(http, live) -> httpx.Client:
-    with transaction(_sessions(live.db_url)) as s:
-        create_experimenter(s, "ada", PASSWORD, admin=True)
-    token = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD}).json()[
-        "token"
-    ]
-    http.headers["authorization"] = f"Bearer {token}"
-    return http
 
 
 SMALL = {"name": "small", "trials_per_setting": 1, "conditions": [{"name": "a"}, {"name": "b"}]}

@@ -10,28 +10,15 @@ from __future__ import annotations
 import json
 import socket
 
-import httpx
-import pytest
 from sqlalchemy import func, select
 
 from server.api.limits import ADMIN_BODY, PARTICIPANT_BODY
-from server.store.auth import create_experimenter
-from server.store.db import make_engine, reader_factory, session_factory, transaction
+from server.store.db import make_engine, reader_factory
 from server.store.models import Event, Participant, QuestionResponse, Study, Trial
+from tests.conftest import ADMIN_PASSWORD
 from tests.participant_client import Walker, rid
 
-PASSWORD = "correct horse battery"
-
-
-@pytest.fixture
-def admin(http, live) -> httpx.Client:
-    engine = make_engine(live.db_url)
-    with transaction(session_factory(engine)) as s:
-        create_experimenter(s, "ada", PASSWORD, admin=True)
-    engine.dispose()
-    token = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD})
-    http.headers["authorization"] = f"Bearer {token.json()['token']}"
-    return http
+PASSWORD = ADMIN_PASSWORD  # the admin fixture's (conftest)
 
 
 def _counts(url: str) -> tuple[int, ...]:
