@@ -19,6 +19,8 @@ from server.api.limits import BodyLimit
 from server.api.web import WEB
 from server.clock import SYSTEM, Clock
 from server.realtime.drives import Drives
+from server.realtime.planning import Planning
+from server.realtime.relay import relay_for
 from server.settings import Settings
 from server.sim import scenarios
 from server.store.auth import TooManyAttempts
@@ -84,7 +86,8 @@ def create_app(
     environment's). ``clock`` is where time comes from: stored times, time-outs,
     the live drives' ticks. ``max_live_drives``: live drives this process runs at
     once (default: the settings'). ``trials``: the simulation cache (default: one
-    of its own, in worker processes if ``trial_processes``).
+    of its own, in worker processes if ``trial_processes``, as are the live drives'
+    robot plans).
     """
 
     @asynccontextmanager
@@ -95,7 +98,12 @@ def create_app(
             with transaction(app.state.sessions) as session:
                 for config in presets.DEMOS:
                     ensure_study(session, config)
+        await app.state.relay.start()
+        if trial_processes:
+            app.state.planning.warm()
         yield
+        await app.state.relay.stop()
+        app.state.planning.shutdown()
         app.state.trials.shutdown()
         app.state.engine.dispose()
 
@@ -115,6 +123,11 @@ def create_app(
     app.state.readers = reader_factory(app.state.engine)
     app.state.trials = trials or TrialCache(processes=trial_processes)
     app.state.drives = Drives(max_live_drives or settings.max_live_drives)
+    # The live robots plan in processes too (threads with trial_processes off, as in tests).
+    app.state.planning = Planning(processes=trial_processes)
+    # How a drive's sockets reach each other across workers: LISTEN/NOTIFY on PostgreSQL.
+    app.state.relay = relay_for(db_url)
+    app.state.worker = WORKER
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
     app.state.scenes = {
         name: {"scenario": app.state.geometry[name], "still": still(scenarios.get(name))}

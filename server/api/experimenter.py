@@ -42,7 +42,7 @@ from server.api.deps import (
     writing,
 )
 from server.sim import scenarios
-from server.store import audit, deletion, exports, monitoring, roles, studies
+from server.store import audit, deletion, exports, inperson, monitoring, roles, studies
 from server.store.audit import Actor
 from server.store.auth import Limit, create_experimenter, revoke_token, sign_in
 from server.store.errors import Conflict, Forbidden, Invalid
@@ -279,15 +279,16 @@ def tracker(
     p = monitoring.participant_in(session, name, pid)
     if not studies.version_config(session, p.study_id, p.study_version).in_person.tracker:
         raise Conflict(f"study {name!r} does not use a motion tracker (in_person.tracker)")
-    running = request.app.state.drives.get(p.token)
-    if running is None or running.tracker_secret is None:
-        raise Conflict(f"no drive is running for participant {pid} on this server")
+    # From the participant's row: any worker answers, whichever one runs the drive.
+    feed = inperson.feed(session, p.token, request.app.state.clock.now())
+    if feed is None:
+        raise Conflict(f"no drive is running for participant {pid}")
     return {
         "participant": p.id,
-        "drive": running.index,
-        "practice": running.practice,
-        "secret": running.tracker_secret,
-        "path": f"/ws/p/{p.token}/input?{urlencode({'secret': running.tracker_secret})}",
+        "drive": feed.index,
+        "practice": feed.practice,
+        "secret": feed.secret,
+        "path": f"/ws/p/{p.token}/input?{urlencode({'secret': feed.secret})}",
     }
 
 

@@ -29,20 +29,26 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
+from concurrent.futures import BrokenExecutor
 from typing import Any
 
+import numpy as np
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
 from server.api.state import state_of
 from server.clock import Clock
 from server.realtime.drives import ALREADY_DRIVING, AlreadyDriving, Running
 from server.realtime.limits import DRIVE_BURST, DRIVE_RATE, BadMessage, Pace, receive
-from server.realtime.live import LiveTrial
+from server.realtime.live import LiveTrial, tracked_position
+from server.realtime.planning import LiveRobot
+from server.realtime.relay import Inbox
 from server.sim import scenarios
 from server.store import inperson
 from server.store.errors import StoreError
 
 router = APIRouter()
+log = logging.getLogger(__name__)
 LATE = 0.1  # of the control period
 GONE = (WebSocketDisconnect, RuntimeError)  # the peer left (or the socket is already closed)
 
@@ -87,9 +93,6 @@ async def _drive(ws: WebSocket, token: str, pace: Pace) -> bool:
         return await _run(ws, token, pace, running)
     finally:
         app.state.drives.release(running)
-        for tracker in list(running.trackers):
-            with contextlib.suppress(*GONE):
-                await tracker.close(code=1000, reason="the drive has ended")
 
 
 async def _run(ws: WebSocket, token: str, pace: Pace, running: Running) -> bool:
@@ -104,68 +107,47 @@ async def _run(ws: WebSocket, token: str, pace: Pace, running: Running) -> bool:
     sc = scenarios.get(setting)
     factory = app.state.sessions
     # This process's registry refused a second page here; the row refuses one in another.
-    if not await asyncio.to_thread(inperson.hold, factory, token, sc.steps * sc.dt):
+    until = await asyncio.to_thread(inperson.hold, factory, token, sc.steps * sc.dt)
+    if until is None:
         raise AlreadyDriving(ALREADY_DRIVING)
+    drive = inperson.drive_key(token, until)
     try:
-        return await _step_and_store(ws, token, pace, running, p, sc, seed, spec, tracked)
+        return await _step_and_store(ws, token, pace, running, p, sc, seed, spec, tracked, drive)
     finally:
         if not running.stored:  # storing frees the participant; else it is freed here
             await asyncio.to_thread(inperson.let_go, factory, token)
+        if tracked:  # once the row is free: a tracker that comes later is refused by it
+            try:
+                await app.state.relay.publish(drive, "ended")
+            except Exception:  # the tracker's socket then stays open until it leaves
+                log.exception("could not tell the workers that drive %s ended", drive)
 
 
 async def _step_and_store(
     ws: WebSocket, token: str, pace: Pace, running: Running, p: Any, sc: Any, seed: int,
-    spec: Any, tracked: bool,
+    spec: Any, tracked: bool, drive: str,
 ) -> bool:  # fmt: skip
     """Step the drive on the clock and store it; False if the page left during it."""
     app = ws.app
-    setting = sc.name
     practice, index = spec is None, p.step.get("index", p.step.get("run"))
     running.index, running.practice = index, practice
-    if tracked:
-        running.expect_tracker()
     live = LiveTrial(sc, seed, spec)
-    running.live = live
-    pace.driving()
-    gone = asyncio.Event()
-    await ws.send_json(
-        {
-            "type": "start",
-            "practice": practice,
-            "index": index,
-            "of": len(p.schedule),
-            "setting": setting,
-            "scenario": app.state.geometry[setting],
-            "dt": sc.dt,
-            "steps": sc.steps,
-            "tracker": tracked,
-            "state": live.frame(),
-        }
-    )
-    receiver = asyncio.create_task(_receive(ws, pace, live, gone))
-    clock = app.state.clock
-    t0 = clock.monotonic()
+    robot = None if practice else await app.state.planning.robot(spec, seed)
     try:
-        for t in range(sc.steps):
-            deadline = t0 + t * sc.dt
-            await _until(clock, deadline, gone)
-            if gone.is_set():
-                break
-            now = clock.monotonic()
-            late = now - deadline > LATE * sc.dt
-            u_robot = await asyncio.to_thread(live.robot_control)
-            frame = live.step(u_robot, 1000.0 * (now - t0), late)
-            try:
-                await ws.send_json({"type": "tick", "step": t + 1, "state": frame, "late": late})
-            except GONE:
-                gone.set()
-                break
-    finally:
-        receiver.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
-            await receiver
-    complete = live.done and not gone.is_set()
-    result = live.result()
+        async with contextlib.AsyncExitStack() as stack:
+            if tracked:  # the tracker's positions, from whichever worker took its socket
+                inbox = await stack.enter_async_context(app.state.relay.subscribe(drive))
+                stack.push_async_callback(_stop, asyncio.create_task(_tracked(inbox, live)))
+            running.live = live
+            lost = await _step(ws, pace, live, robot, practice, index, len(p.schedule), tracked)
+        memory_after = {} if robot is None else await robot.end(np.asarray(live.states))
+    except BaseException:
+        if robot is not None:
+            await robot.drop()
+        raise
+    gone = lost is None
+    complete = live.done and lost is False
+    result = live.result(memory_after)
     factory = app.state.sessions
     if practice:
         p = await asyncio.to_thread(
@@ -184,6 +166,8 @@ async def _step_and_store(
             complete,
         )
     running.stored = True
+    if lost:
+        await _error(ws, "the robot's planner stopped; this drive is stored as incomplete", 503)
     if complete:
         after = await asyncio.to_thread(state_of, ws, p)
         await ws.send_json(
@@ -196,7 +180,87 @@ async def _step_and_store(
                 "state": after.model_dump(),
             }
         )
-    return complete
+    return not gone
+
+
+async def _step(
+    ws: WebSocket, pace: Pace, live: LiveTrial, robot: LiveRobot | None, practice: bool,
+    index: int, of: int, tracked: bool,
+) -> bool | None:  # fmt: skip
+    """Send the start, then step the drive on the clock to its end.
+
+    Returns False when the drive ran to its end, None when the page left, True when the
+    robot's planning process was lost.
+    """
+    app = ws.app
+    sc = live.sc
+    pace.driving()
+    gone = asyncio.Event()
+    # Planned while the page is told: the first step is taken at once.
+    plan = None if robot is None else robot.plan(live.states[-1], 0)
+    try:
+        await ws.send_json(
+            {
+                "type": "start",
+                "practice": practice,
+                "index": index,
+                "of": of,
+                "setting": sc.name,
+                "scenario": app.state.geometry[sc.name],
+                "dt": sc.dt,
+                "steps": sc.steps,
+                "tracker": tracked,
+                "state": live.frame(),
+            }
+        )
+        receiver = asyncio.create_task(_receive(ws, pace, live, gone))
+        clock = app.state.clock
+        t0 = clock.monotonic()
+        try:
+            for t in range(sc.steps):
+                deadline = t0 + t * sc.dt
+                await _until(clock, deadline, gone)
+                if gone.is_set():
+                    return None
+                try:
+                    u_robot = np.zeros(2) if plan is None else await plan
+                except BrokenExecutor:
+                    plan = None
+                    return True
+                # The tick starts once the robot's control is in: its lateness counts too.
+                now = clock.monotonic()
+                late = now - deadline > LATE * sc.dt
+                frame = live.step(u_robot, 1000.0 * (now - t0), late)
+                # The robot's next control depends only on the state just reached.
+                plan = None if robot is None or live.done else robot.plan(live.states[-1], t + 1)
+                try:
+                    await ws.send_json(
+                        {"type": "tick", "step": t + 1, "state": frame, "late": late}
+                    )
+                except GONE:
+                    return None
+            return False
+        finally:
+            await _stop(receiver)
+    finally:
+        if plan is not None:  # a plan ahead of a drive that ended early: let it finish
+            with contextlib.suppress(Exception):
+                await plan
+
+
+async def _stop(task: asyncio.Task[Any]) -> None:
+    task.cancel()
+    with contextlib.suppress(asyncio.CancelledError):
+        await task
+
+
+async def _tracked(inbox: Inbox, live: LiveTrial) -> None:
+    """Take the tracker's positions into the drive as they arrive."""
+    while True:
+        msg = await inbox.get()
+        if msg.get("kind") == "position":
+            with contextlib.suppress(ValueError):  # checked by the tracker's worker already
+                live.set_tracked(msg)
 
 
 async def _until(clock: Clock, deadline: float, gone: asyncio.Event) -> None:
@@ -210,7 +274,7 @@ async def _until(clock: Clock, deadline: float, gone: asyncio.Event) -> None:
 
 @router.websocket("/ws/p/{token}")
 async def drive(ws: WebSocket, token: str) -> None:
-    await ws.accept()
+    await ws.accept(headers=_worker(ws))
     pace = Pace(ws.app.state.clock)
     try:
         while True:
@@ -235,26 +299,59 @@ async def drive(ws: WebSocket, token: str) -> None:
 
 @router.websocket("/ws/p/{token}/input")
 async def feed(ws: WebSocket, token: str, secret: str | None = None) -> None:
-    """Positions from the lab's motion tracker for the drive running now (its secret required)."""
-    running = ws.app.state.drives.get(token)
-    if running is None or not running.tracker_may_connect(secret):
+    """Positions from the lab's motion tracker for the drive running now (its secret required).
+
+    Any worker takes this socket: the drive is found from the participant's row and its
+    positions reach the drive's worker through the relay, which also brings its end.
+    """
+    app = ws.app
+
+    def running_feed() -> inperson.Feed | None:
+        with app.state.readers() as session:
+            return inperson.feed(session, token, app.state.clock.now())
+
+    found = await asyncio.to_thread(running_feed)
+    if found is None or not found.admits(secret):
         # Refused before the handshake completes: nothing is read from an unknown sender.
         await ws.close(code=1008, reason="no drive of this link takes this tracker")
         return
-    await ws.accept()
-    running.trackers.add(ws)
-    pace = Pace(ws.app.state.clock, DRIVE_RATE, DRIVE_BURST)
-    try:
-        while True:
-            try:
-                msg = await receive(ws, pace)
-                if msg.get("type") != "position":
-                    raise ValueError('the tracker sends {"type": "position", "x": ..., "y": ...}')
-                if running.live is not None:
-                    running.live.set_tracked(msg)
-            except (BadMessage, ValueError) as exc:
-                await _error(ws, str(exc))
-    except GONE:
-        return
-    finally:
-        running.trackers.discard(ws)
+    relay = app.state.relay
+    async with relay.subscribe(found.drive) as inbox:
+        # Asked again now that the drive's end would reach this socket: one that ended in
+        # between has freed the row before it said so.
+        again = await asyncio.to_thread(running_feed)
+        if again is None or again.drive != found.drive:
+            await ws.close(code=1008, reason="no drive of this link takes this tracker")
+            return
+        await ws.accept(headers=_worker(ws))
+        ender = asyncio.create_task(_close_at_end(ws, inbox))
+        pace = Pace(app.state.clock, DRIVE_RATE, DRIVE_BURST)
+        sc = scenarios.get(found.setting)
+        try:
+            while True:
+                try:
+                    msg = await receive(ws, pace)
+                    if msg.get("type") != "position":
+                        raise ValueError(
+                            'the tracker sends {"type": "position", "x": ..., "y": ...}'
+                        )
+                    x, y = tracked_position(sc, msg)
+                    await relay.publish(found.drive, "position", x=x, y=y)
+                except (BadMessage, ValueError) as exc:
+                    await _error(ws, str(exc))
+        except GONE:
+            return
+        finally:
+            await _stop(ender)
+
+
+async def _close_at_end(ws: WebSocket, inbox: Inbox) -> None:
+    while (await inbox.get()).get("kind") != "ended":
+        pass
+    with contextlib.suppress(*GONE):
+        await ws.close(code=1000, reason="the drive has ended")
+
+
+def _worker(ws: WebSocket) -> list[tuple[bytes, bytes]]:
+    """The handshake's answer names the worker process, as the HTTP answers do."""
+    return [(b"x-worker", ws.app.state.worker.encode())]

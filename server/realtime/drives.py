@@ -4,18 +4,14 @@ A drive steps its world ten times a second on the server's clock, so each
 one running costs CPU that every other drive shares. Hence at most one
 drive per participant (a second page is refused; the first keeps its
 drive) and at most ``limit`` per process. Across worker processes the
-participant's row holds the drive too (``store.inperson.hold``). A drive of a study that uses a
-motion tracker gets a secret of its own: the experimenter reads it from
-the admin API and the tracker presents it; the participant's link is not
-enough to feed positions into anyone's drive.
+participant's row holds the drive too (``store.inperson.hold``), and the
+row is what any worker finds a drive's tracker secret from
+(``store.inperson.feed``).
 """
 
 from __future__ import annotations
 
-import hmac
-import secrets
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
 
 from server.realtime.live import LiveTrial
 from server.store.errors import StoreError
@@ -38,23 +34,13 @@ class AlreadyDriving(StoreError):
 
 @dataclass
 class Running:
-    """One drive: its simulation once it has started, and the tracker sockets feeding it."""
+    """One drive: its simulation once it has started."""
 
     token: str
-    tracker_secret: str | None = None
     index: int | None = None
     practice: bool = False
     live: LiveTrial | None = None
     stored: bool = False
-    trackers: set[Any] = field(default_factory=set)
-
-    def expect_tracker(self) -> None:
-        self.tracker_secret = secrets.token_urlsafe(24)
-
-    def tracker_may_connect(self, secret: str | None) -> bool:
-        if self.tracker_secret is None or not secret:
-            return False
-        return hmac.compare_digest(self.tracker_secret.encode(), secret.encode())
 
 
 class Drives:

@@ -3,8 +3,9 @@
 The person's latest input is held between messages. Cars take
 ``{"steer": -1..1, "throttle": 0..1, "brake": 0..1}``; a walking person
 (the drone crossing) takes a direction ``{"x": -1..1, "y": -1..1}`` or, from
-a motion tracker, positions that replace the simulated ones. The robot
-replans every control step. Practice drives have no robot: it waits far off
+a motion tracker, positions that replace the simulated ones. The robot's
+control comes in at each step from its planner (``server.realtime.planning``,
+outside this interpreter). Practice drives have no robot: it waits far off
 the map and never moves.
 """
 
@@ -15,8 +16,6 @@ from typing import Any
 
 import numpy as np
 
-from server import planners
-from server.planners.policy import Replanning
 from server.sim import world
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.outcome import measure, points
@@ -34,6 +33,14 @@ def _number(msg: dict[str, Any], key: str, lo: float, hi: float) -> float:
     return min(max(float(value), lo), hi)
 
 
+def tracked_position(sc: Scenario, msg: dict[str, Any]) -> tuple[float, float]:
+    """A tracker's position message as metres in the world frame; ValueError if it is not one."""
+    if sc.human.kind == "car":
+        raise ValueError("tracked positions are for the walking person (the drone crossing)")
+    w, h = sc.world
+    return _number(msg, "x", 0, w), _number(msg, "y", 0, h)
+
+
 class LiveTrial:
     def __init__(self, sc: Scenario, seed: int, spec: TrialSpec | None) -> None:
         """``spec`` None: a practice drive without the robot."""
@@ -42,13 +49,6 @@ class LiveTrial:
         if spec is None:
             self.start[ROBOT, :2] = AWAY
             self.start[ROBOT, 2 if sc.robot.kind == "point" else 3 :] = 0.0  # standing still
-            self.planner = None
-        else:
-            self.planner = spec.planner_for(sc)
-            memory = self.planner.begin_interaction(spec.memory)
-            # A fresh plan every control step: a person's input can change at any tick.
-            rng = planners.restore_rng(memory, seed)
-            self.robot = Replanning(self.planner, [memory], [rng], stride=1)
         self.states = [self.start]
         self.controls: list[np.ndarray] = []
         self.tick_ms: list[float] = []
@@ -72,10 +72,7 @@ class LiveTrial:
 
     def set_tracked(self, msg: dict[str, Any]) -> None:
         """A tracked position (metres, world frame) for the walking person."""
-        if self.sc.human.kind == "car":
-            raise ValueError("tracked positions are for the walking person (the drone crossing)")
-        w, h = self.sc.world
-        self.tracked = (_number(msg, "x", 0, w), _number(msg, "y", 0, h))
+        self.tracked = tracked_position(self.sc, msg)
 
     # -- stepping ---------------------------------------------------------------------
     @property
@@ -85,13 +82,6 @@ class LiveTrial:
     @property
     def done(self) -> bool:
         return self.step_index >= self.sc.steps
-
-    def robot_control(self) -> np.ndarray:
-        """The robot's control now: a fresh plan every control step (none in practice)."""
-        if self.planner is None:
-            return np.zeros(2)
-        u, _ = self.robot.act(np.asarray(self.states[-1])[None], self.step_index)
-        return u[0].copy()
 
     def human_control(self) -> np.ndarray:
         s = self.states[-1][HUMAN]
@@ -120,18 +110,15 @@ class LiveTrial:
     def frame(self) -> list[list[float]]:
         return frames(self.sc, np.asarray(self.states[-1:]))[0]
 
-    def result(self) -> dict[str, Any]:
+    def result(self, memory_after: dict[str, Any]) -> dict[str, Any]:
         """What a stored trial keeps: states, controls, metrics, points, robot memory after."""
         states = np.asarray(self.states)
         record = measure(self.sc, states[None]).records()[0]
-        memory = {}
-        if self.planner is not None:
-            memory = self.planner.end_interaction(self.robot.memories[0], states)
         return {
             # Full precision: ``influence replay`` plans again from these very states.
             "states": states.tolist(),
             "controls": np.asarray(self.controls).reshape(-1, 2, 2).tolist(),
             "metrics": record,
             "points": points(record, self.sc.dt),
-            "memory_after": memory,
+            "memory_after": memory_after,
         }

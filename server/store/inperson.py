@@ -8,17 +8,20 @@ incomplete and the session moves on, so nothing of what happened is lost.
 
 from __future__ import annotations
 
+import hashlib
+import hmac
 import secrets
-from datetime import timedelta
+from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
-from sqlalchemy import or_, update
+from sqlalchemy import or_, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.store import trials
 from server.store.db import clock_of, transaction
 from server.store.errors import Conflict
-from server.store.models import Event, Participant, Trial
+from server.store.models import Event, Participant, Study, Trial
 from server.store.participants import (
     config_of,
     expect_step,
@@ -30,26 +33,79 @@ from server.store.participants import (
 )
 from server.study.trial import TrialSpec
 
+TRACKER_LABEL = b"\x00live-tracker-secrets"  # unlike any recruitment id a pseudonym is made of
 HOLD_MARGIN_S = 30.0  # past a drive's own length: a worker that died mid-drive frees it then
 
 
-def hold(factory: sessionmaker[Session], token: str, seconds: float) -> bool:
-    """Reserve the participant for a drive of ``seconds``; False if one is running already.
+def hold(factory: sessionmaker[Session], token: str, seconds: float) -> datetime | None:
+    """Reserve the participant for a drive of ``seconds``; None if one is running already.
 
     One UPDATE, so two workers (or pages) cannot both win; storing the drive, or
-    ``let_go``, frees the participant again.
+    ``let_go``, frees the participant again. Returns the time the hold runs out, which
+    also names the drive (``drive_key``, ``feed``).
     """
     with transaction(factory) as session:
         now = clock_of(session).now()
+        until = now + timedelta(seconds=seconds + HOLD_MARGIN_S)
         taken = session.execute(
             update(Participant)
             .where(
                 Participant.token == token,
                 or_(Participant.driving_until.is_(None), Participant.driving_until < now),
             )
-            .values(driving_until=now + timedelta(seconds=seconds + HOLD_MARGIN_S))
+            .values(driving_until=until)
         )
-        return taken.rowcount == 1
+        return until if taken.rowcount == 1 else None
+
+
+def _micros(ts: datetime) -> int:
+    """A hold's time as whole microseconds (SQLite gives it back without its UTC zone)."""
+    aware = ts if ts.tzinfo else ts.replace(tzinfo=UTC)
+    return (aware - datetime(1970, 1, 1, tzinfo=UTC)) // timedelta(microseconds=1)
+
+
+def drive_key(token: str, until: datetime) -> str:
+    """The name of one drive (one hold) across worker processes; not the link itself."""
+    return hashlib.sha256(f"drive:{token}:{_micros(until)}".encode()).hexdigest()[:24]
+
+
+@dataclass(frozen=True)
+class Feed:
+    """A running drive as the lab's motion tracker may feed it, from any worker."""
+
+    drive: str  # ``drive_key``: what the workers' messages about it are addressed to
+    secret: str
+    index: int
+    practice: bool
+    setting: str
+
+    def admits(self, secret: str | None) -> bool:
+        return bool(secret) and hmac.compare_digest(self.secret.encode(), str(secret).encode())
+
+
+def feed(session: Session, token: str, now: datetime) -> Feed | None:
+    """The drive running now for ``token`` in a study with a motion tracker, else None.
+
+    Its secret is derived, not stored: an HMAC of the link and the drive's hold under a
+    key of its own, itself an HMAC of the study's random key (``studies.pseudonym_key``,
+    which never leaves the server) with a label no pseudonym is made from. So every
+    worker finds the same secret for the same drive, a new drive has a new one, and
+    nothing of it is kept once the drive is stored.
+    """
+    p = session.scalar(select(Participant).where(Participant.token == token))
+    if p is None or p.driving_until is None or p.step.get("kind") not in ("practice", "drive"):
+        return None
+    until = p.driving_until if p.driving_until.tzinfo else p.driving_until.replace(tzinfo=UTC)
+    if until <= now or not config_of(session, p).in_person.tracker:
+        return None
+    key = session.scalar(select(Study.pseudonym_key).where(Study.id == p.study_id))
+    own = hmac.new(bytes.fromhex(str(key)), TRACKER_LABEL, hashlib.sha256).digest()
+    message = f"{token}:{_micros(until)}".encode()
+    secret = hmac.new(own, message, hashlib.sha256).hexdigest()[:32]
+    practice = p.step["kind"] == "practice"
+    index = int(p.step["run"] if practice else p.step["index"])
+    setting = p.schedule[0 if practice else index]["setting"]
+    return Feed(drive_key(token, until), secret, index, practice, setting)
 
 
 def let_go(factory: sessionmaker[Session], token: str) -> None:
