@@ -41,3 +41,26 @@ class Replanning:
             self.held = np.stack([np.asarray(p.actions[0], dtype=float) for p in plans])
             return self.held, plans
         return self.held, None
+
+
+def act_together(policies: list[Replanning], states: np.ndarray) -> np.ndarray:
+    """The controls ``(B, 2)`` of ``B`` one-world policies that replan every step, at their
+    states ``(B, 2, 4)``, from one call of the first one's planner.
+
+    Their planners must be alike (one planner, scenario and parameters): a batch plans
+    each world exactly as its own ``act`` would (``plan_batch``), at the cost of one call.
+    """
+    first = policies[0]
+    if any(p.stride != 1 or len(p.memories) != 1 for p in policies):
+        raise ValueError("acting together is for one-world policies that replan every step")
+    plans = first.planner.plan_batch(
+        states,
+        [p.memories[0] for p in policies],
+        [p.rngs[0] for p in policies],
+        1,
+        first.human_delays,
+    )
+    for policy, plan in zip(policies, plans, strict=True):
+        policy.memories = [plan.memory]
+        policy.held = np.asarray(plan.actions[0], dtype=float)[None]
+    return np.concatenate([p.held for p in policies if p.held is not None])
