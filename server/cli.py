@@ -484,7 +484,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     elif args.target == "realtime":
         from bench.realtime import run as run_realtime
 
-        result = run_realtime()
+        result = run_realtime(pg=args.pg_server)
     elif args.target == "simulate":
         from bench.simulate import run as run_simulate
 
@@ -744,6 +744,11 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=1.0,
         help="server: bots watch clips at this speed (1 = real time)",
+    )
+    bench.add_argument(
+        "--pg-server",
+        help="realtime: the PostgreSQL server its two-worker rows make a throw-away database on "
+        "(default postgresql://postgres@127.0.0.1:5432/postgres)",
     )
     bench.set_defaults(func=_cmd_bench)
     return parser
