@@ -1,4 +1,5 @@
-"""A live drive whose sockets are on different worker processes of one server.
+"""A live drive whose sockets are on different worker processes of one server, and one
+whose robot's planning process dies.
 
 ``influence serve --workers 2`` on PostgreSQL, on the real clock: the page's
 socket on one worker (which runs the drive), the motion tracker's on the
@@ -11,6 +12,8 @@ robot planned in the planning processes as the closed loop plans.
 from __future__ import annotations
 
 import json
+import os
+import signal
 from collections.abc import Iterator
 from contextlib import contextmanager
 from types import SimpleNamespace
@@ -23,12 +26,25 @@ from websockets.sync.client import ClientConnection
 
 from server import cli
 from server.bots import free_port, spawn_server, wait_until_up
+from server.clock import ManualClock
 from server.sim import scenarios
 from server.sim.agents import HUMAN
 from server.study.config import InPersonConfig
-from tests.realtime_helpers import experimenter_token, make_study, participant, rows, until, ws
+from tests.conftest import LiveServer
+from tests.realtime_helpers import (
+    experimenter_token,
+    make_study,
+    participant,
+    rows,
+    running,
+    steps,
+    stored_drives,
+    until,
+    ws,
+)
 
 DRONE = scenarios.get("drone")
+HIGHWAY = scenarios.get("highway")
 TRIES = 60  # connections made to find the other worker (the kernel spreads them)
 
 
@@ -95,3 +111,38 @@ def test_a_drive_with_its_page_on_one_worker_and_its_tracker_on_another_is_store
     code = cli.main(["replay", "--db", pg_url, "--study", "split", "--json", "--processes", "1"])
     replayed = json.loads(capsys.readouterr().out)
     assert code == 0 and replayed["by_kind"]["live"] == 1 and replayed["differences"] == []
+
+
+@pytest.mark.parametrize("db_url", ["sqlite"], indirect=True)
+def test_a_drive_whose_planning_process_dies_is_stored_incomplete_and_replays_and_the_next_runs(
+    db_url, capsys
+):
+    clock = ManualClock()
+    with LiveServer(db_url, clock=clock, trial_processes=True) as live:
+        make_study(live.db_url, name="crash", settings=["highway"], trials_per_setting=2,
+                   in_person=InPersonConfig(practice_points=None))  # fmt: skip
+        token = participant(live.url, "crash")
+        with ws(live.url, token) as page:
+            page.send(json.dumps({"type": "begin"}))
+            until("start", page)
+            running(live, token)
+            clock.settle()
+            steps(clock, HIGHWAY.dt, 10)
+            for slot in live.app.state.planning._slots:  # every robot's process, killed
+                os.kill(slot.process.pid, signal.SIGKILL)
+                slot.process.join(timeout=30)
+            clock.advance(HIGHWAY.dt)
+            lost = until("error", page)
+            assert lost["status"] == 503 and "planner stopped" in lost["detail"]
+            ((trial, traj),) = stored_drives(live.db_url, token, 1)
+            assert not traj.complete and trial.outcome["complete"] is False
+            page.send(json.dumps({"type": "begin"}))  # new processes plan the next drive
+            assert until("start", page)["index"] == 1
+            running(live, token)
+            clock.settle()
+            steps(clock, HIGHWAY.dt, HIGHWAY.steps - 1, last=True)
+            assert until("end", page)["state"]["status"] == "completed"
+    capsys.readouterr()
+    code = cli.main(["replay", "--db", db_url, "--study", "crash", "--json", "--processes", "1"])
+    replayed = json.loads(capsys.readouterr().out)
+    assert code == 0 and replayed["by_kind"]["live"] == 2 and replayed["differences"] == []
