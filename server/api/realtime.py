@@ -17,12 +17,21 @@ experimenter reads it from ``GET /api/admin/studies/{name}/participants/
 {id}/tracker``; see ``server/realtime/tracker_client.py``). It is closed
 when the drive ends. Only this socket may send positions.
 
+A drive runs in the worker process that took its page's socket; the
+tracker's socket and the admin request may land on any worker. The
+participant's row holds the drive and gives its secret, and the positions
+and the drive's end cross between workers through ``server.realtime.relay``
+(LISTEN/NOTIFY on PostgreSQL). The robot plans in ``server.realtime.planning``'s
+processes, each step's plan asked for as soon as the step before is taken.
+Every handshake's answer names the worker (``x-worker``), as HTTP answers do.
+
 Every socket's messages are JSON objects of at most a few KB, read at a
 bounded rate (``server.realtime.limits``); anything malformed is answered
 with an ``error`` message and the drive goes on.
 
-A tick is late when it starts more than 10% of the control period after its
-deadline; deadlines are absolute, so one late tick does not shift the rest.
+A tick is late when its step is taken more than 10% of the control period
+after its deadline (the wait for the robot's plan included); deadlines are
+absolute, so one late tick does not shift the rest.
 """
 
 from __future__ import annotations

@@ -8,6 +8,9 @@ under its interpreter lock. A drive keeps its robot in one process for its
 whole length (planner, memory and generator stay there; only a state goes
 in and a control comes out each step), and the loop asks for the next
 control as soon as a step is taken, so it is ready at the next deadline.
+The plans of robots alike that are waiting in one process together are made
+in one planner call: most of a plan's cost is the call (on this machine five
+highway plans took 1.4 times as long in one call as one plan alone).
 
 That request runs ahead of the drive by one step: a drive that ends early
 (the page left) has had one plan more than it took, and the robot's memory
@@ -23,7 +26,6 @@ import asyncio
 import collections
 import json
 import multiprocessing
-import os
 import secrets
 from concurrent.futures import BrokenExecutor, ThreadPoolExecutor
 from multiprocessing.connection import Connection
@@ -36,7 +38,8 @@ from server.planners.policy import Replanning, act_together
 from server.sim import allocator, scenarios
 from server.study.trial import TrialSpec
 
-PROCESSES = 2  # per server process: a plan takes a few ms, so two keep 25 drives on time
+# Per worker: 25 drives' plans at 2-4 ms each take about half to one core's second a second.
+PROCESSES = 2
 
 
 class _Robot:
@@ -101,10 +104,6 @@ def _again(spec: TrialSpec, seed: int, states: Any) -> dict[str, Any]:
     for k in range(len(states) - 1):
         robot.act(np.asarray(states[k]), k)
     return robot.end(states)
-
-
-def process_id() -> int:
-    return os.getpid()
 
 
 def _serve(conn: Connection) -> None:
@@ -257,9 +256,6 @@ class Planning:
         """Start every planning process now, so the first drive does not wait for one."""
         for i in range(len(self._slots)):
             self._slot(i)
-
-    async def process_ids(self) -> list[int]:
-        return [await self._slot(i).submit(process_id) for i in range(len(self._slots))]
 
     async def robot(self, spec: TrialSpec, seed: int) -> LiveRobot:
         """A drive's robot, in the process with the fewest drives."""
