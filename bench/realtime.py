@@ -8,7 +8,8 @@ throw-away PostgreSQL database (levels 25, 50), where the kernel spreads
 the sessions' sockets over the workers (each row says how). The server's
 own tick times (stored with every trajectory) give the tick intervals and
 the share of late ticks (started more than 10% of the period after their
-deadline); the client's arrival times are reported too. Aims: the p99 tick
+deadline); the client's arrival times are reported too, and the CPU time a
+step costs in the workers and in the processes beside them. Aims: the p99 tick
 interval within 10% of the control period at 10 sessions, and under 1% of
 the ticks late at 25.
 """
@@ -38,6 +39,51 @@ from server.store.studies import create_study
 from server.study.config import InPersonConfig, StudyConfig
 
 PG_SERVER = "postgresql://postgres@127.0.0.1:5432/postgres"
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        kids.append(int(entry))
+            except (OSError, ValueError, IndexError):
+                continue
+    return kids
+
+
+def _cpu_s(pid: int) -> float:
+    """User and system CPU seconds of a process so far (0 once it is gone)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class _Cpu:
+    """CPU time of the serving processes (event loops) and of the processes beside them
+    (planning, simulation pool), from ``/proc``: it depends less on the machine's other
+    load than the tick times do. Empty where there is no ``/proc``."""
+
+    def __init__(self, server: int, workers: int) -> None:
+        self.serving: list[int] = []
+        self.beside: list[int] = []
+        if not os.path.isdir("/proc"):
+            return
+        level = [server]
+        for depth in range(3):
+            if depth == (0 if workers == 1 else 1):
+                self.serving = list(level)
+            elif depth > (0 if workers == 1 else 1):
+                self.beside += level
+            level = [k for p in level for k in _children(p)]
+
+    def read(self) -> tuple[float, float]:
+        return sum(map(_cpu_s, self.serving)), sum(map(_cpu_s, self.beside))
 
 
 def _stats(intervals: np.ndarray, period_ms: float) -> dict[str, float]:
@@ -90,12 +136,17 @@ def _measure(db: str, workers: int, levels: tuple[int, ...], kind: str) -> list[
     try:
         wait_until_up(url)
         for n in levels:
+            cpu = _Cpu(server.pid, workers)  # every worker and its planning processes by now
+            cpu_before = cpu.read()
             done = subprocess.run(
                 [sys.executable, "-m", "bench.realtime_client", "--url", url, "--study", study,
                  "--n", str(n)],
-                capture_output=True, text=True, timeout=600, check=True,
+                capture_output=True, text=True, timeout=600,
             )  # fmt: skip
+            if done.returncode != 0:
+                raise RuntimeError(f"the client of {n} sessions failed: {done.stderr[-2000:]}")
             client = json.loads(done.stdout)
+            serving, beside = (b - a for a, b in zip(cpu_before, cpu.read(), strict=True))
             with reader_factory(engine)() as s:
                 rows = s.execute(
                     select(Trajectory.tick_ms, Trajectory.late_ticks, Trajectory.complete)
@@ -120,6 +171,9 @@ def _measure(db: str, workers: int, levels: tuple[int, ...], kind: str) -> list[
                     **{f"tick_{k}": v for k, v in _stats(ticks, period).items()},
                     "late_share": round(sum(r[1] for r in rows) / steps, 4),
                     **{f"arrival_{k}": v for k, v in _stats(arrivals, period).items()},
+                    # Per control step of one drive: in the workers' event loops, and beside.
+                    "cpu_ms_per_tick_workers": round(1e3 * serving / steps, 2),
+                    "cpu_ms_per_tick_planning": round(1e3 * beside / steps, 2),
                 }
             )
     finally:
