@@ -28,6 +28,9 @@ from collections import defaultdict
 from collections.abc import AsyncIterator
 from typing import Any, Protocol
 
+import psycopg
+from sqlalchemy.engine import make_url
+
 CHANNEL = "influence_live"
 INBOX = 256  # messages a slow reader may fall behind by; the oldest go first
 RECONNECT_S = 1.0
@@ -102,12 +105,10 @@ class PostgresRelay(_Inboxes):
         super().__init__()
         self.conninfo = conninfo
         self._listener: asyncio.Task[None] | None = None
-        self._sender: Any = None
+        self._sender: psycopg.AsyncConnection[Any] | None = None
         self._sending = asyncio.Lock()
 
-    async def _connect(self) -> Any:
-        import psycopg
-
+    async def _connect(self) -> psycopg.AsyncConnection[Any]:
         return await psycopg.AsyncConnection.connect(self.conninfo, autocommit=True)
 
     async def start(self) -> None:
@@ -115,9 +116,7 @@ class PostgresRelay(_Inboxes):
         await first.execute(f"LISTEN {CHANNEL}")
         self._listener = asyncio.create_task(self._listen(first))
 
-    async def _listen(self, conn: Any) -> None:
-        import psycopg
-
+    async def _listen(self, conn: psycopg.AsyncConnection[Any] | None) -> None:
         try:
             while True:
                 try:
@@ -131,8 +130,9 @@ class PostgresRelay(_Inboxes):
                             log.warning("a notification on %s that is not JSON", CHANNEL)
                 except psycopg.OperationalError:
                     log.warning("lost the connection listening on %s; reconnecting", CHANNEL)
-                    with contextlib.suppress(Exception):
-                        await conn.close()
+                    if conn is not None:
+                        with contextlib.suppress(Exception):
+                            await conn.close()
                     conn = None
                     await asyncio.sleep(RECONNECT_S)
         finally:
@@ -141,8 +141,6 @@ class PostgresRelay(_Inboxes):
                     await conn.close()
 
     async def publish(self, drive: str, kind: str, **fields: Any) -> None:
-        import psycopg
-
         payload = json.dumps({"drive": drive, "kind": kind, **fields})
         async with self._sending:
             for attempt in (1, 2):  # a connection lost since the last message: once more
@@ -169,7 +167,5 @@ def relay_for(db_url: str) -> Relay:
     """LISTEN/NOTIFY on PostgreSQL; within the process on SQLite."""
     if not db_url.startswith("postgresql"):
         return LocalRelay()
-    from sqlalchemy.engine import make_url
-
     conninfo = make_url(db_url).set(drivername="postgresql").render_as_string(hide_password=False)
     return PostgresRelay(conninfo)
