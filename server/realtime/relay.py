@@ -128,7 +128,7 @@ class PostgresRelay(_Inboxes):
                             self.deliver(json.loads(note.payload))
                         except ValueError:
                             log.warning("a notification on %s that is not JSON", CHANNEL)
-                except psycopg.OperationalError:
+                except psycopg.Error:  # the connection's: terminated, lost, closed
                     log.warning("lost the connection listening on %s; reconnecting", CHANNEL)
                     if conn is not None:
                         with contextlib.suppress(Exception):
@@ -149,7 +149,7 @@ class PostgresRelay(_Inboxes):
                         self._sender = await self._connect()
                     await self._sender.execute("SELECT pg_notify(%s, %s)", (CHANNEL, payload))
                     return
-                except psycopg.OperationalError:
+                except (psycopg.OperationalError, psycopg.InterfaceError):
                     self._sender = None
                     if attempt == 2:
                         raise
