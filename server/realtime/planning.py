@@ -38,7 +38,8 @@ from server.planners.policy import Replanning, act_together
 from server.sim import allocator, scenarios
 from server.study.trial import TrialSpec
 
-# Per worker: 25 drives' plans at 2-4 ms each take about half to one core's second a second.
+# Per worker: 25 drives replanning ten times a second, at 2-4 ms a plan, need half a core
+# to a whole one; two processes give them both cores of a small machine.
 PROCESSES = 2
 
 
