@@ -2,8 +2,9 @@
 whose robot's planning process dies.
 
 ``influence serve --workers 2`` on PostgreSQL, on the real clock: the page's
-socket on one worker (which runs the drive), the motion tracker's on the
-other, each told apart by the worker its handshake's answer names. The
+socket on one worker (which runs the drive), the motion tracker's and the
+experimenter's request for its secret on the other, each told apart by the
+worker its answer names. The
 positions cross over through LISTEN/NOTIFY, the drive's end crosses back
 and closes the tracker's socket, and the stored drive replays exactly: its
 robot planned in the planning processes as the closed loop plans.
@@ -76,11 +77,17 @@ def test_a_drive_with_its_page_on_one_worker_and_its_tracker_on_another_is_store
             page_worker = page.response.headers["x-worker"]
             page.send(json.dumps({"type": "begin"}))
             start = until("start", page)
-            r = httpx.get(
-                f"{url}/api/admin/studies/split/participants/{pid}/tracker",
-                headers={"authorization": f"Bearer {admin}"},
-            )
-            assert r.status_code == 200, r.text
+            # The secret, from the worker that does not run the drive (a fresh connection
+            # each time, so the kernel may hand it to either).
+            for _ in range(TRIES):
+                r = httpx.get(
+                    f"{url}/api/admin/studies/split/participants/{pid}/tracker",
+                    headers={"authorization": f"Bearer {admin}"},
+                )
+                assert r.status_code == 200, r.text
+                if r.headers["x-worker"] != page_worker:
+                    break
+            assert r.headers["x-worker"] != page_worker
             suffix = r.json()["path"].removeprefix(f"/ws/p/{token}")
             x0, y = start["state"][HUMAN][:2]
             sent = []
