@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import asyncio
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import psycopg
 from sqlalchemy.engine import make_url
@@ -76,4 +77,6 @@ def test_a_workers_message_reaches_the_other_workers_inbox_and_again_after_the_d
             await a.stop()
             await b.stop()
 
-    asyncio.run(main())
+    # A loop of its own in a thread: the browser tests' Playwright runs one in this thread.
+    with ThreadPoolExecutor(1) as thread:
+        thread.submit(asyncio.run, main()).result()
