@@ -22,6 +22,8 @@ from server.api.schemas import InvalidRequest
 from server.api.web import WEB
 from server.clock import SYSTEM, Clock
 from server.realtime.drives import Drives
+from server.realtime.planning import Planning
+from server.realtime.relay import relay_for
 from server.settings import Settings
 from server.sim import scenarios
 from server.store.auth import TooManyAttempts
@@ -89,7 +91,8 @@ def create_app(
     environment's). ``clock`` is where time comes from: stored times, time-outs,
     the live drives' ticks. ``max_live_drives``: live drives this process runs at
     once (default: the settings'). ``trials``: the simulation cache (default: one
-    of its own, in worker processes if ``trial_processes``).
+    of its own, in worker processes if ``trial_processes``, as are the live drives'
+    robot plans).
     """
 
     @asynccontextmanager
@@ -102,7 +105,12 @@ def create_app(
                     ensure_study(session, config)
         if run_migrations:  # the server's first process: no drive of its own runs yet
             store_cut_drives(app.state.sessions, app.state.readers)
+        await app.state.relay.start()
+        if trial_processes:
+            app.state.planning.warm()
         yield
+        await app.state.relay.stop()
+        app.state.planning.shutdown()
         app.state.trials.shutdown()
         app.state.engine.dispose()
 
@@ -122,6 +130,11 @@ def create_app(
     app.state.readers = reader_factory(app.state.engine)
     app.state.trials = trials or TrialCache(processes=trial_processes)
     app.state.drives = Drives(max_live_drives or settings.max_live_drives)
+    # The live robots plan in processes too (threads with trial_processes off, as in tests).
+    app.state.planning = Planning(processes=trial_processes)
+    # How a drive's sockets reach each other across workers: LISTEN/NOTIFY on PostgreSQL.
+    app.state.relay = relay_for(db_url)
+    app.state.worker = WORKER
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
     app.state.scenes = {
         name: {"scenario": app.state.geometry[name], "still": still(scenarios.get(name))}

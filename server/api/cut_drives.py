@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from sqlalchemy.orm import Session, sessionmaker
 
+from server.realtime import planning
 from server.realtime.live import LiveTrial
 from server.sim import scenarios
 from server.store import inperson
@@ -35,5 +36,6 @@ def store_cut_drives(factory: sessionmaker[Session], readers: sessionmaker[Sessi
             inperson.record_practice(factory, token, p.step["run"], 0.0, False)
         else:
             index = p.step["index"]
-            inperson.record_drive(factory, token, index, spec, live.result(), [], 0, False)
+            memory = planning.memory_after(spec, seed, live.states)  # the robot planned nothing yet
+            inperson.record_drive(factory, token, index, spec, live.result(memory), [], 0, False)
     return len(tokens)
