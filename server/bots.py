@@ -104,10 +104,12 @@ class Bot:
         tally: Tally,
         answers: dict[str, str],
         watch: float,
+        on_trial: Callable[[], None] | None = None,
     ) -> None:
         self.c, self.study, self.player, self.tally = client, study, player, tally
         self.rng = random.Random(seed)
         self.answers, self.watch = answers, watch
+        self.on_trial = on_trial
         self.token = ""
 
     def _send(self, method: str, path: str, body: dict[str, Any] | None = None) -> httpx.Response:
@@ -180,6 +182,8 @@ class Bot:
                 self.tally.choice_ms.append(1e3 * (time.perf_counter() - t0))
                 self.tally.acked.append(request_id)
             self.tally.add(trials=1)
+            if self.on_trial is not None:
+                self.on_trial()
             self.player.observe(clip, out)
             if self.watch:
                 time.sleep(self.watch * (len(out["frames"]) - 1) * clip["dt"])
@@ -250,11 +254,13 @@ def run_bots(
     watch: float = 0.0,
     timeout: float = 120.0,
     acks: bool = False,
+    on_trial: Callable[[], None] | None = None,
 ) -> dict[str, Any]:
     """Run ``n`` bots, ``concurrency`` at a time; returns the tally as plain data.
 
     ``watch`` scales the time a bot spends watching each clip and outcome
-    (1.0 = real time, 0 = not at all).
+    (1.0 = real time, 0 = not at all); ``on_trial()`` hears of each confirmed choice
+    (from the bots' threads).
     """
     if policy not in policy_names():
         raise UnknownName(f"unknown bot policy {policy!r}; registered: {', '.join(policy_names())}")
@@ -273,7 +279,8 @@ def run_bots(
         def one(i: int) -> None:
             try:
                 player = make_player(policy)
-                Bot(client, study, player, seed * 1_000_003 + i, tally, answers, watch).run()
+                Bot(client, study, player, seed * 1_000_003 + i, tally, answers, watch,
+                    on_trial).run()  # fmt: skip
             except Exception as exc:  # a bot's failure is counted and reported, not raised
                 tally.add(errors=1)
                 with tally.lock:

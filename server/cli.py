@@ -351,6 +351,22 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from server.reproduce import run
+
+    result = run(Path(args.out), args.seed, args.quick, args.scheduler, args.processes,
+                 progress=not args.quiet)  # fmt: skip
+    for c in result["claims"]:
+        for o in c["ours"]:
+            agree = o["agree"]
+            print(f"{c['id']:<24}{o['population']:<13}direction {agree['direction']!s:<6} "
+                  f"significance {agree['significance']!s:<6}{o.get('n_note') or ''}")  # fmt: skip
+    print(f"wrote {Path(args.out) / 'claims.html'} ({result['run']['wall']['total_s']} s)")
+    return 0
+
+
 def _names(text: str) -> list[str]:
     return [n.strip() for n in text.split(",") if n.strip()]
 
@@ -657,6 +673,21 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print results.json")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=_cmd_simulate)
+
+    rpr = sub.add_parser(
+        "reproduce",
+        help="every experiment of the paper with simulated participants: claims.json, .html",
+        description="Run the paper's experiments (sections 4, 5, 6) with simulated "
+        "participants, each through the code path a real study takes, and set every claim's "
+        "statistic beside ours: claims.json, claims.html, a CSV per experiment, figures.",
+    )
+    rpr.add_argument("--seed", type=int, default=0)
+    rpr.add_argument("--quick", action="store_true", help="small n (minutes, not the paper's)")
+    rpr.add_argument("--scheduler", help="a Dask scheduler (tcp://HOST:PORT) for the simulations")
+    rpr.add_argument("--processes", type=int, help="worker processes (default: every core)")
+    rpr.add_argument("--out", required=True, help="directory for claims.json, claims.html, CSVs")
+    rpr.add_argument("--quiet", action="store_true", help="no progress bar")
+    rpr.set_defaults(func=_cmd_reproduce)
 
     bc = sub.add_parser("train-bc", help="fit a Behavior Cloning human on stored driving")
     bc.add_argument("--db", default=DEFAULT_URL, help="database URL (with --study)")

@@ -23,6 +23,7 @@ LAYERS: list[tuple[str, ...]] = [
     ("analysis",),
     ("server.api", "server.realtime"),
     ("server.bots",),
+    ("server.reproduce",),
     ("server.cli",),
 ]
 # Within a rank that is allowed by the list, these arrows are still refused: the

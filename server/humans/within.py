@@ -1,0 +1,99 @@
+"""A within-subject run: each simulated person meets several robots in turn (section 6).
+
+Each person is one simulated human who meets the robots in the order given,
+``interactions`` times each, and keeps what they learned from one robot to
+the next, as a participant of the drone study does. Person ``p`` has its own
+starts (``start_state([seed, p], i)``), the same for every robot it meets, so
+its interactions are paired by number across robots; and its own generators.
+People with the same type and order run in lockstep through the same closed
+loop as every other interaction (``episode.run_batch``).
+
+A ``Within`` job has what ``experiment.run_jobs`` needs of a job (``run``,
+``__call__``, ``size``, ``robot``, ``setting``), so it runs in local
+processes or on a Dask cluster like the simulation experiment's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from server import humans, planners
+from server.humans.episode import run_batch
+from server.humans.experiment import _tag, start_state
+from server.sim import allocator, scenarios
+from server.sim.outcome import measure
+
+
+def person_seed(seed: int, person: int) -> int:
+    """The seed of person ``person``'s starts: one per person, derived from the run's."""
+    return seed * 1000 + person
+
+
+@dataclass(frozen=True)
+class Within:
+    human: str
+    people: tuple[int, ...]  # person numbers (they name the person's seed)
+    order: tuple[str, ...]  # the robots, in the order these people meet them
+    interactions: int
+    seed: int
+    setting: str = "drone"
+
+    @property
+    def robot(self) -> str:  # the Dask key names a job by its first robot
+        return self.order[0]
+
+    @property
+    def size(self) -> int:
+        return len(self.people) * len(self.order) * self.interactions
+
+    def __call__(self, ticks: Any = None) -> list[dict[str, Any]]:
+        return self.run((lambda: ticks.put(1)) if ticks is not None else None)
+
+    def run(self, tick: Callable[[], None] | None) -> list[dict[str, Any]]:
+        """One row per interaction: person, human, robot, block (1, 2, ...), number, outcome."""
+        allocator.tune()
+        sc = scenarios.get(self.setting)
+        people = [humans.make(self.human, sc) for _ in self.people]
+        h_mems = [p.initial_memory() for p in people]
+        h_rngs = [np.random.default_rng([self.seed, 2, p, _tag(self.human)]) for p in self.people]
+        rows: list[dict[str, Any]] = []
+        for block, robot in enumerate(self.order, start=1):
+            planner = planners.make(robot, sc)
+            p_mems = [planner.initial_memory() for _ in people]
+            r_rngs = [np.random.default_rng([self.seed, 1, p, _tag(robot)]) for p in self.people]
+            for i in range(1, self.interactions + 1):
+                starts = np.stack(
+                    [start_state(person_seed(self.seed, p), i, self.setting) for p in self.people]
+                )
+                episodes = run_batch(sc, starts, planner, p_mems, r_rngs, people, h_mems, h_rngs)
+                for w, ep in enumerate(episodes):
+                    p_mems[w], h_mems[w] = ep.robot_memory, ep.human_memory
+                    record = measure(sc, ep.states[None]).records()[0]
+                    rows.append(
+                        {
+                            "person": f"{self.human}-{self.people[w]}", "human": self.human,
+                            "robot": robot, "block": block, "interaction": i,
+                            "robot_reversed_s": record["robot_reversed_s"],
+                            "lane_progress_m": record["lane_progress_m"],
+                            "first": record["first"], "collision": int(record["collision"]),
+                        }
+                    )  # fmt: skip
+                    if tick is not None:
+                        tick()
+        return rows
+
+
+def balanced(
+    human: str, people: int, robots: tuple[str, ...], interactions: int, seed: int, setting: str
+) -> list[Within]:
+    """``people`` persons of type ``human``, the robots' order alternating (balanced)."""
+    orders = [robots, robots[::-1]]
+    return [
+        Within(human, tuple(range(k, people, 2)), orders[k], interactions, seed, setting)
+        for k in range(2)
+        if k < people
+    ]
