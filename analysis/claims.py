@@ -25,7 +25,7 @@ import pandas as pd
 
 from analysis import paper, simulation
 from analysis.curves import POOLED, by_interaction, pass_by_interaction, records
-from analysis.figures import bars, colors, composed, line_panel
+from analysis.figures import _size, bars, colors, composed, legend, line_panel
 from analysis.paper_claims import CLAIMS, Claim
 from analysis.report import STYLE, json_ready
 
@@ -277,16 +277,22 @@ def figures(frames: dict[str, pd.DataFrame], summary: dict[str, Any]) -> dict[st
                             "Figure 4 layout: average lane progress (* Holm p < .05)"),
         "figure5": fig5,
     }  # fmt: skip
-    for claim in CLAIMS:
+    for claim in CLAIMS:  # what a claim's row shows, with its colour key
         if claim.experiment == "online":
-            out[claim.id] = top[claim.setting or POOLED]
+            out[claim.id] = legend(people) + top[claim.setting or POOLED]
         elif claim.experiment == "inperson":
-            out[claim.id] = bottom[claim.setting or POOLED]
+            out[claim.id] = legend(people) + bottom[claim.setting or POOLED]
         elif claim.experiment == "grid":
-            out[claim.id] = fig4
+            out[claim.id] = legend(robots) + fig4
         else:
-            out[claim.id] = fig5
+            out[claim.id] = legend(two) + "".join(fig5_panels)
     return out
+
+
+def _natural(svg: str) -> str:
+    """An SVG at its own width (a page would stretch it to the column's)."""
+    width, _ = _size(svg)
+    return svg.replace("<svg ", f'<svg width="{width:.0f}" ', 1)
 
 
 # --- the page -----------------------------------------------------------------------
@@ -369,10 +375,11 @@ def html(claims: list[dict[str, Any]], run: dict[str, Any], svgs: dict[str, str]
         else ""
     )
     full = "".join(
-        f"<figure>{svgs[k]}</figure>"
+        f"<figure>{_natural(svgs[k])}</figure>"
         for k in ("figure2-online", "figure2-inperson", "figure4", "figure5")
     )
     wall = ", ".join(f"{k.removesuffix('_s')} {v} s" for k, v in run["wall"].items())
+    tally = _summary(claims)
     return f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
 <title>The paper's claims, reproduced with simulated participants</title><style>{STYLE}
 body {{ max-width: 1500px; }} td {{ vertical-align: top; }} td.sec {{ white-space: nowrap; }}
@@ -380,17 +387,48 @@ td.fig {{ width: 340px; }} td.fig svg {{ width: 100%; height: auto; }}
 .stat {{ margin-top: .4rem; font-weight: 600; }} .pop {{ margin-bottom: .5rem; }}
 .yes {{ color: #1a7f37; font-weight: 600; }} .no {{ color: #b42318; font-weight: 600; }}
 .na {{ color: #5a6472; }} .n {{ color: #9a6700; }}
-figure {{ margin: 1rem 0; }} figure svg {{ width: 100%; height: auto; max-width: 1400px; }}
+figure {{ margin: 1rem 0; }} figure svg {{ max-width: 100%; height: auto; }}
+td.fig .legend {{ font-size: .8rem; gap: .6rem; margin: 0 0 .2rem; }}
+.summary td {{ padding: .2rem .6rem; }}
 </style></head><body>
 <h1>The paper's claims beside ours</h1>
 <p>Seed {run["seed"]}{" (quick)" if run["quick"] else ""}; simulated participants only
 (<code>influence reproduce</code>). Sizes: {escape(json.dumps(sizes))}. Wall time: {wall}.</p>
 {warn}
+<p>Where each experiment's participants came from: {PATHS}</p>
+<table class="summary"><tr><th>results</th><th>direction agrees</th>
+<th>significance agrees</th><th>both</th></tr>{tally}</table>
 <table><thead><tr><th>claim</th><th>the paper</th><th>ours (same test)</th>
 <th>our figure</th></tr></thead><tbody>{"".join(rows)}</tbody></table>
 <h2>Our figures in the paper's layouts</h2>{full}
 </body></html>
 """
+
+
+PATHS = (
+    "§4 online: bots of each adaptive type took two demo-configured studies over HTTP "
+    "(<code>influence serve</code>, <code>influence bots</code>), read back through the long "
+    "export; §4 in person: simulated drivers through the simulation runner's closed loop "
+    "(<code>sim/episode.py</code>, the replanning robot of the live drives); §5: "
+    "<code>influence simulate</code>'s 4 x 5 grid; §6: each simulated person meets both "
+    "drones in a balanced order (<code>humans/within.py</code>)."
+)
+
+
+def _summary(claims: list[dict[str, Any]]) -> str:
+    """Per experiment: of our results, how many agree with the paper (n/a left out)."""
+    rows = []
+    for experiment in ("online", "inperson", "grid", "drone"):
+        ours = [o for c in claims if c["experiment"] == experiment for o in c["ours"]]
+        cells = []
+        for key in ("direction", "significance"):
+            known = [o["agree"][key] for o in ours if o["agree"][key] is not None]
+            cells.append(f"{sum(known)} of {len(known)}")
+        both = sum(bool(o["agree"]["direction"] is not False and o["agree"]["significance"])
+                   for o in ours)  # fmt: skip
+        rows.append(f"<tr><td>{experiment} ({len(ours)})</td><td>{cells[0]}</td>"
+                    f"<td>{cells[1]}</td><td>{both} of {len(ours)}</td></tr>")  # fmt: skip
+    return "".join(rows)
 
 
 def write(
@@ -406,7 +444,8 @@ def write(
     for name, frame in frames.items():
         paths[name] = out / CSV[name]
         frame.to_csv(paths[name], index=False)
-    simulation.write(json_ready(summary), records_, out / "grid")  # simulate's own report
+    if records_:  # simulate's own report, with example paths (a re-render has no states)
+        simulation.write(json_ready(summary), records_, out / "grid")
     claims = json_ready(evaluate(frames, summary, run["sizes"]["crossings"]))
     svgs = figures(frames, summary)
     (out / "figures").mkdir(exist_ok=True)
@@ -416,3 +455,15 @@ def write(
     (out / "claims.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     (out / "claims.html").write_text(html(claims, run, svgs), encoding="utf-8")
     return result
+
+
+def render(out: Path) -> dict[str, Any]:
+    """claims.json and claims.html again from an earlier run's CSVs in ``out`` (what the
+    statistics are computed from), e.g. after a change to the page."""
+    run = json.loads((out / "claims.json").read_text(encoding="utf-8"))["run"]
+    frames = {name: pd.read_csv(out / path) for name, path in CSV.items()}
+    grid = frames["grid"]
+    robots = list(dict.fromkeys(grid["robot"]))
+    humans = list(dict.fromkeys(grid["human"]))
+    summary = simulation.summarize(grid, robots, humans, run["seed"], run["sizes"]["grid"], 0.0)
+    return write(out, run, frames, summary, [])

@@ -356,6 +356,12 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     from server.reproduce import run
 
+    if args.render_only:
+        from analysis.claims import render
+
+        result = render(Path(args.out))
+        print(f"wrote {Path(args.out) / 'claims.html'} from the CSVs there")
+        return 0
     result = run(Path(args.out), args.seed, args.quick, args.scheduler, args.processes,
                  progress=not args.quiet)  # fmt: skip
     for c in result["claims"]:
@@ -687,6 +693,11 @@ def build_parser() -> argparse.ArgumentParser:
     rpr.add_argument("--processes", type=int, help="worker processes (default: every core)")
     rpr.add_argument("--out", required=True, help="directory for claims.json, claims.html, CSVs")
     rpr.add_argument("--quiet", action="store_true", help="no progress bar")
+    rpr.add_argument(
+        "--render-only",
+        action="store_true",
+        help="run nothing: compute claims.json and claims.html again from --out's CSVs",
+    )
     rpr.set_defaults(func=_cmd_reproduce)
 
     bc = sub.add_parser("train-bc", help="fit a Behavior Cloning human on stored driving")

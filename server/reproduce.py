@@ -57,7 +57,7 @@ class Sizes:
 
 FULL = Sizes(bots=45, online_trials=12, drivers=10, drives=12, grid=100, walkers=11,
              crossings=25)  # fmt: skip
-QUICK = Sizes(bots=3, online_trials=3, drivers=3, drives=3, grid=4, walkers=4, crossings=4)
+QUICK = Sizes(bots=3, online_trials=2, drivers=3, drives=2, grid=3, walkers=4, crossings=2)
 
 
 def _jobs(sizes: Sizes, seed: int) -> dict[str, list[Any]]:
