@@ -431,6 +431,27 @@ def _summary(claims: list[dict[str, Any]]) -> str:
     return "".join(rows)
 
 
+def markdown(claims: list[dict[str, Any]]) -> str:
+    """The claims table as Markdown (README's "Reproducing the paper")."""
+
+    def word(v: bool | None) -> str:
+        return "n/a" if v is None else "yes" if v else "**no**"
+
+    lines = [
+        "| § | claim | the paper | ours | direction agrees | significance agrees |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in claims:
+        ours = "<br>".join(f"{o['population']}: {ours_text(o)}" for o in c["ours"])
+        direction = "<br>".join(word(o["agree"]["direction"]) for o in c["ours"])
+        significance = "<br>".join(word(o["agree"]["significance"]) for o in c["ours"])
+        lines.append(
+            f"| {c['section']} | `{c['id']}` | {paper_text(c)} | {ours} | {direction} | "
+            f"{significance} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def write(
     out: Path,
     run: dict[str, Any],
@@ -454,6 +475,7 @@ def write(
     result = {"run": run, "csv": CSV, "claims": claims}
     (out / "claims.json").write_text(json.dumps(result, indent=2) + "\n", encoding="utf-8")
     (out / "claims.html").write_text(html(claims, run, svgs), encoding="utf-8")
+    (out / "claims.md").write_text(markdown(claims), encoding="utf-8")
     return result
 
 
