@@ -380,6 +380,7 @@ def html(claims: list[dict[str, Any]], run: dict[str, Any], svgs: dict[str, str]
     )
     wall = ", ".join(f"{k.removesuffix('_s')} {v} s" for k, v in run["wall"].items())
     tally = _summary(claims)
+    data = ", ".join(f"<a href='{escape(f)}'>{escape(f)}</a>" for f in CSV.values())
     return f"""<!doctype html><html lang="en"><head><meta charset="utf-8">
 <title>The paper's claims, reproduced with simulated participants</title><style>{STYLE}
 body {{ max-width: 1500px; }} td {{ vertical-align: top; }} td.sec {{ white-space: nowrap; }}
@@ -396,6 +397,7 @@ td.fig .legend {{ font-size: .8rem; gap: .6rem; margin: 0 0 .2rem; }}
 (<code>influence reproduce</code>). Sizes: {escape(json.dumps(sizes))}. Wall time: {wall}.</p>
 {warn}
 <p>Where each experiment's participants came from: {PATHS}</p>
+<p>The data every statistic is computed from: {data}.</p>
 <table class="summary"><tr><th>results</th><th>direction agrees</th>
 <th>significance agrees</th><th>both</th></tr>{tally}</table>
 <table><thead><tr><th>claim</th><th>the paper</th><th>ours (same test)</th>
