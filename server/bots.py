@@ -9,6 +9,8 @@ same request id until the server confirms it, as the browser does.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import random
 import socket
@@ -110,10 +112,22 @@ class Bot:
         on_trial: Callable[[], None] | None = None,
     ) -> None:
         self.c, self.study, self.player, self.tally = client, study, player, tally
-        self.rng = random.Random(seed)
+        self.seed = seed
+        self.rng: random.Random | None = None  # drawn at the first clip (``_generator``)
         self.answers, self.watch = answers, watch
         self.on_trial = on_trial
         self.token = ""
+
+    def _generator(self, first_clip: dict[str, Any]) -> random.Random:
+        """The bot's generator, from the run's seed and the participant's first clip.
+
+        Bots run several at a time, so which bot becomes which arrival (and so meets
+        which trials) depends on timing; seeded by what its arrival shows it, a bot's
+        every choice is a function of the run's seed and the participant it became, and
+        a run's data are the same from the same seed however the threads interleave.
+        """
+        frames = json.dumps(first_clip["frames"], separators=(",", ":"))
+        return random.Random(f"{self.seed}:{hashlib.sha256(frames.encode()).hexdigest()}")
 
     def _send(self, method: str, path: str, body: dict[str, Any] | None = None) -> httpx.Response:
         """Send, retrying transport errors and 5xx with the same body (same request id).
@@ -143,7 +157,21 @@ class Bot:
         r.raise_for_status()
         return r.json()
 
-    def run(self) -> None:
+    def run(self, turn: threading.Event | None = None, done: threading.Event | None = None) -> None:
+        """Take the study as one participant. ``turn``/``done``: wait for ``turn`` before
+        arriving and set ``done`` once past the questions (allocated or screened out), so
+        bots chained this way arrive and are allocated in order."""
+        try:
+            if turn is not None:
+                turn.wait()
+            state = self._arrive()
+        finally:
+            if done is not None:
+                done.set()
+        self._trials(state)
+
+    def _arrive(self) -> dict[str, Any]:
+        """Start, consent, read the instructions and answer the questions."""
         r = self._send(
             "POST",
             f"/api/studies/{self.study}/start",
@@ -164,6 +192,9 @@ class Bot:
             given = self.answers.get(q["id"]) or options[tried.get(q["id"], 0) % len(options)]
             tried[q["id"]] = tried.get(q["id"], 0) + 1
             state = self._write("answer", question=q["id"], answer=given)["state"]
+        return state
+
+    def _trials(self, state: dict[str, Any]) -> None:
         while state["step"]["kind"] == "trial":
             t0 = time.perf_counter()
             r = self._send("GET", f"/api/p/{self.token}/trial")
@@ -173,6 +204,8 @@ class Bot:
                 self.tally.clip_ms.append(1e3 * (time.perf_counter() - t0))
             if self.watch:
                 time.sleep(self.watch * (len(clip["frames"]) - 1) * clip["dt"] + 0.5 * self.watch)
+            if self.rng is None:
+                self.rng = self._generator(clip)
             choice = self.player.choose(clip, self.rng)
             t0 = time.perf_counter()
             request_id = uuid.uuid4().hex
@@ -269,13 +302,16 @@ def run_bots(
     timeout: float = 120.0,
     acks: bool = False,
     on_trial: Callable[[], None] | None = None,
+    in_order: bool = False,
 ) -> dict[str, Any]:
     """Run ``n`` bots, ``concurrency`` at a time; returns the tally as plain data.
 
     ``watch`` scales the time a bot spends watching each clip and outcome
     (1.0 = real time, 0 = not at all). ``acks``: also return the request ids of the
     choices the server confirmed (``acked``) and what it answered to each (``confirmed``).
-    ``on_trial()`` hears of each confirmed choice (from the bots' threads).
+    ``on_trial()`` hears of each confirmed choice (from the bots' threads). ``in_order``:
+    the bots arrive, and are allocated, one after another (the trials still run
+    ``concurrency`` at a time), which makes a run's data a function of its seed alone.
     """
     if policy not in policy_names():
         raise UnknownName(f"unknown bot policy {policy!r}; registered: {', '.join(policy_names())}")
@@ -291,16 +327,25 @@ def run_bots(
             r.raise_for_status()
             answers = {q["id"]: q["answer"] for q in r.json()["config"]["questions"]}
 
+        # In order: bot i arrives once bot i - 1 is past its questions, so arrival i is
+        # allocated i-th; with what a bot does drawn from its first clip (``_generator``),
+        # the study's data are then the same from the same seed however many run at once.
+        passed = [threading.Event() for _ in range(n)]
+
         def one(i: int) -> None:
+            turn = passed[i - 1] if in_order and i else None
             try:
                 player = make_player(policy)
-                Bot(client, study, player, seed * 1_000_003 + i, tally, answers, watch,
-                    on_trial).run()  # fmt: skip
+                Bot(client, study, player, seed, tally, answers, watch, on_trial).run(
+                    turn, passed[i]
+                )
             except Exception as exc:  # a bot's failure is counted and reported, not raised
                 tally.add(errors=1)
                 with tally.lock:
                     if len(tally.messages) < 10:
                         tally.messages.append(f"{type(exc).__name__}: {exc}")
+            finally:
+                passed[i].set()  # the next bot's turn, whatever became of this one
 
         t0 = time.perf_counter()
         with ThreadPoolExecutor(max_workers=concurrency) as pool:

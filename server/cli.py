@@ -221,7 +221,7 @@ def _cmd_bots(args: argparse.Namespace) -> int:
 
     token = args.token or os.environ.get("INFLUENCE_TOKEN")
     result = run_bots(args.url, args.study, args.n, args.concurrency, args.policy, args.seed,
-                      token, args.watch)  # fmt: skip
+                      token, args.watch, in_order=args.in_order)  # fmt: skip
     if args.json:
         print(json.dumps(result))
     else:
@@ -620,6 +620,11 @@ def build_parser() -> argparse.ArgumentParser:
         "belief, bc-first4, bc-last4",
     )
     bots.add_argument("--seed", type=int, default=0)
+    bots.add_argument(
+        "--in-order", action="store_true",
+        help="arrive one after another (trials still run concurrently): the same data from "
+        "the same seed however the threads interleave",
+    )  # fmt: skip
     bots.add_argument(
         "--token", help="experimenter token, to read the right answers (or INFLUENCE_TOKEN)"
     )

@@ -123,10 +123,11 @@ def run_online(
     try:
         wait_until_up(url)
         sign_in = {"username": "reproduce", "password": password}
-        token = httpx.post(f"{url}/api/admin/token", json=sign_in).raise_for_status().json()
+        token = httpx.post(f"{url}/api/admin/token", json=sign_in, timeout=60)
+        token = token.raise_for_status().json()
         for h in ADAPTIVE:
             tally = run_bots(url, f"online-{h}", sizes.bots, 4, h, seed, token["token"],
-                             on_trial=tick)  # fmt: skip
+                             on_trial=tick, in_order=True)  # fmt: skip
             if tally["errors"] or tally["completed"] != sizes.bots:
                 raise RuntimeError(f"the {h} bots did not all complete: {tally}")
     finally:
