@@ -79,9 +79,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         app = create_app(settings.db, settings=settings, trial_processes=True)
         uvicorn.run(app, **server)
         return 0
+    from server.study.precompute import shared_directory
+
     prepare(settings.db)  # once, before the workers start
-    os.environ.update(settings.environment())  # each worker reads the same settings
-    uvicorn.run("server.api.app:app_from_env", factory=True, workers=settings.workers, **server)
+    with shared_directory(settings.trial_dir) as trial_dir:  # the workers' simulated trials
+        settings = settings.model_copy(update={"trial_dir": trial_dir})
+        os.environ.update(settings.environment())  # each worker reads the same settings
+        uvicorn.run("server.api.app:app_from_env", factory=True, workers=settings.workers, **server)
     return 0
 
 

@@ -43,6 +43,11 @@ class Settings(BaseSettings):
         default_factory=list,
         description="other origins whose pages may call the API (CORS), comma-separated",
     )
+    trial_dir: str = Field(
+        "",
+        description="directory the worker processes share simulated trials in (with "
+        "--workers > 1; default: a private temporary one per server)",
+    )
     forwarded_allow_ips: str = Field(
         "127.0.0.1",
         description="proxies trusted to tell the client's address (X-Forwarded-For)",

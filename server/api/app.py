@@ -113,7 +113,10 @@ def create_app(
     app.state.clock = clock
     app.state.sessions = session_factory(app.state.engine, clock)
     app.state.readers = reader_factory(app.state.engine)
-    app.state.trials = trials or TrialCache(processes=trial_processes)
+    app.state.lookups = reader_factory(app.state.engine, per_statement=True)
+    app.state.trials = trials or TrialCache(
+        processes=trial_processes, shared=settings.trial_dir or None
+    )
     app.state.drives = Drives(max_live_drives or settings.max_live_drives)
     app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
     app.state.scenes = {

@@ -8,6 +8,7 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from pydantic import ValidationError
+from starlette.concurrency import run_in_threadpool
 
 from server.api.schemas import (
     AckBody,
@@ -129,17 +130,22 @@ def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
     return {"correct": correct, "state": state_of(request, p).model_dump()}
 
 
+# The trial routes are async so that waiting for a simulation holds no thread: a sync
+# route waiting on the pool holds one of anyio's 40 threads, and with a few dozen
+# participants waiting for clips every other request (a choice) queued behind them.
+# Their database work still runs on those threads, one short call each.
+
+
 @router.get("/api/p/{token}/trial", response_model=Clip)
-def trial_clip(token: str, request: Request) -> dict[str, Any]:
+async def trial_clip(token: str, request: Request) -> dict[str, Any]:
     """The clip of the current trial: frames of the start of the interaction, and its road."""
-    p, spec = ops.current_trial_spec(request.app.state.readers, token)
-    cache = request.app.state.trials
-    cache.warm(spec)  # both outcomes start simulating while the participant watches
-    clip = cache.clip(spec)
+    p, config, spec = await run_in_threadpool(
+        ops.current_trial_spec, request.app.state.lookups, token
+    )
+    # Both outcomes are simulated with the clip, while the participant watches it.
+    clip, _ = await request.app.state.trials.simulated(spec)
     sc = scenarios.get(spec.setting)
     index = p.step["index"]
-    with request.app.state.readers() as session:
-        texts = ops.config_of(session, p).texts
     return {
         "trial": index,
         "of": len(p.schedule),
@@ -148,7 +154,7 @@ def trial_clip(token: str, request: Request) -> dict[str, Any]:
         "scenario": request.app.state.geometry[spec.setting],
         "dt": sc.dt,
         "frames": frames(sc, clip.states),
-        "choices": texts.choice_words(spec.setting, sc.choices),
+        "choices": config.texts.choice_words(spec.setting, sc.choices),
         "score": p.score,
         # An attention check: the choice it asks for, stated on screen.
         "attention": p.schedule[index].get("answer"),
@@ -156,47 +162,43 @@ def trial_clip(token: str, request: Request) -> dict[str, Any]:
 
 
 @router.post("/api/p/{token}/choice", response_model=TrialOutcome)
-def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
+async def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
     """Commit the participant's choice and return the outcome of the interaction."""
     factory, cache = request.app.state.sessions, request.app.state.trials
-    with request.app.state.readers() as session:
-        p = ops.load(session, token)
-        replay = ops.find_trial(session, p, body.request_id)
-        if replay is None:
-            ops.expect_step(p, "trial", index=body.trial, phase="clip")
-            index, picked, spec = body.trial, body.choice, ops.trial_spec(session, p, body.trial)
-        else:  # a repeated request: answer what the first one committed
-            index, picked, spec = (
-                replay.index,
-                replay.choice,
-                ops.trial_spec_before(session, p, replay),
-            )
+    index, picked, spec = await run_in_threadpool(
+        ops.choice_spec, request.app.state.lookups, token, body.trial, body.choice,
+        body.request_id,
+    )  # fmt: skip
     # Simulated outside any transaction (usually already done while the clip played).
-    result = cache.outcome(spec, picked)
+    _, outcomes = await cache.simulated(spec)
+    result = outcomes[picked]
     sc = scenarios.get(spec.setting)
     all_frames = frames(sc, result.states)
     quality = body.quality.model_dump() if body.quality else None
-    p, trial = ops.record_choice(
-        factory, token, index, result.choice, body.reaction_ms, body.request_id, spec, result,
-        *trial_hashes(sc, all_frames), quality=quality,
+    _, trial, following = await run_in_threadpool(
+        ops.record_choice, factory, token, index, picked, body.reaction_ms, body.request_id,
+        spec, result, *trial_hashes(sc, all_frames), quality=quality,
     )  # fmt: skip
-    if trial.index + 1 < len(p.schedule):
-        with request.app.state.readers() as session:
-            cache.warm(ops.trial_spec(session, ops.load(session, token), trial.index + 1))
+    if following is not None:
+        cache.warm(following)
     return _outcome(trial, all_frames[sc.clip_steps :])
 
 
 @router.get("/api/p/{token}/outcome", response_model=TrialOutcome)
-def outcome(token: str, request: Request) -> dict[str, Any]:
+async def outcome(token: str, request: Request) -> dict[str, Any]:
     """The outcome of the trial just answered, again (after a reload at the outcome step)."""
+    trial, spec = await run_in_threadpool(_answered, request, token)
+    sc = scenarios.get(spec.setting)
+    _, outcomes = await request.app.state.trials.simulated(spec)
+    return _outcome(trial, frames(sc, outcomes[trial.choice].states)[sc.clip_steps :])
+
+
+def _answered(request: Request, token: str) -> tuple[Any, TrialSpec]:
     with request.app.state.readers() as session:
         p = ops.load(session, token)
         ops.expect_step(p, "trial", phase="outcome")
         trial = ops.trial_by_index(session, p, p.step["index"])
-        spec: TrialSpec = ops.trial_spec_before(session, p, trial)
-    sc = scenarios.get(spec.setting)
-    result = request.app.state.trials.outcome(spec, trial.choice)
-    return _outcome(trial, frames(sc, result.states)[sc.clip_steps :])
+        return trial, ops.trial_spec_before(session, p, trial)
 
 
 def _outcome(trial: Any, outcome_frames: list[Any]) -> dict[str, Any]:

@@ -60,7 +60,7 @@ def _content(request: Request, config: StudyConfig, p: Participant) -> dict[str,
 
 def state_of(request: Request | Any, p: Participant) -> State:
     """The participant's state for a page (``request`` may be a WebSocket: it has ``.app``)."""
-    factory = request.app.state.readers
+    factory = request.app.state.lookups
     with factory() as session:
         config = ops.config_of(session, p)
         name = ops.study_name(session, p)

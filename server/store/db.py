@@ -19,6 +19,7 @@ DEFAULT_URL = "sqlite:///influence.db"
 # than threads every thread can end up waiting for a connection no thread can
 # return. On PostgreSQL that is up to 45 connections per worker process.
 POOL_SIZE = 45
+PG_KEPT = 20  # of those, kept open between requests (100 is PostgreSQL's default limit)
 
 
 def make_engine(url: str = DEFAULT_URL) -> Engine:
@@ -53,7 +54,13 @@ def make_engine(url: str = DEFAULT_URL) -> Engine:
             conn.exec_driver_sql("BEGIN" if read_only else "BEGIN IMMEDIATE")
 
         return engine
-    return create_engine(url, pool_size=10, max_overflow=POOL_SIZE - 10, pool_pre_ping=True)
+    # No pre-ping: it is one more round trip on every checkout, and on a busy machine a
+    # round trip to PostgreSQL costs a context switch to its backend each time. A
+    # connection the server lost (PostgreSQL restarted) fails its request once; that
+    # invalidates the pool, and the client retries with the same request id.
+    # Connections are kept up to PG_KEPT: opening one forks a PostgreSQL backend, and an
+    # overflow connection is closed as soon as it is returned.
+    return create_engine(url, pool_size=PG_KEPT, max_overflow=POOL_SIZE - PG_KEPT)
 
 
 def migrate(url: str) -> None:
@@ -78,9 +85,19 @@ def clock_of(session: Session) -> Clock:
     return session.info.get("clock", SYSTEM)
 
 
-def reader_factory(engine: Engine) -> sessionmaker[Session]:
-    """Sessions that only read (on SQLite they take no write lock)."""
-    return sessionmaker(engine.execution_options(read_only=True), expire_on_commit=False)
+def reader_factory(engine: Engine, per_statement: bool = False) -> sessionmaker[Session]:
+    """Sessions that only read (on SQLite they take no write lock).
+
+    ``per_statement``: on PostgreSQL each statement is its own transaction
+    (autocommit), so a session of one or two lookups costs no BEGIN and ROLLBACK round
+    trips. For the participant's steps, which read what they need in one statement
+    (``participants.load_with_config``) and check it again under the row's lock when
+    they write; not for what must see one snapshot (exports).
+    """
+    options: dict[str, object] = {"read_only": True}
+    if per_statement and engine.dialect.name == "postgresql":
+        options["isolation_level"] = "AUTOCOMMIT"
+    return sessionmaker(engine.execution_options(**options), expire_on_commit=False)
 
 
 @contextmanager

@@ -30,6 +30,7 @@ from server.store.models import (
     Participant,
     QuestionResponse,
     Study,
+    StudyVersion,
     SurveyResponse,
     Trial,
 )
@@ -312,6 +313,34 @@ def start(
     return participant, True
 
 
+def load_with_config(
+    session: Session, token: str, for_update: bool = False
+) -> tuple[Participant, StudyConfig]:
+    """The participant and the configuration of their version, in one round trip (the
+    choice's path reads both on every request). ``for_update`` locks the participant's
+    row only, not the version's, which every participant of the study shares."""
+    stmt = (
+        select(Participant, StudyVersion.config)
+        .join(
+            StudyVersion,
+            (StudyVersion.study_id == Participant.study_id)
+            & (StudyVersion.version == Participant.study_version),
+        )
+        .where(Participant.token == token)
+    )
+    if for_update:
+        stmt = stmt.with_for_update(of=Participant)
+    row = session.execute(stmt).one_or_none()
+    if row is None:
+        raise NotFound("unknown participant link; check the address you were given")
+    return row[0], StudyConfig.model_validate(row[1])
+
+
+def at_step(p: Participant, kind: str, **fields: Any) -> bool:
+    step = p.step
+    return step.get("kind") == kind and all(step.get(k) == v for k, v in fields.items())
+
+
 def load(session: Session, token: str, for_update: bool = False) -> Participant:
     stmt = select(Participant).where(Participant.token == token)
     if for_update:
@@ -355,9 +384,8 @@ def _seen(session: Session, p: Participant, request_id: str) -> bool:
 
 
 def expect_step(p: Participant, kind: str, **fields: Any) -> None:
-    step = p.step
-    if step.get("kind") != kind or any(step.get(k) != v for k, v in fields.items()):
-        raise Conflict(f"this is not the current step (the current step is {step.get('kind')!r})")
+    if not at_step(p, kind, **fields):
+        raise Conflict(f"this is not the current step (the current step is {p.step.get('kind')!r})")
 
 
 def _log(
@@ -530,8 +558,13 @@ def memory_key(trial: dict[str, Any]) -> str:
 
 
 def trial_spec(session: Session, p: Participant, index: int) -> TrialSpec:
+    return spec_in(config_of(session, p), p, index)
+
+
+def spec_in(config: StudyConfig, p: Participant, index: int) -> TrialSpec:
+    """Trial ``index`` of ``p`` as their version ``config`` has it."""
     trial = p.schedule[index]
-    cond = _condition(session, p, trial["condition"])
+    cond = next(c for c in config.conditions if c.name == trial["condition"])
     return TrialSpec(
         trial["setting"],
         cond.planner,
@@ -541,11 +574,33 @@ def trial_spec(session: Session, p: Participant, index: int) -> TrialSpec:
     )
 
 
-def current_trial_spec(factory: sessionmaker[Session], token: str) -> tuple[Participant, TrialSpec]:
+def current_trial_spec(
+    factory: sessionmaker[Session], token: str
+) -> tuple[Participant, StudyConfig, TrialSpec]:
     with factory() as session:
-        p = load(session, token)
+        p, config = load_with_config(session, token)
         expect_step(p, "trial", phase="clip")
-        return p, trial_spec(session, p, p.step["index"])
+        return p, config, spec_in(config, p, p.step["index"])
+
+
+def choice_spec(
+    factory: sessionmaker[Session], token: str, index: int, choice: str, request_id: str
+) -> tuple[int, str, TrialSpec]:
+    """The trial a choice request answers, its choice and the spec to simulate it from.
+
+    A repeated request answers what the first one committed: its trial, choice and the
+    memory it started with.
+    """
+    with factory() as session:
+        p, config = load_with_config(session, token)
+        if at_step(p, "trial", index=index, phase="clip"):
+            # Trial ``index`` is unanswered, so no stored trial carries this request id
+            # (record_choice checks again under the row's lock): no lookup needed.
+            return index, choice, spec_in(config, p, index)
+        replay = find_trial(session, p, request_id)
+        if replay is None:
+            expect_step(p, "trial", index=index, phase="clip")  # raises: not the step
+        return replay.index, replay.choice, trial_spec_before(session, p, replay)
 
 
 def record_choice(
@@ -560,8 +615,10 @@ def record_choice(
     clip_hash: str,
     outcome_hash: str,
     quality: dict[str, Any] | None = None,
-) -> tuple[Participant, Trial]:
-    """Commit a trial whose outcome was simulated outside the transaction.
+) -> tuple[Participant, Trial, TrialSpec | None]:
+    """Commit a trial whose outcome was simulated outside the transaction; returns the
+    participant, the trial and the spec of their next trial (None after the last), which
+    the caller can start simulating.
 
     ``quality``: how the page says the clip was seen (``QUALITY_COLUMNS``), if it measured.
     """
@@ -569,12 +626,15 @@ def record_choice(
         raise Invalid(f"choice must be one of {list(CHOICES)}")
     try:
         with transaction(factory) as session:
-            p = load(session, token, for_update=True)
-            replay = find_trial(session, p, request_id)
-            if replay is not None:
-                return p, replay
-            expect_step(p, "trial", index=index, phase="clip")
-            if trial_spec(session, p, index) != spec:
+            p, config = load_with_config(session, token, for_update=True)
+            # At this trial's clip no stored trial can carry the request id (see
+            # choice_spec); anywhere else it may be a repeated request.
+            if not at_step(p, "trial", index=index, phase="clip"):
+                replay = find_trial(session, p, request_id)
+                if replay is not None:
+                    return p, replay, None
+                expect_step(p, "trial", index=index, phase="clip")
+            if spec_in(config, p, index) != spec:
                 raise Conflict("the trial changed while it was being simulated; ask again")
             planned = p.schedule[index]
             attention = bool(planned.get("attention"))
@@ -598,14 +658,15 @@ def record_choice(
             )  # fmt: skip
             p.step = {"kind": "trial", "index": index, "phase": "outcome"}
             touch(session, p)
-            return p, trial
+            following = spec_in(config, p, index + 1) if index + 1 < len(p.schedule) else None
+            return p, trial, following
     except IntegrityError:
         with factory() as session:
             p = load(session, token)
             replay = find_trial(session, p, request_id)
             if replay is None:
                 raise Conflict(f"trial {index} was already answered") from None
-            return p, replay
+            return p, replay, None
 
 
 def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Participant:

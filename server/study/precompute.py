@@ -7,6 +7,14 @@ per process and only an accelerator: any worker recomputes the same numbers
 on a miss. With ``processes=True`` the simulations run in worker processes,
 so they use every core instead of contending for one interpreter lock.
 
+With ``shared=DIR`` (``influence serve --workers N`` makes one directory per server)
+the worker processes of one server share what they simulated: each simulated trial is
+left in DIR as a file named by its key, and a process that needs a trial another is
+simulating waits on that trial's lock file instead of simulating it again. A
+participant's requests land on any worker, so without it the worker that takes the
+choice is often not the one that simulated the clip, and simulates the whole trial
+again while the participant waits.
+
 The queue is bounded: with ``max_pending`` simulations waiting or running,
 warming skips (it only ever runs ahead) and a trial a participant needs now
 raises ``Busy``, which the API answers with 503 and a Retry-After; so a
@@ -16,11 +24,21 @@ the flood's length.
 
 from __future__ import annotations
 
+import asyncio
+import fcntl
 import math
 import multiprocessing
+import os
+import pickle
+import shutil
+import tempfile
 import threading
+import time
 from collections import OrderedDict
+from collections.abc import Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from contextlib import contextmanager
+from pathlib import Path
 
 from server.sim import allocator
 from server.study.trial import CHOICES, Clip, Outcome, TrialSpec, digest, run_clip, run_outcome
@@ -28,6 +46,8 @@ from server.study.trial import CHOICES, Clip, Outcome, TrialSpec, digest, run_cl
 SimulatedTrial = tuple[Clip, dict[str, Outcome]]
 SIMULATION_S = 0.3  # a trial's clip and both outcomes, about, on one core
 MAX_PENDING = 64
+SHARED_KEEP_S = 3600.0  # a shared trial file older than this is deleted (trials take minutes)
+SWEEP_EVERY = 256  # trials written between two sweeps of old files
 
 
 class Busy(Exception):
@@ -44,6 +64,80 @@ def simulate_trial(spec: TrialSpec) -> SimulatedTrial:
     return clip, {choice: run_outcome(spec, clip, choice) for choice in CHOICES}
 
 
+def simulate_shared(spec: TrialSpec, directory: str) -> SimulatedTrial:
+    """The trial from ``directory`` if a process of this server simulated it, else
+    simulated here and left there (runs in a pool process).
+
+    The trial's lock file is held while it is simulated, so a second process that
+    needs it waits for the first and reads its file; the file is written under another
+    name and renamed, so a reader never sees half of one. The directory is the
+    server's own (made private by ``influence serve``), so its pickles are trusted.
+    """
+    path = Path(directory) / f"{TrialCache.key(spec)}.trial"
+    found = _read(path)
+    if found is not None:
+        return found
+    with open(path.with_suffix(".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        found = _read(path)
+        if found is not None:
+            return found
+        result = simulate_trial(spec)
+        part = path.with_suffix(f".{os.getpid()}.part")
+        part.write_bytes(pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL))
+        os.replace(part, path)
+    _sweep(Path(directory))
+    return result
+
+
+@contextmanager
+def shared_directory(given: str = "") -> Iterator[str]:
+    """``given``, or a private temporary directory removed afterwards: where one server's
+    worker processes share their simulated trials."""
+    if given:
+        Path(given).mkdir(parents=True, exist_ok=True)
+        yield given
+        return
+    made = tempfile.mkdtemp(prefix="influence-trials-")  # mode 0700: this user's only
+    try:
+        yield made
+    finally:
+        shutil.rmtree(made, ignore_errors=True)
+
+
+def _read(path: Path) -> SimulatedTrial | None:
+    try:
+        return pickle.loads(path.read_bytes())
+    except FileNotFoundError:
+        return None
+
+
+_written = 0
+
+
+def _sweep(directory: Path, now: float | None = None) -> int:
+    """Delete the shared files older than ``SHARED_KEEP_S`` every ``SWEEP_EVERY`` trials
+    this process wrote; returns how many were deleted."""
+    global _written
+    _written += 1
+    if _written % SWEEP_EVERY:
+        return 0
+    return sweep(directory, (now or time.time()) - SHARED_KEEP_S)
+
+
+def sweep(directory: Path, before: float) -> int:
+    """Delete the trial and lock files in ``directory`` last changed before ``before``."""
+    deleted = 0
+    for f in directory.iterdir():
+        try:
+            if f.stat().st_mtime < before:
+                f.unlink()
+                deleted += 1
+        except FileNotFoundError:  # another process swept it first
+            pass
+    return deleted
+
+
 class TrialCache:
     def __init__(
         self,
@@ -52,8 +146,10 @@ class TrialCache:
         processes: bool = False,
         max_pending: int = MAX_PENDING,
         pool: Executor | None = None,
+        shared: str | None = None,
     ) -> None:
-        """``pool``: simulate on this executor of ``workers`` (made here if None)."""
+        """``pool``: simulate on this executor of ``workers`` (made here if None);
+        ``shared``: a directory the server's worker processes share trials in."""
         self._pool: Executor
         if pool is not None:
             self._pool = pool
@@ -71,6 +167,7 @@ class TrialCache:
         self._capacity = capacity
         self._max_pending = max_pending
         self._pending = 0  # submitted and not done (evicted ones too: they still run)
+        self._shared = shared
 
     @property
     def pending(self) -> int:
@@ -106,13 +203,24 @@ class TrialCache:
             if self._pending >= self._max_pending:
                 wait = self._pending * SIMULATION_S / self._workers
                 raise Busy(min(max(math.ceil(wait), 1), 30))
-            fut = self._pool.submit(simulate_trial, spec)
+            if self._shared is None:
+                fut = self._pool.submit(simulate_trial, spec)
+            else:
+                fut = self._pool.submit(simulate_shared, spec, self._shared)
             self._pending += 1
             self._trials[key] = fut
             while len(self._trials) > self._capacity:
                 self._trials.popitem(last=False)
         fut.add_done_callback(self._done)  # outside the lock: it may run at once, and take it
         return fut
+
+    async def simulated(self, spec: TrialSpec) -> SimulatedTrial:
+        """The trial's clip and outcomes, awaited without holding a thread.
+
+        Shielded: a request that goes away (cancelled) must not cancel a simulation
+        the cache keeps for the participant's retry, or for another worker.
+        """
+        return await asyncio.shield(asyncio.wrap_future(self.trial(spec)))
 
     def clip(self, spec: TrialSpec) -> Clip:
         return self.trial(spec).result()[0]
