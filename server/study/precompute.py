@@ -46,6 +46,10 @@ from server.study.trial import CHOICES, Clip, Outcome, TrialSpec, digest, run_cl
 SimulatedTrial = tuple[Clip, dict[str, Outcome]]
 SIMULATION_S = 0.3  # a trial's clip and both outcomes, about, on one core
 MAX_PENDING = 64
+# The simulation processes yield the cores to the server and the database: a request's
+# few milliseconds of work come first, the simulations take every cycle left over. At
+# the same priority, a choice's commit waited behind whole planning steps for a core.
+NICENESS = 10
 SHARED_KEEP_S = 3600.0  # a shared trial file older than this is deleted (trials take minutes)
 SWEEP_EVERY = 256  # trials written between two sweeps of old files
 
@@ -138,6 +142,11 @@ def sweep(directory: Path, before: float) -> int:
     return deleted
 
 
+def _start_pool_process() -> None:
+    allocator.tune()
+    os.nice(NICENESS)
+
+
 class TrialCache:
     def __init__(
         self,
@@ -157,7 +166,7 @@ class TrialCache:
             # spawn: forking a process that runs server threads can copy held locks.
             ctx = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(
-                max_workers=workers, mp_context=ctx, initializer=allocator.tune
+                max_workers=workers, mp_context=ctx, initializer=_start_pool_process
             )
         else:
             self._pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="trial")
