@@ -1,12 +1,14 @@
 """``influence bench server``: participants through a real uvicorn, against a bare insert.
 
-A real server (``influence serve``) on a fresh SQLite file (or ``--db``),
-bots at several concurrency levels, each bot one participant of a
-three-trial study who watches every clip and outcome in real time (the
-precomputation of outcomes depends on that time, as it does for people).
-The baseline, on the same server in the same run: an endpoint that inserts
-one row per request, hammered at the highest concurrency. Afterwards the
-database is counted: every acknowledged choice must be stored once.
+For each database (a throw-away SQLite file and a throw-away PostgreSQL database,
+or the one ``--db`` names) a real server (``influence serve``), and bots at the
+levels 1, 10, 50 and 200 at once: each bot one participant of a three-trial study
+who watches every clip and outcome in real time (the precomputation of outcomes
+depends on that time, as it does for people). On PostgreSQL the 200 run on
+``--workers 2``; every row says its worker count. Each level has its own study, and
+after it the database is counted: every acknowledged choice must be stored once
+(``lost``, ``duplicated``). The baseline, on the one-worker server of the same run:
+an endpoint that inserts one row per request, hammered at 50 at once.
 """
 
 from __future__ import annotations
@@ -15,18 +17,88 @@ import os
 import tempfile
 import time
 import uuid
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from typing import Any
 
 import httpx
 import numpy as np
-from sqlalchemy import func, select
+from sqlalchemy import create_engine, func, select, text
+from sqlalchemy.engine import make_url
+from sqlalchemy.orm import Session, sessionmaker
 
 from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.store.db import make_engine, migrate, session_factory, transaction
 from server.store.models import Event, Participant, Study, Trial
 from server.store.studies import create_study
 from server.study.config import StudyConfig
+
+LEVELS = (1, 10, 50, 200)
+# Worker processes per level: SQLite takes one writer, so one worker; PostgreSQL's 200
+# run on two (``influence serve --workers 2``), as a study of that size would be served.
+WORKERS = {"sqlite": {}, "postgresql": {200: 2}}
+# Where the throw-away PostgreSQL databases are made (the tests' server).
+PG_SERVER = os.environ.get("INFLUENCE_BENCH_PG", "postgresql://postgres@127.0.0.1:5432/postgres")
+BASELINE_CONCURRENCY = 50
+
+
+def kind_of(url: str) -> str:
+    return "sqlite" if url.startswith("sqlite") else "postgresql"
+
+
+@contextmanager
+def throwaway_database(kind: str, server: str = PG_SERVER) -> Iterator[str]:
+    """The URL of a new, empty database of ``kind``, deleted afterwards."""
+    if kind == "sqlite":
+        with tempfile.TemporaryDirectory(prefix="influence-bench-") as tmp:
+            yield f"sqlite:///{tmp}/bench.db"
+        return
+    name = f"influence_bench_{uuid.uuid4().hex[:12]}"
+    admin_url = make_url(server).set(drivername="postgresql+psycopg")
+    admin = create_engine(admin_url, isolation_level="AUTOCOMMIT")
+    try:
+        with admin.connect() as conn:
+            conn.execute(text(f'CREATE DATABASE "{name}"'))
+        try:
+            yield admin_url.set(database=name).render_as_string(hide_password=False)
+        finally:
+            with admin.connect() as conn:
+                conn.execute(text(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)'))
+    finally:
+        admin.dispose()
+
+
+def count_stored(
+    factory: sessionmaker[Session], study: str, acked: Sequence[str]
+) -> dict[str, int]:
+    """The study's stored choices against the request ids the server acknowledged.
+
+    ``lost``: acknowledged, not stored. ``duplicated``: stored rows beyond one per
+    request id, plus trials stored twice at one participant's index (the schema's
+    unique constraints forbid both; this checks that they held). ``unacknowledged``:
+    stored, never acknowledged (a bot that gave up after the commit; not an error).
+    """
+    with factory() as s:
+        in_study = select(Participant.id).where(
+            Participant.study_id == select(Study.id).where(Study.name == study).scalar_subquery()
+        )
+        ids = list(s.scalars(select(Trial.request_id).where(Trial.participant_id.in_(in_study))))
+        slots_twice = s.scalar(
+            select(func.count()).select_from(
+                select(Trial.participant_id, Trial.index)
+                .where(Trial.participant_id.in_(in_study))
+                .group_by(Trial.participant_id, Trial.index)
+                .having(func.count() > 1)
+                .subquery()
+            )
+        )
+    stored, acknowledged = set(ids), set(acked)
+    return {
+        "lost": len(acknowledged - stored),
+        "duplicated": len(ids) - len(stored) + int(slots_twice or 0),
+        "unacknowledged": len(stored - acknowledged),
+    }
 
 
 def _baseline(
@@ -57,80 +129,106 @@ def _baseline(
         wall = time.perf_counter() - t0
     return {
         "concurrency": concurrency,
-        "trials_per_s": round(len(acked) / wall, 1),
-        "trial_p50_ms": round(float(np.percentile(latencies, 50)), 2),
-        "trial_p99_ms": round(float(np.percentile(latencies, 99)), 2),
+        "inserts_per_s": round(len(acked) / wall, 1),
+        "insert_p50_ms": round(float(np.percentile(latencies, 50)), 2),
+        "insert_p99_ms": round(float(np.percentile(latencies, 99)), 2),
         "errors": errors,
     }, acked
 
 
-def run(
-    db: str | None = None, levels: tuple[int, ...] = (1, 10, 50), watch: float = 1.0
+def _level(
+    url: str, factory: sessionmaker[Session], concurrency: int, watch: float
 ) -> dict[str, Any]:
-    tmp = None
-    if db is None:
-        tmp = tempfile.mkdtemp(prefix="influence-bench-")
-        db = f"sqlite:///{tmp}/bench.db"
-    study = f"bench-{uuid.uuid4().hex[:8]}"
-    migrate(db)
-    factory = session_factory(make_engine(db))
+    study = f"bench-{concurrency}-{uuid.uuid4().hex[:8]}"
     with transaction(factory) as s:
         create_study(s, StudyConfig(name=study, trials_per_setting=1))
+    r = run_bots(url, study, n=concurrency, concurrency=concurrency, watch=watch, acks=True)
+    return {
+        "concurrency": concurrency,
+        "choice_p50_ms": r["p50_ms"],
+        "choice_p99_ms": r["p99_ms"],
+        "clip_p50_ms": r["clip_p50_ms"],
+        "clip_p99_ms": r["clip_p99_ms"],
+        "errors": r["errors"],
+        **count_stored(factory, study, r["acked"]),
+        "completed": r["completed"],
+        "choices": r["trials"],
+        "retries": r["retries"],
+        "trials_per_s": r["trials_per_s"],
+        "wall_s": r["wall_s"],
+        "error_messages": r["error_messages"],
+    }
+
+
+def _serve(db: str, workers: int) -> tuple[Any, str]:
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    server = spawn_server(db, port, env={"INFLUENCE_BENCH": "1"})
+    server = spawn_server(db, port, workers=workers, env={"INFLUENCE_BENCH": "1"})
     try:
         wait_until_up(url)
-        out_levels, acked = [], []
-        for c in levels:
-            r = run_bots(url, study, n=c, concurrency=c, policy="random", watch=watch, acks=True)
-            acked += r["acked"]
-            out_levels.append(
-                {
-                    "concurrency": c,
-                    "trials_per_s": r["trials_per_s"],
-                    "trial_p50_ms": r["p50_ms"],
-                    "trial_p99_ms": r["p99_ms"],
-                    "clip_p99_ms": r["clip_p99_ms"],
-                    "errors": r["errors"],
-                    "completed": r["completed"],
-                }
-            )
-        baseline, base_acked = _baseline(url, study, max(levels), 2000)
-    finally:
+    except Exception:
         server.terminate()
-        server.wait(timeout=30)
-    with factory() as s:
-        sid = s.scalar(select(Study.id).where(Study.name == study))
-        stored = set(
-            s.scalars(select(Trial.request_id).join(Participant).where(Participant.study_id == sid))
-        )
-        rows = s.scalar(
-            select(func.count())
-            .select_from(Trial)
-            .join(Participant)
-            .where(Participant.study_id == sid)
-        )
-        dup_slots = s.scalar(
-            select(func.count()).select_from(
-                select(Trial.participant_id, Trial.index)
-                .join(Participant)
-                .where(Participant.study_id == sid)
-                .group_by(Trial.participant_id, Trial.index)
-                .having(func.count() > 1)
-                .subquery()
-            )
-        )
-        base_stored = set(
-            s.scalars(select(Event.request_id).where(Event.study_id == sid, Event.kind == "bench"))
-        )
+        raise
+    return server, url
+
+
+def bench_database(db: str, levels: Sequence[int], watch: float) -> dict[str, Any]:
+    """Every level on ``db`` (grouped by worker count, one server each), then the baseline."""
+    kind = kind_of(db)
+    migrate(db)
+    engine = make_engine(db)
+    factory = session_factory(engine)
+    per_workers: dict[int, list[int]] = {}
+    for c in levels:
+        per_workers.setdefault(WORKERS[kind].get(c, 1), []).append(c)
+    rows, baseline = [], None
+    try:
+        for workers in sorted(per_workers):
+            server, url = _serve(db, workers)
+            try:
+                for c in per_workers[workers]:
+                    rows.append({"db": kind, "workers": workers, **_level(url, factory, c, watch)})
+                if workers == 1:
+                    study = f"bench-insert-{uuid.uuid4().hex[:8]}"
+                    with transaction(factory) as s:
+                        create_study(s, StudyConfig(name=study, trials_per_setting=1))
+                    baseline, acked = _baseline(url, study, BASELINE_CONCURRENCY, 1000)
+            finally:
+                server.terminate()
+                server.wait(timeout=60)
+            if workers == 1:
+                with factory() as s:
+                    stored = set(s.scalars(select(Event.request_id).where(Event.kind == "bench")))
+                baseline = {"db": kind, **baseline, "lost": len(set(acked) - stored)}
+    finally:
+        engine.dispose()
+    rows.sort(key=lambda r: r["concurrency"])
+    return {"rows": rows, "baseline": baseline}
+
+
+def run(
+    db: str | None = None,
+    levels: Sequence[int] = LEVELS,
+    watch: float = 1.0,
+    databases: Sequence[str] = ("sqlite", "postgresql"),
+) -> dict[str, Any]:
+    """The levels on ``db``, or on a throw-away database of each of ``databases``."""
+    t0 = time.perf_counter()
+    results = []
+    if db is not None:
+        results.append(bench_database(db, levels, watch))
+    else:
+        for kind in databases:
+            with throwaway_database(kind) as url:
+                results.append(bench_database(url, levels, watch))
+    rows = [row for r in results for row in r["rows"]]
     return {
-        "levels": out_levels,
-        "baseline": baseline,
-        "lost": len(set(acked) - stored) + len(set(base_acked) - base_stored),
-        "duplicated": (rows - len(stored)) + dup_slots,
-        "acknowledged_choices": len(acked),
-        "db": "sqlite" if db.startswith("sqlite") else "postgresql",
+        "rows": rows,
+        "baseline": [r["baseline"] for r in results if r["baseline"]],
+        "errors": sum(r["errors"] for r in rows),
+        "lost": sum(r["lost"] for r in rows),
+        "duplicated": sum(r["duplicated"] for r in rows),
         "watch": watch,
         "cpu_count": os.cpu_count(),
+        "wall_s": round(time.perf_counter() - t0, 1),
     }

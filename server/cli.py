@@ -484,7 +484,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     elif args.target == "server":
         from bench.server import run as run_server
 
-        result = run_server(db=args.db, watch=args.watch)
+        levels = tuple(int(n) for n in args.levels.split(","))
+        result = run_server(db=args.db, watch=args.watch, levels=levels)
     elif args.target == "realtime":
         from bench.realtime import run as run_realtime
 
@@ -742,7 +743,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--processes", type=int, help="simulate: worker processes (default: every core)"
     )
-    bench.add_argument("--db", help="server: database URL (default: a fresh SQLite file)")
+    bench.add_argument(
+        "--db",
+        help="server: database URL (default: a throw-away SQLite file and PostgreSQL database)",
+    )
+    bench.add_argument(
+        "--levels", default="1,10,50,200", help="server: participants at once (default 1,10,50,200)"
+    )
     bench.add_argument(
         "--watch",
         type=float,

@@ -14,7 +14,7 @@ from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from server import __version__
-from server.api import bench, experimenter, pages, participant, realtime
+from server.api import bench, experimenter, pages, participant, realtime, threads
 from server.api.limits import BodyLimit
 from server.api.web import WEB
 from server.clock import SYSTEM, Clock
@@ -89,6 +89,7 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        threads.size_general_pool()
         if run_migrations:
             migrate(db_url)
         if demo:
@@ -114,6 +115,7 @@ def create_app(
     app.state.sessions = session_factory(app.state.engine, clock)
     app.state.readers = reader_factory(app.state.engine)
     app.state.lookups = reader_factory(app.state.engine, per_statement=True)
+    app.state.trial_threads = threads.trial_limiter()
     app.state.trials = trials or TrialCache(
         processes=trial_processes, shared=settings.trial_dir or None
     )

@@ -8,7 +8,6 @@ from fastapi import APIRouter, Depends, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from pydantic import ValidationError
-from starlette.concurrency import run_in_threadpool
 
 from server.api.schemas import (
     AckBody,
@@ -25,6 +24,7 @@ from server.api.schemas import (
     TrialOutcome,
 )
 from server.api.state import state_of
+from server.api.threads import for_trial
 from server.api.web import page_for, start_page
 from server.sim import scenarios
 from server.store import participants as ops
@@ -131,16 +131,16 @@ def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
 
 
 # The trial routes are async so that waiting for a simulation holds no thread: a sync
-# route waiting on the pool holds one of anyio's 40 threads, and with a few dozen
+# route waiting on the pool held one of anyio's threads, and with a few dozen
 # participants waiting for clips every other request (a choice) queued behind them.
-# Their database work still runs on those threads, one short call each.
+# Their database work runs on the trial routes' own threads (server.api.threads).
 
 
 @router.get("/api/p/{token}/trial", response_model=Clip)
 async def trial_clip(token: str, request: Request) -> dict[str, Any]:
     """The clip of the current trial: frames of the start of the interaction, and its road."""
-    p, config, spec = await run_in_threadpool(
-        ops.current_trial_spec, request.app.state.lookups, token
+    p, config, spec = await for_trial(
+        request, ops.current_trial_spec, request.app.state.lookups, token
     )
     # Both outcomes are simulated with the clip, while the participant watches it.
     clip, _ = await request.app.state.trials.simulated(spec)
@@ -165,8 +165,8 @@ async def trial_clip(token: str, request: Request) -> dict[str, Any]:
 async def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
     """Commit the participant's choice and return the outcome of the interaction."""
     factory, cache = request.app.state.sessions, request.app.state.trials
-    index, picked, spec = await run_in_threadpool(
-        ops.choice_spec, request.app.state.lookups, token, body.trial, body.choice,
+    index, picked, spec = await for_trial(
+        request, ops.choice_spec, request.app.state.lookups, token, body.trial, body.choice,
         body.request_id,
     )  # fmt: skip
     # Simulated outside any transaction (usually already done while the clip played).
@@ -175,9 +175,9 @@ async def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, An
     sc = scenarios.get(spec.setting)
     all_frames = frames(sc, result.states)
     quality = body.quality.model_dump() if body.quality else None
-    _, trial, following = await run_in_threadpool(
-        ops.record_choice, factory, token, index, picked, body.reaction_ms, body.request_id,
-        spec, result, *trial_hashes(sc, all_frames), quality=quality,
+    _, trial, following = await for_trial(
+        request, ops.record_choice, factory, token, index, picked, body.reaction_ms,
+        body.request_id, spec, result, *trial_hashes(sc, all_frames), quality=quality,
     )  # fmt: skip
     if following is not None:
         cache.warm(following)
@@ -187,7 +187,7 @@ async def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, An
 @router.get("/api/p/{token}/outcome", response_model=TrialOutcome)
 async def outcome(token: str, request: Request) -> dict[str, Any]:
     """The outcome of the trial just answered, again (after a reload at the outcome step)."""
-    trial, spec = await run_in_threadpool(_answered, request, token)
+    trial, spec = await for_trial(request, _answered, request, token)
     sc = scenarios.get(spec.setting)
     _, outcomes = await request.app.state.trials.simulated(spec)
     return _outcome(trial, frames(sc, outcomes[trial.choice].states)[sc.clip_steps :])

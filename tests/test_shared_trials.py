@@ -1,0 +1,106 @@
+"""Simulated trials shared by a server's worker processes through a directory, waited for
+without a thread, and the pool of connections that fits the server's threads."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+from sqlalchemy import text
+
+from server.api.threads import GENERAL, TRIALS
+from server.store.db import POOL_SIZE, make_engine, reader_factory
+from server.study.config import StudyConfig
+from server.study.precompute import TrialCache, shared_directory, simulate_shared, sweep
+from server.study.trial import TrialSpec
+
+
+def _spec(seed: int = 3) -> TrialSpec:
+    cond = StudyConfig(name="s").conditions[0]
+    return TrialSpec("highway", cond.planner, dict(cond.params), seed, None)
+
+
+def _same(a, b) -> None:  # type: ignore[no-untyped-def]
+    (clip_a, out_a), (clip_b, out_b) = a, b
+    assert np.array_equal(clip_a.states, clip_b.states)
+    for choice in out_a:
+        assert np.array_equal(out_a[choice].states, out_b[choice].states)
+        assert out_a[choice].points == out_b[choice].points
+
+
+def test_a_second_worker_reads_the_trial_the_first_simulated_instead_of_simulating_it(tmp_path):
+    first = TrialCache(workers=1, shared=str(tmp_path))
+    second = TrialCache(workers=1, shared=str(tmp_path))
+    spec = _spec()
+    made = first.trial(spec).result()
+    [file] = list(tmp_path.glob("*.trial"))
+    written = file.stat().st_mtime_ns
+    _same(second.trial(spec).result(), made)
+    assert file.stat().st_mtime_ns == written  # read, not simulated and written again
+    first.shutdown()
+    second.shutdown()
+
+
+def test_two_processes_asking_at_once_get_one_simulation_written_once(tmp_path):
+    spec = _spec(seed=4)
+    with ThreadPoolExecutor(2) as pool:  # two open lock files: flock tells them apart
+        a, b = pool.map(lambda _: simulate_shared(spec, str(tmp_path)), range(2))
+    _same(a, b)
+    assert len(list(tmp_path.glob("*.trial"))) == 1
+    assert not list(tmp_path.glob("*.part"))  # written under another name, then renamed
+
+
+def test_sweep_deletes_only_files_older_than_the_limit(tmp_path):
+    simulate_shared(_spec(seed=5), str(tmp_path))
+    assert sweep(tmp_path, before=0.0) == 0
+    assert sweep(tmp_path, before=time.time() + 1) == 2  # the trial and its lock file
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_shared_directory_is_private_and_removed_unless_it_was_given(tmp_path):
+    with shared_directory() as made:
+        assert os.stat(made).st_mode & 0o077 == 0
+    assert not os.path.exists(made)
+    given = tmp_path / "trials"
+    with shared_directory(str(given)) as kept:
+        assert kept == str(given)
+    assert given.is_dir()
+
+
+def test_a_request_that_goes_away_leaves_its_simulation_running_for_the_retry():
+    cache = TrialCache(workers=1)
+    busy, wanted = _spec(seed=6), _spec(seed=7)
+    cache.warm(busy)  # the one pool thread is taken: the wanted trial waits in the queue
+
+    async def leave() -> None:
+        waiting = asyncio.ensure_future(cache.simulated(wanted))
+        await asyncio.sleep(0)
+        waiting.cancel()
+        try:
+            await waiting
+        except asyncio.CancelledError:
+            pass
+
+    asyncio.run(leave())
+    fut = cache.trial(wanted)
+    assert not fut.cancelled()
+    _, outcomes = fut.result()
+    assert set(outcomes) == {"yield", "pass"}
+    cache.shutdown()
+
+
+def test_every_thread_of_the_server_can_hold_a_connection_at_once():
+    assert GENERAL + TRIALS <= POOL_SIZE
+
+
+def test_a_participant_lookup_on_postgresql_leaves_no_transaction_open(pg_url):
+    engine = make_engine(pg_url)
+    for per_statement, open_after in ((True, False), (False, True)):
+        with reader_factory(engine, per_statement=per_statement)() as s:
+            s.execute(text("SELECT 1"))
+            raw = s.connection().connection.dbapi_connection
+            assert (raw.info.transaction_status.name == "INTRANS") is open_after
+    engine.dispose()
