@@ -29,6 +29,7 @@ from server.registry import Registry, UnknownName
 
 Policy = Callable[[dict[str, Any], random.Random], str]
 READING_S = 10.0  # a watching bot's time on the consent form and instructions (people take longer)
+GIVE_UP_S = 600.0  # a bot retries one request this long (a person might wait that long too)
 
 
 def _always(choice: str) -> Policy:
@@ -111,18 +112,23 @@ class Bot:
         self.token = ""
 
     def _send(self, method: str, path: str, body: dict[str, Any] | None = None) -> httpx.Response:
-        """Send, retrying transport errors and 5xx with the same body (same request id)."""
-        for attempt in range(6):
+        """Send, retrying transport errors and 5xx with the same body (same request id), as
+        the page does: after the Retry-After a busy server asks for, else backing off to
+        5 s; for at most ``GIVE_UP_S``."""
+        deadline, delay = time.monotonic() + GIVE_UP_S, 0.2
+        while True:
             try:
                 r = self.c.request(method, path, json=body)
             except httpx.TransportError:
                 r = None
             if r is not None and r.status_code < 500:
                 return r
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"{method} {path}: no answer in {GIVE_UP_S:.0f} s of retries")
             self.tally.add(retries=1)
             asked = r.headers.get("retry-after", "") if r is not None else ""
-            time.sleep(float(asked) if asked.isdigit() else 0.2 * 2**attempt)
-        raise RuntimeError(f"{method} {path}: no answer after retries")
+            time.sleep(min(float(asked), 60.0) if asked.isdigit() else delay)
+            delay = min(2 * delay, 5.0)
 
     def _write(self, path: str, **body: Any) -> dict[str, Any]:
         r = self._send(
