@@ -38,7 +38,10 @@ def test_a_second_worker_reads_the_trial_the_first_simulated_instead_of_simulati
     made = first.trial(spec).result()
     [file] = list(tmp_path.glob("*.trial"))
     written = file.stat().st_mtime_ns
-    _same(second.trial(spec).result(), made)
+    read = second.trial(spec)
+    # Read at once by the asking thread, not queued behind the pool's simulations.
+    assert read.done() and second.pending == 0
+    _same(read.result(), made)
     assert file.stat().st_mtime_ns == written  # read, not simulated and written again
     first.shutdown()
     second.shutdown()

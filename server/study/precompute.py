@@ -77,7 +77,7 @@ def simulate_shared(spec: TrialSpec, directory: str) -> SimulatedTrial:
     name and renamed, so a reader never sees half of one. The directory is the
     server's own (made private by ``influence serve``), so its pickles are trusted.
     """
-    path = Path(directory) / f"{TrialCache.key(spec)}.trial"
+    path = shared_path(directory, spec)
     found = _read(path)
     if found is not None:
         return found
@@ -107,6 +107,10 @@ def shared_directory(given: str = "") -> Iterator[str]:
         yield made
     finally:
         shutil.rmtree(made, ignore_errors=True)
+
+
+def shared_path(directory: str, spec: TrialSpec) -> Path:
+    return Path(directory) / f"{TrialCache.key(spec)}.trial"
 
 
 def _read(path: Path) -> SimulatedTrial | None:
@@ -208,6 +212,23 @@ class TrialCache:
             fut = self._trials.get(key)
             if fut is not None and not (fut.done() and fut.exception() is not None):
                 self._trials.move_to_end(key)
+                return fut
+        if self._shared is not None:
+            # Another worker's trial is read here, not in the pool: behind a queue of
+            # simulations, a choice would wait for all of them to read one file.
+            found = _read(shared_path(self._shared, spec))
+            if found is not None:
+                fut = Future()
+                fut.set_result(found)
+                with self._lock:
+                    self._trials[key] = fut
+                    self._trials.move_to_end(key)
+                    while len(self._trials) > self._capacity:
+                        self._trials.popitem(last=False)
+                return fut
+        with self._lock:
+            fut = self._trials.get(key)  # started by another thread meanwhile
+            if fut is not None and not (fut.done() and fut.exception() is not None):
                 return fut
             if self._pending >= self._max_pending:
                 wait = self._pending * SIMULATION_S / self._workers
