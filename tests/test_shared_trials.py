@@ -12,7 +12,16 @@ import numpy as np
 from sqlalchemy import text
 
 from server.api.threads import GENERAL, TRIALS
-from server.store.db import POOL_SIZE, make_engine, reader_factory
+from server.bots import free_port, run_bots, spawn_server, wait_until_up
+from server.store.db import (
+    POOL_SIZE,
+    make_engine,
+    migrate,
+    reader_factory,
+    session_factory,
+    transaction,
+)
+from server.store.studies import create_study
 from server.study.config import StudyConfig
 from server.study.precompute import TrialCache, shared_directory, simulate_shared, sweep
 from server.study.trial import TrialSpec
@@ -107,3 +116,24 @@ def test_a_participant_lookup_on_postgresql_leaves_no_transaction_open(pg_url):
             raw = s.connection().connection.dbapi_connection
             assert (raw.info.transaction_status.name == "INTRANS") is open_after
     engine.dispose()
+
+
+def test_two_workers_of_one_server_leave_every_trial_in_its_trial_dir(pg_url, tmp_path):
+    engine = make_engine(pg_url)
+    migrate(pg_url)
+    with transaction(session_factory(engine)) as s:
+        create_study(s, StudyConfig(name="shared", trials_per_setting=1))
+    engine.dispose()
+    port = free_port()
+    shared = tmp_path / "trials"
+    server = spawn_server(pg_url, port, workers=2, env={"INFLUENCE_TRIAL_DIR": str(shared)})
+    try:
+        url = f"http://127.0.0.1:{port}"
+        wait_until_up(url)
+        result = run_bots(url, "shared", n=4, concurrency=4)
+        assert (result["errors"], result["completed"], result["trials"]) == (0, 4, 12)
+        # Every trial a participant met is there for either worker, once (by its key).
+        assert len(list(shared.glob("*.trial"))) == 12
+    finally:
+        server.terminate()
+        server.wait(timeout=60)
