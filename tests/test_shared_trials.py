@@ -15,6 +15,7 @@ from server.api.threads import GENERAL, TRIALS
 from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.store.db import (
     POOL_SIZE,
+    Checkpointer,
     make_engine,
     migrate,
     reader_factory,
@@ -137,3 +138,17 @@ def test_two_workers_of_one_server_leave_every_trial_in_its_trial_dir(pg_url, tm
     finally:
         server.terminate()
         server.wait(timeout=60)
+
+
+def test_the_servers_sqlite_commits_leave_the_checkpoints_to_its_thread(tmp_path):
+    url = f"sqlite:///{tmp_path / 'c.db'}"
+    migrate(url)
+    engine = make_engine(url, checkpoint_apart=True)
+    with engine.connect() as conn:
+        assert conn.exec_driver_sql("PRAGMA wal_autocheckpoint").scalar() == 0
+    for i in range(50):
+        with transaction(session_factory(engine)) as s:
+            create_study(s, StudyConfig(name=f"s{i}"))
+    busy, in_wal, copied = Checkpointer(engine).checkpoint()
+    assert busy == 0 and in_wal > 0 and copied == in_wal  # what the commits left, copied
+    engine.dispose()

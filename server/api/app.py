@@ -22,7 +22,14 @@ from server.realtime.drives import Drives
 from server.settings import Settings
 from server.sim import scenarios
 from server.store.auth import TooManyAttempts
-from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
+from server.store.db import (
+    Checkpointer,
+    make_engine,
+    migrate,
+    reader_factory,
+    session_factory,
+    transaction,
+)
 from server.store.errors import StoreError
 from server.store.studies import ensure_study
 from server.study import presets
@@ -96,7 +103,9 @@ def create_app(
             with transaction(app.state.sessions) as session:
                 for config in presets.DEMOS:
                     ensure_study(session, config)
+        checkpoints = Checkpointer(app.state.engine).start()
         yield
+        checkpoints.stop()
         app.state.trials.shutdown()
         app.state.engine.dispose()
 
@@ -110,7 +119,7 @@ def create_app(
     )
     settings = settings or Settings(db=db_url)
     app.state.settings = settings
-    app.state.engine = make_engine(db_url)
+    app.state.engine = make_engine(db_url, checkpoint_apart=True)
     app.state.clock = clock
     app.state.sessions = session_factory(app.state.engine, clock)
     app.state.readers = reader_factory(app.state.engine)

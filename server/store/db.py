@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -22,8 +23,14 @@ POOL_SIZE = 45
 PG_KEPT = 20  # of those, kept open between requests (100 is PostgreSQL's default limit)
 
 
-def make_engine(url: str = DEFAULT_URL) -> Engine:
-    """An engine for ``url``: SQLite gets WAL, a busy timeout and immediate write locks."""
+def make_engine(url: str = DEFAULT_URL, checkpoint_apart: bool = False) -> Engine:
+    """An engine for ``url``: SQLite gets WAL, a busy timeout and immediate write locks.
+
+    ``checkpoint_apart`` (the server's): no commit copies the SQLite WAL back into the
+    database file (``wal_autocheckpoint=0``); a ``Checkpointer`` thread does it instead.
+    Otherwise the commit that crosses the WAL's threshold runs the checkpoint and its
+    fsync, and that participant's request waits for the disk.
+    """
     if url.startswith("postgresql://"):
         url = "postgresql+psycopg://" + url.removeprefix("postgresql://")
     if url.startswith("sqlite"):
@@ -43,6 +50,8 @@ def make_engine(url: str = DEFAULT_URL) -> Engine:
             cur.execute("PRAGMA busy_timeout=30000")
             cur.execute("PRAGMA foreign_keys=ON")
             cur.execute("PRAGMA synchronous=NORMAL")
+            if checkpoint_apart:
+                cur.execute("PRAGMA wal_autocheckpoint=0")
             cur.close()
 
         @event.listens_for(engine, "begin")
@@ -105,3 +114,44 @@ def transaction(factory: sessionmaker[Session]) -> Iterator[Session]:
     """One unit of work: committed on success, rolled back on any error."""
     with factory() as session, session.begin():
         yield session
+
+
+class Checkpointer:
+    """Copies a SQLite database's WAL into the database file every ``every_s`` seconds, on
+    a thread of its own (PASSIVE: it waits for no reader or writer, and copies what it
+    can). A no-op engine for PostgreSQL."""
+
+    def __init__(self, engine: Engine, every_s: float = 1.0) -> None:
+        self.engine, self.every_s = engine, every_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="checkpoint", daemon=True)
+
+    def start(self) -> Checkpointer:
+        if self.engine.dialect.name == "sqlite":
+            self._thread.start()
+        return self
+
+    def checkpoint(self) -> tuple[int, int, int]:
+        """One checkpoint now: (busy, frames in the WAL, frames copied), SQLite's answer."""
+        raw = self.engine.raw_connection()
+        try:
+            return tuple(raw.driver_connection.execute("PRAGMA wal_checkpoint(PASSIVE)").fetchone())
+        finally:
+            raw.close()
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.every_s):
+            try:
+                self.checkpoint()
+            except Exception:  # a locked or busy file: the next round copies it
+                pass
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=10)
+        if self.engine.dialect.name == "sqlite":
+            try:
+                self.checkpoint()
+            except Exception:  # the last connection's close checkpoints anyway
+                pass
