@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import os
+import subprocess
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -152,3 +153,24 @@ def test_the_servers_sqlite_commits_leave_the_checkpoints_to_its_thread(tmp_path
     busy, in_wal, copied = Checkpointer(engine).checkpoint()
     assert busy == 0 and in_wal > 0 and copied == in_wal  # what the commits left, copied
     engine.dispose()
+
+
+def test_a_server_stopped_by_sigterm_leaves_no_simulation_process_behind(tmp_path):
+    url = f"sqlite:///{tmp_path / 'stop.db'}"
+    port = free_port()
+    server = spawn_server(url, port)
+    try:
+        wait_until_up(f"http://127.0.0.1:{port}")
+        result = run_bots(f"http://127.0.0.1:{port}", "demo", n=1, concurrency=1)
+        assert result["errors"] == 0 and result["trials"] > 0  # the pool has run
+        # The simulation processes (not multiprocessing's resource tracker, which ends
+        # on its own once every process that holds its pipe has).
+        found = subprocess.run(
+            ["pgrep", "-P", str(server.pid), "-f", "spawn_main"],
+            capture_output=True, text=True, check=True,
+        ).stdout.split()  # fmt: skip
+        assert found  # spawned as the trials needed them
+    finally:
+        server.terminate()
+        server.wait(timeout=60)
+    assert [pid for pid in found if os.path.exists(f"/proc/{pid}")] == []

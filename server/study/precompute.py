@@ -266,4 +266,6 @@ class TrialCache:
             pass  # only ever ahead of the participant: it is simulated when asked for
 
     def shutdown(self) -> None:
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        # Waits for the running simulations (a second or so) and the processes: with
+        # wait=False a server stopped by SIGTERM left its simulation processes behind.
+        self._pool.shutdown(wait=True, cancel_futures=True)
