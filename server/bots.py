@@ -31,7 +31,7 @@ from server.registry import Registry, UnknownName
 
 Policy = Callable[[dict[str, Any], random.Random], str]
 READING_S = 10.0  # a watching bot's time on the consent form and instructions (people take longer)
-RETRY_FOR_S = 90.0  # how long a bot keeps retrying one request, as a patient page would
+GIVE_UP_S = 600.0  # a bot retries one request this long (a person might wait that long too)
 
 
 def _always(choice: str) -> Policy:
@@ -130,12 +130,10 @@ class Bot:
         return random.Random(f"{self.seed}:{hashlib.sha256(frames.encode()).hexdigest()}")
 
     def _send(self, method: str, path: str, body: dict[str, Any] | None = None) -> httpx.Response:
-        """Send, retrying transport errors and 5xx with the same body (same request id).
-
-        For up to ``RETRY_FOR_S``: long enough for a server that died to be restarted.
-        """
-        deadline = time.monotonic() + RETRY_FOR_S
-        attempt = 0
+        """Send, retrying transport errors and 5xx with the same body (same request id), as
+        the page does: after the Retry-After a busy server asks for, else backing off to
+        2 s; for at most ``GIVE_UP_S``."""
+        deadline, delay = time.monotonic() + GIVE_UP_S, 0.2
         while True:
             try:
                 r = self.c.request(method, path, json=body)
@@ -144,11 +142,11 @@ class Bot:
             if r is not None and r.status_code < 500:
                 return r
             if time.monotonic() > deadline:
-                raise RuntimeError(f"{method} {path}: no answer after {attempt + 1} tries")
+                raise RuntimeError(f"{method} {path}: no answer in {GIVE_UP_S:.0f} s of retries")
             self.tally.add(retries=1)
             asked = r.headers.get("retry-after", "") if r is not None else ""
-            time.sleep(float(asked) if asked.isdigit() else min(0.2 * 2**attempt, 2.0))
-            attempt += 1
+            time.sleep(min(float(asked), 60.0) if asked.isdigit() else delay)
+            delay = min(2 * delay, 2.0)
 
     def _write(self, path: str, **body: Any) -> dict[str, Any]:
         r = self._send(

@@ -79,9 +79,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         app = create_app(settings.db, settings=settings, trial_processes=True)
         uvicorn.run(app, **server)
         return 0
+    from server.study.precompute import shared_directory
+
     prepare(settings.db)  # once, before the workers start
-    os.environ.update(settings.environment())  # each worker reads the same settings
-    uvicorn.run("server.api.app:app_from_env", factory=True, workers=settings.workers, **server)
+    with shared_directory(settings.trial_dir) as trial_dir:  # the workers' simulated trials
+        settings = settings.model_copy(update={"trial_dir": trial_dir})
+        os.environ.update(settings.environment())  # each worker reads the same settings
+        uvicorn.run("server.api.app:app_from_env", factory=True, workers=settings.workers, **server)
     return 0
 
 
@@ -502,7 +506,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     elif args.target == "server":
         from bench.server import run as run_server
 
-        result = run_server(db=args.db, watch=args.watch)
+        levels = tuple(int(n) for n in args.levels.split(","))
+        result = run_server(db=args.db, watch=args.watch, levels=levels)
     elif args.target == "realtime":
         from bench.realtime import run as run_realtime
 
@@ -785,7 +790,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--processes", type=int, help="simulate: worker processes (default: every core)"
     )
-    bench.add_argument("--db", help="server: database URL (default: a fresh SQLite file)")
+    bench.add_argument(
+        "--db",
+        help="server: database URL (default: a throw-away SQLite file and PostgreSQL database)",
+    )
+    bench.add_argument(
+        "--levels", default="1,10,50,200", help="server: participants at once (default 1,10,50,200)"
+    )
     bench.add_argument(
         "--watch",
         type=float,

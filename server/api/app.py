@@ -15,7 +15,7 @@ from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
 from server import __version__
-from server.api import bench, experimenter, pages, participant, realtime
+from server.api import bench, experimenter, pages, participant, realtime, threads
 from server.api.cut_drives import store_cut_drives
 from server.api.limits import BodyLimit
 from server.api.schemas import InvalidRequest
@@ -27,7 +27,14 @@ from server.realtime.relay import relay_for
 from server.settings import Settings
 from server.sim import scenarios
 from server.store.auth import TooManyAttempts
-from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
+from server.store.db import (
+    Checkpointer,
+    make_engine,
+    migrate,
+    reader_factory,
+    session_factory,
+    transaction,
+)
 from server.store.errors import StoreError
 from server.store.studies import ensure_study
 from server.study import presets
@@ -97,6 +104,7 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        threads.size_general_pool()
         if run_migrations:
             migrate(db_url)
         if demo:
@@ -108,7 +116,9 @@ def create_app(
         await app.state.relay.start()
         if trial_processes:
             app.state.planning.warm()
+        checkpoints = Checkpointer(app.state.engine).start()
         yield
+        checkpoints.stop()
         await app.state.relay.stop()
         app.state.planning.shutdown()
         app.state.trials.shutdown()
@@ -124,11 +134,15 @@ def create_app(
     )
     settings = settings or Settings(db=db_url)
     app.state.settings = settings
-    app.state.engine = make_engine(db_url)
+    app.state.engine = make_engine(db_url, checkpoint_apart=True)
     app.state.clock = clock
     app.state.sessions = session_factory(app.state.engine, clock)
     app.state.readers = reader_factory(app.state.engine)
-    app.state.trials = trials or TrialCache(processes=trial_processes)
+    app.state.lookups = reader_factory(app.state.engine, per_statement=True)
+    app.state.trial_threads = threads.trial_limiter()
+    app.state.trials = trials or TrialCache(
+        processes=trial_processes, shared=settings.trial_dir or None
+    )
     app.state.drives = Drives(max_live_drives or settings.max_live_drives)
     # The live robots plan in processes too (threads with trial_processes off, as in tests).
     app.state.planning = Planning(processes=trial_processes)
