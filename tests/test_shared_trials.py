@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import os
 import subprocess
+import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -98,7 +99,11 @@ def test_a_request_that_goes_away_leaves_its_simulation_running_for_the_retry():
         except asyncio.CancelledError:
             pass
 
-    asyncio.run(leave())
+    # In a thread of its own: Playwright's sync API keeps an event loop running in the
+    # main thread once a browser test has run.
+    runner = threading.Thread(target=asyncio.run, args=(leave(),))
+    runner.start()
+    runner.join()
     fut = cache.trial(wanted)
     assert not fut.cancelled()
     _, outcomes = fut.result()

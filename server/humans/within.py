@@ -25,7 +25,6 @@ from server import humans, planners
 from server.humans.episode import run_batch
 from server.humans.experiment import _tag, start_state
 from server.sim import allocator, scenarios
-from server.sim.outcome import measure
 
 
 def person_seed(seed: int, person: int) -> int:
@@ -71,8 +70,8 @@ class Within:
                 )
                 episodes = run_batch(sc, starts, planner, p_mems, r_rngs, people, h_mems, h_rngs)
                 for w, ep in enumerate(episodes):
-                    p_mems[w], h_mems[w] = ep.robot_memory, ep.human_memory
-                    record = measure(sc, ep.states[None]).records()[0]
+                    p_mems[w], h_mems[w] = ep.robot_memory_after, ep.human_memory_after
+                    record = ep.metrics
                     rows.append(
                         {
                             "person": f"{self.human}-{self.people[w]}", "human": self.human,
