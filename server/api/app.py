@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import secrets
 from collections.abc import AsyncIterator
@@ -117,6 +118,13 @@ def create_app(
         if trial_processes:
             app.state.planning.warm()
         checkpoints = Checkpointer(app.state.engine).start()
+        if trial_processes:  # a server's own process (tests run many apps in one process)
+            # What start-up made (modules, pandas among them; scenes; handles) lives as long
+            # as the server. Frozen, a full collection no longer walks its ~140k objects:
+            # that took 38 ms on a quiet machine and 60-90 ms under 50 participants, and a
+            # choice caught behind it waited that long.
+            gc.collect()
+            gc.freeze()
         yield
         checkpoints.stop()
         await app.state.relay.stop()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sqlite3
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -23,6 +24,56 @@ POOL_SIZE = 45
 PG_KEPT = 20  # of those, kept open between requests (100 is PostgreSQL's default limit)
 
 
+WRITE_WAIT_S = 30.0  # as long as SQLite's busy timeout below
+
+
+class _QueuedWriter(sqlite3.Connection):
+    """A SQLite connection whose write transactions take turns on its engine's lock.
+
+    SQLite lets one writer in at a time, and one that finds the file locked sleeps in
+    steps that grow to 100 ms before it looks again (its busy handler), while writers
+    that come later may get in first: under a burst of arrivals a participant's choice
+    waited that long for a lock that had been free for most of it. The threads of one
+    process wait on a lock of their own instead, and the first one waiting gets in as
+    soon as the transaction before it ends. Other processes (a CLI command, a second
+    worker) still meet SQLite's busy handler.
+    """
+
+    writers: threading.Lock | None = None
+    _holds = False
+
+    def take_write_turn(self) -> None:
+        if self.writers is None:
+            return
+        if not self.writers.acquire(timeout=WRITE_WAIT_S):
+            raise sqlite3.OperationalError("database is locked (waited for other writers)")
+        self._holds = True
+
+    def _end_turn(self) -> None:
+        if self._holds:
+            self._holds = False
+            assert self.writers is not None
+            self.writers.release()
+
+    def commit(self) -> None:
+        try:
+            super().commit()
+        finally:
+            self._end_turn()
+
+    def rollback(self) -> None:
+        try:
+            super().rollback()
+        finally:
+            self._end_turn()
+
+    def close(self) -> None:
+        try:
+            super().close()
+        finally:
+            self._end_turn()
+
+
 def make_engine(url: str = DEFAULT_URL, checkpoint_apart: bool = False) -> Engine:
     """An engine for ``url``: SQLite gets WAL, a busy timeout and immediate write locks.
 
@@ -34,9 +85,10 @@ def make_engine(url: str = DEFAULT_URL, checkpoint_apart: bool = False) -> Engin
     if url.startswith("postgresql://"):
         url = "postgresql+psycopg://" + url.removeprefix("postgresql://")
     if url.startswith("sqlite"):
+        writers = threading.Lock()
         engine = create_engine(
             url,
-            connect_args={"timeout": 30, "check_same_thread": False},
+            connect_args={"timeout": 30, "check_same_thread": False, "factory": _QueuedWriter},
             pool_size=POOL_SIZE,
             max_overflow=0,
         )
@@ -45,6 +97,7 @@ def make_engine(url: str = DEFAULT_URL, checkpoint_apart: bool = False) -> Engin
         def _sqlite_pragmas(dbapi_conn, _record) -> None:  # type: ignore[no-untyped-def]
             # Let SQLAlchemy, not the driver, open transactions (see "begin" below).
             dbapi_conn.isolation_level = None
+            dbapi_conn.writers = writers
             cur = dbapi_conn.cursor()
             cur.execute("PRAGMA journal_mode=WAL")
             cur.execute("PRAGMA busy_timeout=30000")
@@ -59,8 +112,16 @@ def make_engine(url: str = DEFAULT_URL, checkpoint_apart: bool = False) -> Engin
             # Writers take the write lock up front: a deferred transaction that
             # reads and then writes can fail with "database is locked" under
             # concurrency. Readers (see reader_factory) do not block anyone.
-            read_only = conn.get_execution_options().get("read_only", False)
-            conn.exec_driver_sql("BEGIN" if read_only else "BEGIN IMMEDIATE")
+            if conn.get_execution_options().get("read_only", False):
+                conn.exec_driver_sql("BEGIN")
+                return
+            writer = conn.connection.driver_connection
+            writer.take_write_turn()
+            try:
+                conn.exec_driver_sql("BEGIN IMMEDIATE")
+            except BaseException:
+                writer.rollback()  # gives the turn back
+                raise
 
         return engine
     # No pre-ping: it is one more round trip on every checkout, and on a busy machine a

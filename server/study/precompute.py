@@ -49,6 +49,9 @@ MAX_PENDING = 64
 # The simulation processes yield the cores to the server and the database: a request's
 # few milliseconds of work come first, the simulations take every cycle left over. At
 # the same priority, a choice's commit waited behind whole planning steps for a core.
+# Linux's SCHED_IDLE says exactly that (a niced process still takes a share of a core
+# from a busy server, ~10% at nice 10, and the live drives' planners compete with it);
+# where it is refused, nice.
 NICENESS = 10
 SHARED_KEEP_S = 3600.0  # a shared trial file older than this is deleted (trials take minutes)
 SWEEP_EVERY = 256  # trials written between two sweeps of old files
@@ -148,7 +151,10 @@ def sweep(directory: Path, before: float) -> int:
 
 def _start_pool_process() -> None:
     allocator.tune()
-    os.nice(NICENESS)
+    try:
+        os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+    except (AttributeError, OSError):  # not Linux, or not allowed
+        os.nice(NICENESS)
 
 
 class TrialCache:
