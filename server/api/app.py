@@ -18,6 +18,7 @@ from fastapi.staticfiles import StaticFiles
 from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime, threads
 from server.api.cut_drives import store_cut_drives
+from server.api.headers import ResponseHeaders
 from server.api.limits import BodyLimit
 from server.api.schemas import InvalidRequest
 from server.api.web import WEB
@@ -42,17 +43,6 @@ from server.study import presets
 from server.study.precompute import Busy, TrialCache
 from server.study.trial import still
 
-# No inline script, nothing from another origin: pages load only this server's files.
-SECURITY_HEADERS = {
-    "content-security-policy": (
-        "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data:; "
-        "connect-src 'self'; frame-ancestors 'none'; base-uri 'none'; form-action 'self'"
-    ),
-    "x-content-type-options": "nosniff",
-    "referrer-policy": "no-referrer",
-    "x-frame-options": "DENY",
-    "cross-origin-opener-policy": "same-origin",
-}
 # Tells the worker processes behind one port apart, without naming a process id.
 WORKER = secrets.token_hex(4)
 
@@ -173,6 +163,7 @@ def create_app(
             allow_headers=["authorization", "content-type"],
             expose_headers=["retry-after", "content-disposition"],
         )
+    app.add_middleware(ResponseHeaders, worker=WORKER)  # outermost: every answer has them
 
     @app.exception_handler(StoreError)
     async def _store_error(_: Request, exc: StoreError) -> JSONResponse:
@@ -181,22 +172,6 @@ def create_app(
         if isinstance(exc, TooManyAttempts):
             headers["retry-after"] = str(exc.retry_after)
         return JSONResponse(body, status_code=exc.status, headers=headers)
-
-    @app.middleware("http")
-    async def _security_headers(request: Request, call_next):  # type: ignore[no-untyped-def]
-        response = await call_next(request)
-        for key, value in SECURITY_HEADERS.items():
-            response.headers.setdefault(key, value)
-        path = request.url.path
-        if path.startswith("/static/"):
-            # Revalidate every time: an upgraded server must not run yesterday's modules.
-            response.headers["cache-control"] = "no-cache"
-        elif path.startswith("/api/") and not path.startswith("/api/scenarios/"):
-            # Participants' data and the experimenter's: no browser or proxy may keep a copy.
-            response.headers["cache-control"] = "no-store"
-        # Which worker process answered (several share a port with --workers).
-        response.headers["x-worker"] = WORKER
-        return response
 
     @app.exception_handler(Busy)
     async def _busy(_: Request, exc: Busy) -> JSONResponse:
