@@ -138,12 +138,16 @@ def create_app(
     app.state.readers = reader_factory(app.state.engine)
     app.state.lookups = reader_factory(app.state.engine, per_statement=True)
     app.state.trial_threads = threads.trial_limiter()
+    # One simulation process and one planning process per core for the whole server,
+    # shared out among its workers: more processes than cores only add context switches
+    # between them (two workers on two cores had four of each).
+    per_core = max(1, (os.cpu_count() or 1) // settings.workers)
     app.state.trials = trials or TrialCache(
-        processes=trial_processes, shared=settings.trial_dir or None
+        workers=per_core, processes=trial_processes, shared=settings.trial_dir or None
     )
     app.state.drives = Drives(max_live_drives or settings.max_live_drives)
     # The live robots plan in processes too (threads with trial_processes off, as in tests).
-    app.state.planning = Planning(processes=trial_processes)
+    app.state.planning = Planning(processes=trial_processes, size=per_core)
     # How a drive's sockets reach each other across workers: LISTEN/NOTIFY on PostgreSQL.
     app.state.relay = relay_for(db_url)
     app.state.worker = WORKER

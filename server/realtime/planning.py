@@ -38,8 +38,9 @@ from server.planners.policy import Replanning, act_together
 from server.sim import allocator, scenarios
 from server.study.trial import TrialSpec
 
-# Per worker: 25 drives replanning ten times a second, at 2-4 ms a plan, need half a core
-# to a whole one; two processes give them both cores of a small machine.
+# 25 drives replanning ten times a second, at 2-4 ms a plan, need half a core to a whole
+# one. The app gives each worker one process per core over the workers' count; this is
+# the default of one worker on a two-core machine.
 PROCESSES = 2
 
 
