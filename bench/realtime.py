@@ -31,6 +31,7 @@ import numpy as np
 import psycopg
 from sqlalchemy import select
 
+from bench.cpu import ServerCpu
 from server.bots import free_port, spawn_server, wait_until_up
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
@@ -39,51 +40,6 @@ from server.store.studies import create_study
 from server.study.config import InPersonConfig, StudyConfig
 
 PG_SERVER = "postgresql://postgres@127.0.0.1:5432/postgres"
-
-
-def _children(pid: int) -> list[int]:
-    kids = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as f:
-                    if int(f.read().rsplit(")", 1)[1].split()[1]) == pid:
-                        kids.append(int(entry))
-            except (OSError, ValueError, IndexError):
-                continue
-    return kids
-
-
-def _cpu_s(pid: int) -> float:
-    """User and system CPU seconds of a process so far (0 once it is gone)."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-class _Cpu:
-    """CPU time of the serving processes (event loops) and of the processes beside them
-    (planning, simulation pool), from ``/proc``: it depends less on the machine's other
-    load than the tick times do. Empty where there is no ``/proc``."""
-
-    def __init__(self, server: int, workers: int) -> None:
-        self.serving: list[int] = []
-        self.beside: list[int] = []
-        if not os.path.isdir("/proc"):
-            return
-        level = [server]
-        for depth in range(3):
-            if depth == (0 if workers == 1 else 1):
-                self.serving = list(level)
-            elif depth > (0 if workers == 1 else 1):
-                self.beside += level
-            level = [k for p in level for k in _children(p)]
-
-    def read(self) -> tuple[float, float]:
-        return sum(map(_cpu_s, self.serving)), sum(map(_cpu_s, self.beside))
 
 
 def _stats(intervals: np.ndarray, period_ms: float) -> dict[str, float]:
@@ -136,7 +92,7 @@ def _measure(db: str, workers: int, levels: tuple[int, ...], kind: str) -> list[
     try:
         wait_until_up(url)
         for n in levels:
-            cpu = _Cpu(server.pid, workers)  # every worker and its planning processes by now
+            cpu = ServerCpu(server.pid, workers)  # every worker and its planning processes by now
             cpu_before = cpu.read()
             done = subprocess.run(
                 [sys.executable, "-m", "bench.realtime_client", "--url", url, "--study", study,

@@ -28,6 +28,7 @@ from sqlalchemy import create_engine, func, select, text
 from sqlalchemy.engine import make_url
 from sqlalchemy.orm import Session, sessionmaker
 
+from bench.cpu import ServerCpu, postgresql_cpu_s
 from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.store.db import make_engine, migrate, session_factory, transaction
 from server.store.models import Event, Participant, Study, Trial
@@ -136,13 +137,30 @@ def _baseline(
     }, acked
 
 
+def _cpu(server: ServerCpu, kind: str) -> dict[str, float]:
+    serving, beside = server.read()
+    bots = sum(os.times()[:2])  # this process's threads: the bots
+    out = {"serving": serving, "simulation": beside, "bots": bots}
+    if kind == "postgresql":
+        out["postgresql"] = postgresql_cpu_s()
+    return out
+
+
 def _level(
-    url: str, factory: sessionmaker[Session], concurrency: int, watch: float
+    url: str,
+    factory: sessionmaker[Session],
+    concurrency: int,
+    watch: float,
+    cpu: ServerCpu,
+    kind: str,
 ) -> dict[str, Any]:
     study = f"bench-{concurrency}-{uuid.uuid4().hex[:8]}"
     with transaction(factory) as s:
         create_study(s, StudyConfig(name=study, trials_per_setting=1))
+    before = _cpu(cpu, kind)
     r = run_bots(url, study, n=concurrency, concurrency=concurrency, watch=watch, acks=True)
+    after = _cpu(cpu, kind)
+    per_trial = {k: round(1e3 * (after[k] - before[k]) / max(r["trials"], 1), 1) for k in before}
     return {
         "concurrency": concurrency,
         "choice_p50_ms": r["p50_ms"],
@@ -156,6 +174,10 @@ def _level(
         "retries": r["retries"],
         "trials_per_s": r["trials_per_s"],
         "wall_s": r["wall_s"],
+        # Where the CPU went, per trial (a clip, a choice and the steps around them, and
+        # the trial's simulation): the server's event loops and threads, its simulation
+        # processes, PostgreSQL's processes (the whole server's), the bots' client.
+        "cpu_ms_per_trial": per_trial,
         "error_messages": r["error_messages"],
     }
 
@@ -185,9 +207,11 @@ def bench_database(db: str, levels: Sequence[int], watch: float) -> dict[str, An
     try:
         for workers in sorted(per_workers):
             server, url = _serve(db, workers)
+            cpu = ServerCpu(server.pid, workers)
             try:
                 for c in per_workers[workers]:
-                    rows.append({"db": kind, "workers": workers, **_level(url, factory, c, watch)})
+                    level = _level(url, factory, c, watch, cpu, kind)
+                    rows.append({"db": kind, "workers": workers, **level})
                 if workers == 1:
                     study = f"bench-insert-{uuid.uuid4().hex[:8]}"
                     with transaction(factory) as s:

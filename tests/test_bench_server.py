@@ -4,9 +4,13 @@ choices, its throw-away databases, and a whole (unwatched, small) run through a 
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 from sqlalchemy import create_engine, inspect, select, text
 from sqlalchemy.engine import make_url
 
+from bench.cpu import ServerCpu
 from bench.server import count_stored, run, throwaway_database
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Participant, Trial
@@ -20,6 +24,10 @@ def test_a_small_run_stores_every_acknowledged_choice_once_on_each_database(db_u
     assert row["workers"] == 1
     assert (row["errors"], row["completed"], row["choices"]) == (0, 3, 9)
     assert (row["lost"], row["duplicated"], row["unacknowledged"]) == (0, 0, 0)
+    # CPU read off the server's processes: its event loop served, its pool simulated.
+    cpu = row["cpu_ms_per_trial"]
+    assert cpu["serving"] > 0 and cpu["simulation"] > 0
+    assert ("postgresql" in cpu) == db_url.startswith("postgresql")
     [baseline] = result["baseline"]
     assert baseline["errors"] == 0 and baseline["lost"] == 0
 
@@ -70,3 +78,26 @@ def test_a_throwaway_postgresql_database_exists_only_inside_its_block(pg_url):
         engine.dispose()
     assert not exists(name)
     admin.dispose()
+
+
+CHILD = """
+import sys, time
+t = time.process_time()
+while time.process_time() - t < 0.3:
+    pass
+sys.stdin.read()  # stays, its CPU time readable, until the test lets it go
+"""
+
+
+def test_the_cpu_reading_of_a_process_tree_counts_a_childs_work_beside_the_serving_process():
+    runs_child = f"import subprocess, sys; subprocess.run([sys.executable, '-c', {CHILD!r}])"
+    parent = subprocess.Popen([sys.executable, "-c", runs_child], stdin=subprocess.PIPE)
+    try:
+        cpu = ServerCpu(parent.pid, workers=1)
+        serving, beside = cpu.read()
+        while beside < 0.25:  # the child's spin, as it runs
+            serving, beside = cpu.read()
+        assert serving < 0.25  # the parent only waits
+    finally:
+        parent.stdin.close()
+        parent.wait(timeout=60)
