@@ -167,6 +167,7 @@ def _level(
         "choice_p99_ms": r["p99_ms"],
         "clip_p50_ms": r["clip_p50_ms"],
         "clip_p99_ms": r["clip_p99_ms"],
+        "slowest_choices": r["slowest_choices"],
         "errors": r["errors"],
         **count_stored(factory, study, r["acked"]),
         "completed": r["completed"],

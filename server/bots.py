@@ -27,6 +27,7 @@ from typing import Any
 import httpx
 import numpy as np
 
+from server.api import timing
 from server.registry import Registry, UnknownName
 
 Policy = Callable[[dict[str, Any], random.Random], str]
@@ -86,6 +87,8 @@ class Tally:
     errors: int = 0
     retries: int = 0
     choice_ms: list[float] = field(default_factory=list)
+    # The server's Server-Timing phases of each of those choices (api/timing.py).
+    choice_phases: list[dict[str, float]] = field(default_factory=list)
     acked: list[str] = field(default_factory=list)  # request ids of choices the server confirmed
     # What the server confirmed of each of those choices: the participant, the trial, the answer.
     confirmed: list[dict[str, Any]] = field(default_factory=list)
@@ -221,6 +224,7 @@ class Bot:
             out = r.json()
             with self.tally.lock:
                 self.tally.choice_ms.append(1e3 * (time.perf_counter() - t0))
+                self.tally.choice_phases.append(timing.parse(r.headers.get("server-timing", "")))
                 self.tally.acked.append(request_id)
                 self.tally.confirmed.append(
                     {"request_id": request_id, "token": self.token, "choice": choice}
@@ -286,6 +290,23 @@ def wait_until_up(url: str, timeout: float = 60.0) -> None:
 
 def _percentile(values: list[float], q: float) -> float | None:
     return round(float(np.percentile(values, q)), 2) if values else None
+
+
+def slowest(
+    choice_ms: list[float], phases: list[dict[str, float]], k: int = 3
+) -> list[dict[str, float]]:
+    """The ``k`` slowest choices as the bot waited for them, each with the server's phases
+    (lookup, simulation, frames, commit) and ``outside``: the rest of the wait, spent
+    before the route ran or after it returned (the event loop, the network, the bot)."""
+    order = sorted(range(len(choice_ms)), key=choice_ms.__getitem__, reverse=True)[:k]
+    out = []
+    for i in order:
+        inside = phases[i]
+        out.append(
+            {"ms": round(choice_ms[i], 1), **{p: round(v, 1) for p, v in inside.items()},
+             "outside": round(choice_ms[i] - sum(inside.values()), 1)}
+        )  # fmt: skip
+    return out
 
 
 def run_bots(
@@ -360,6 +381,7 @@ def run_bots(
         "p99_ms": _percentile(tally.choice_ms, 99),
         "clip_p50_ms": _percentile(tally.clip_ms, 50),
         "clip_p99_ms": _percentile(tally.clip_ms, 99),
+        "slowest_choices": slowest(tally.choice_ms, tally.choice_phases),
         "wall_s": round(wall, 2),
         "trials_per_s": round(tally.trials / wall, 2) if wall > 0 else None,
         "error_messages": tally.messages,

@@ -25,6 +25,7 @@ from server.api.schemas import (
 )
 from server.api.state import state_of
 from server.api.threads import for_trial
+from server.api.timing import Phases
 from server.api.web import page_for, start_page
 from server.sim import scenarios
 from server.store import participants as ops
@@ -162,25 +163,34 @@ async def trial_clip(token: str, request: Request) -> dict[str, Any]:
 
 
 @router.post("/api/p/{token}/choice", response_model=TrialOutcome)
-async def choice(token: str, body: ChoiceBody, request: Request) -> dict[str, Any]:
+async def choice(
+    token: str, body: ChoiceBody, request: Request, response: Response
+) -> dict[str, Any]:
     """Commit the participant's choice and return the outcome of the interaction."""
     factory, cache = request.app.state.sessions, request.app.state.trials
+    phases = Phases()
     index, picked, spec = await for_trial(
         request, ops.choice_spec, request.app.state.lookups, token, body.trial, body.choice,
         body.request_id,
     )  # fmt: skip
+    phases.mark("lookup")
     # Simulated outside any transaction (usually already done while the clip played).
     _, outcomes = await cache.simulated(spec)
+    phases.mark("simulation")
     result = outcomes[picked]
     sc = scenarios.get(spec.setting)
     all_frames = frames(sc, result.states)
+    hashes = trial_hashes(sc, all_frames)
+    phases.mark("frames")
     quality = body.quality.model_dump() if body.quality else None
     _, trial, following = await for_trial(
         request, ops.record_choice, factory, token, index, picked, body.reaction_ms,
-        body.request_id, spec, result, *trial_hashes(sc, all_frames), quality=quality,
+        body.request_id, spec, result, *hashes, quality=quality,
     )  # fmt: skip
+    phases.mark("commit")
     if following is not None:
         cache.warm(following)
+    response.headers["server-timing"] = phases.header()
     return _outcome(trial, all_frames[sc.clip_steps :])
 
 
