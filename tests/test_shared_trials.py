@@ -59,6 +59,27 @@ def test_a_second_worker_reads_the_trial_the_first_simulated_instead_of_simulati
     second.shutdown()
 
 
+def test_a_worker_with_the_trial_still_queued_reads_the_one_another_worker_finished(tmp_path):
+    # The second worker warmed the trial (after the participant's previous choice), but
+    # its pool is busy; the first worker served the clip from its own simulation. The
+    # choice, on the second worker, must not wait for the queue.
+    busy = threading.Event()
+    blocked = ThreadPoolExecutor(1)
+    blocked.submit(busy.wait)
+    first = TrialCache(workers=1, shared=str(tmp_path))
+    second = TrialCache(workers=1, shared=str(tmp_path), pool=blocked)
+    spec = _spec(seed=11)
+    second.warm(spec)
+    assert second.pending == 1 and not second.trial(spec).done()  # queued, no file yet
+    made = first.trial(spec).result()
+    read = second.trial(spec)
+    assert read.done()
+    _same(read.result(), made)
+    busy.set()
+    first.shutdown()
+    second.shutdown()
+
+
 def test_two_processes_asking_at_once_get_one_simulation_written_once(tmp_path):
     spec = _spec(seed=4)
     with ThreadPoolExecutor(2) as pool:  # two open lock files: flock tells them apart

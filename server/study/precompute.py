@@ -216,12 +216,15 @@ class TrialCache:
         key = self.key(spec)
         with self._lock:
             fut = self._trials.get(key)
-            if fut is not None and not (fut.done() and fut.exception() is not None):
+            if fut is not None and fut.done() and fut.exception() is None:
                 self._trials.move_to_end(key)
                 return fut
         if self._shared is not None:
             # Another worker's trial is read here, not in the pool: behind a queue of
-            # simulations, a choice would wait for all of them to read one file.
+            # simulations, a choice would wait for all of them to read one file. Even
+            # when this worker has the trial queued itself (it warmed it): the other
+            # worker that served the clip has simulated it already, and under load the
+            # queued simulation (which will find the file) may be seconds away.
             found = _read(shared_path(self._shared, spec))
             if found is not None:
                 fut = Future()
