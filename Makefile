@@ -48,8 +48,12 @@ postgresql:
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq postgresql >/dev/null; }
 
+# Four pytest-xdist workers: much of the suite waits on HTTP, child processes and Chromium,
+# so four keep two cores busy. loadgroup keeps each xdist_group's tests (a module's shared,
+# costly fixture) on one worker; tests/conftest.py hands out the longest tests first.
+PYTEST_WORKERS ?= 4
 test: $(TEST_STAMP) lint chromium postgresql
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup
 
 # The lowest versions pyproject.toml declares, in a venv of their own: the unit tests
 # show the lower bounds are real (uv resolves each direct dependency to its lowest).

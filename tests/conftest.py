@@ -36,6 +36,35 @@ def __getattr__(name: str) -> str:
     raise AttributeError(name)
 
 
+# The longest tests (seconds each on a 2-core machine, `pytest --durations`), run first:
+# under pytest-xdist (`make test`) the workers then end together instead of one of them
+# starting a minute-long test while the others sit idle. Order only; nothing is skipped.
+LONGEST_FIRST = (
+    "tests/test_balance.py::test_conditions_and_latin_rows_balance_among_completers",
+    "tests/test_analysis_report.py",
+    "tests/test_crash.py",
+    "tests/test_web_participant.py::test_a_participant_completes_the_whole_demo_study",
+    "tests/test_study_api.py::test_concurrent_qualifiers_are_balanced_across_conditions",
+    "tests/test_shared_trials.py",
+    "tests/test_study_api.py::test_a_participant_completes_all_36_trials_of_the_demo",
+    "tests/test_reproduce.py",
+    "tests/test_realtime_workers.py",
+    "tests/test_simulate.py",
+    "tests/test_fuzz.py",
+    "tests/test_bots.py",
+)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    def rank(item: pytest.Item) -> int:
+        for i, prefix in enumerate(LONGEST_FIRST):
+            if item.nodeid.startswith(prefix):
+                return i
+        return len(LONGEST_FIRST)
+
+    items.sort(key=rank)  # stable: the rest keep pytest's order
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _own_postgresql_stopped() -> Iterator[None]:
     """A cluster the tests started is stopped and removed when they end."""

@@ -31,6 +31,10 @@ EXAMPLES = 8  # per operation, mode and kind of caller: the two runs take about 
 PASSWORD = "correct horse battery"
 CHECKS = [not_a_server_error, response_schema_conformance]
 
+# One worker runs this module under pytest-xdist (`make test`, --dist loadgroup): its
+# module-scoped server and schema are set up once, not once per worker.
+pytestmark = pytest.mark.xdist_group("fuzz")
+
 
 @pytest.fixture(scope="module")
 def fuzzed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:

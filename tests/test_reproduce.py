@@ -21,6 +21,10 @@ ADAPTIVE = ["belief", "memory"]
 HUMANS = ["bc-first4", "bc-last4", "stackelberg", "memory", "belief"]
 ROBOTS = ["stackelberg", "noise", "state-entropy", "belief-entropy"]
 
+# One worker runs this module under pytest-xdist (`make test`, --dist loadgroup), so the
+# module's reproduce run (`run`, a minute of work) is made once, not once per worker.
+pytestmark = pytest.mark.xdist_group("reproduce")
+
 
 @pytest.fixture(scope="module")
 def run(tmp_path_factory) -> tuple[Path, dict]:
