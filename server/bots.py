@@ -120,6 +120,7 @@ class Bot:
         self.answers, self.watch = answers, watch
         self.on_trial = on_trial
         self.token = ""
+        self.retried = 0  # this bot's retries so far
 
     def _generator(self, first_clip: dict[str, Any]) -> random.Random:
         """The bot's generator, from the run's seed and the participant's first clip.
@@ -147,6 +148,7 @@ class Bot:
             if time.monotonic() > deadline:
                 raise RuntimeError(f"{method} {path}: no answer in {GIVE_UP_S:.0f} s of retries")
             self.tally.add(retries=1)
+            self.retried += 1
             asked = r.headers.get("retry-after", "") if r is not None else ""
             time.sleep(min(float(asked), 60.0) if asked.isdigit() else delay)
             delay = min(2 * delay, 2.0)
@@ -208,7 +210,7 @@ class Bot:
             if self.rng is None:
                 self.rng = self._generator(clip)
             choice = self.player.choose(clip, self.rng)
-            t0 = time.perf_counter()
+            t0, retried = time.perf_counter(), self.retried
             request_id = uuid.uuid4().hex
             r = self._send(
                 "POST",
@@ -224,7 +226,8 @@ class Bot:
             out = r.json()
             with self.tally.lock:
                 self.tally.choice_ms.append(1e3 * (time.perf_counter() - t0))
-                self.tally.choice_phases.append(timing.parse(r.headers.get("server-timing", "")))
+                phases = timing.parse(r.headers.get("server-timing", ""))
+                self.tally.choice_phases.append(phases | {"retries": self.retried - retried})
                 self.tally.acked.append(request_id)
                 self.tally.confirmed.append(
                     {"request_id": request_id, "token": self.token, "choice": choice}
@@ -296,15 +299,18 @@ def slowest(
     choice_ms: list[float], phases: list[dict[str, float]], k: int = 3
 ) -> list[dict[str, float]]:
     """The ``k`` slowest choices as the bot waited for them, each with the server's phases
-    (lookup, simulation, frames, commit) and ``outside``: the rest of the wait, spent
-    before the route ran or after it returned (the event loop, the network, the bot)."""
+    of the answer it got (lookup, simulation, frames, commit), ``retries`` (the bot's
+    tries before it, each failed or refused, and its waits between them) and
+    ``outside``: the rest of the wait, spent before the route ran or after it returned
+    (the event loop, the network, the bot, and the retries)."""
     order = sorted(range(len(choice_ms)), key=choice_ms.__getitem__, reverse=True)[:k]
     out = []
     for i in order:
-        inside = phases[i]
+        inside = {p: v for p, v in phases[i].items() if p != "retries"}
         out.append(
             {"ms": round(choice_ms[i], 1), **{p: round(v, 1) for p, v in inside.items()},
-             "outside": round(choice_ms[i] - sum(inside.values()), 1)}
+             "outside": round(choice_ms[i] - sum(inside.values()), 1),
+             "retries": int(phases[i].get("retries", 0))}
         )  # fmt: skip
     return out
 
