@@ -156,7 +156,8 @@ async def _step_and_store(
         raise
     gone = lost is None
     complete = live.done and lost is False
-    result = live.result(memory_after)
+    # Measured off the loop: the other drives' ticks wait for nothing a drive's end does.
+    result = await asyncio.to_thread(live.result, memory_after)
     factory = app.state.sessions
     if practice:
         p = await asyncio.to_thread(
@@ -223,6 +224,12 @@ async def _step(
             }
         )
         receiver = asyncio.create_task(_receive(ws, pace, live, gone))
+        if plan is not None:
+            # The drive's clock starts once the robot's first control is in (the page shows
+            # the start until the first tick). Started when the start was sent, step 0's
+            # deadline came before a fresh robot's first plan could: step 0 was late in 23
+            # of 25 drives at 25 sessions, the late share's largest part.
+            await asyncio.wait((plan,))
         clock = app.state.clock
         t0 = clock.monotonic()
         try:
