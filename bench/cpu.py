@@ -46,13 +46,7 @@ def postgresql_cpu_s() -> float:
         return 0.0
     total = 0.0
     for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            with open(f"/proc/{entry}/comm") as f:
-                if f.read().strip() != "postgres":
-                    continue
-        except OSError:
+        if not entry.isdigit() or _comm(entry) != "postgres":
             continue
         fields = _stat(entry)
         if fields is None:
@@ -63,7 +57,7 @@ def postgresql_cpu_s() -> float:
     return total
 
 
-def _comm(pid: int) -> str:
+def _comm(pid: int | str) -> str:
     try:
         with open(f"/proc/{pid}/comm") as f:
             return f.read().strip()

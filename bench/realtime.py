@@ -91,8 +91,8 @@ def _measure(db: str, workers: int, levels: tuple[int, ...], kind: str) -> list[
     out = []
     try:
         wait_until_up(url)
+        cpu = ServerCpu(server.pid, workers)
         for n in levels:
-            cpu = ServerCpu(server.pid, workers)  # every worker and its planning processes by now
             cpu_before = cpu.read()
             done = subprocess.run(
                 [sys.executable, "-m", "bench.realtime_client", "--url", url, "--study", study,

@@ -87,8 +87,10 @@ class Tally:
     errors: int = 0
     retries: int = 0
     choice_ms: list[float] = field(default_factory=list)
-    # The server's Server-Timing phases of each of those choices (api/timing.py).
+    # Of each of those choices: the server's Server-Timing phases (api/timing.py), and the
+    # bot's retries before the answer it got.
     choice_phases: list[dict[str, float]] = field(default_factory=list)
+    choice_retries: list[int] = field(default_factory=list)
     acked: list[str] = field(default_factory=list)  # request ids of choices the server confirmed
     # What the server confirmed of each of those choices: the participant, the trial, the answer.
     confirmed: list[dict[str, Any]] = field(default_factory=list)
@@ -226,8 +228,8 @@ class Bot:
             out = r.json()
             with self.tally.lock:
                 self.tally.choice_ms.append(1e3 * (time.perf_counter() - t0))
-                phases = timing.parse(r.headers.get("server-timing", ""))
-                self.tally.choice_phases.append(phases | {"retries": self.retried - retried})
+                self.tally.choice_phases.append(timing.parse(r.headers.get("server-timing", "")))
+                self.tally.choice_retries.append(self.retried - retried)
                 self.tally.acked.append(request_id)
                 self.tally.confirmed.append(
                     {"request_id": request_id, "token": self.token, "choice": choice}
@@ -296,7 +298,7 @@ def _percentile(values: list[float], q: float) -> float | None:
 
 
 def slowest(
-    choice_ms: list[float], phases: list[dict[str, float]], k: int = 3
+    choice_ms: list[float], phases: list[dict[str, float]], retries: list[int], k: int = 3
 ) -> list[dict[str, float]]:
     """The ``k`` slowest choices as the bot waited for them, each with the server's phases
     of the answer it got (lookup, simulation, frames, commit), ``retries`` (the bot's
@@ -304,15 +306,11 @@ def slowest(
     ``outside``: the rest of the wait, spent before the route ran or after it returned
     (the event loop, the network, the bot, and the retries)."""
     order = sorted(range(len(choice_ms)), key=choice_ms.__getitem__, reverse=True)[:k]
-    out = []
-    for i in order:
-        inside = {p: v for p, v in phases[i].items() if p != "retries"}
-        out.append(
-            {"ms": round(choice_ms[i], 1), **{p: round(v, 1) for p, v in inside.items()},
-             "outside": round(choice_ms[i] - sum(inside.values()), 1),
-             "retries": int(phases[i].get("retries", 0))}
-        )  # fmt: skip
-    return out
+    return [
+        {"ms": round(choice_ms[i], 1), **{p: round(v, 1) for p, v in phases[i].items()},
+         "outside": round(choice_ms[i] - sum(phases[i].values()), 1), "retries": retries[i]}
+        for i in order
+    ]  # fmt: skip
 
 
 def run_bots(
@@ -387,7 +385,7 @@ def run_bots(
         "p99_ms": _percentile(tally.choice_ms, 99),
         "clip_p50_ms": _percentile(tally.clip_ms, 50),
         "clip_p99_ms": _percentile(tally.clip_ms, 99),
-        "slowest_choices": slowest(tally.choice_ms, tally.choice_phases),
+        "slowest_choices": slowest(tally.choice_ms, tally.choice_phases, tally.choice_retries),
         "wall_s": round(wall, 2),
         "trials_per_s": round(tally.trials / wall, 2) if wall > 0 else None,
         "error_messages": tally.messages,

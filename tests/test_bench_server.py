@@ -85,18 +85,20 @@ import sys, time
 t = time.process_time()
 while time.process_time() - t < 0.3:
     pass
+print("spun", flush=True)
 sys.stdin.read()  # stays, its CPU time readable, until the test lets it go
 """
 
 
 def test_the_cpu_reading_of_a_process_tree_counts_a_childs_work_beside_the_serving_process():
     runs_child = f"import subprocess, sys; subprocess.run([sys.executable, '-c', {CHILD!r}])"
-    parent = subprocess.Popen([sys.executable, "-c", runs_child], stdin=subprocess.PIPE)
+    parent = subprocess.Popen(
+        [sys.executable, "-c", runs_child], stdin=subprocess.PIPE, stdout=subprocess.PIPE
+    )
     try:
-        cpu = ServerCpu(parent.pid, workers=1)
-        serving, beside = cpu.read()
-        while beside < 0.25:  # the child's spin, as it runs
-            serving, beside = cpu.read()
+        assert parent.stdout.readline() == b"spun\n"  # the child has spun, and still runs
+        serving, beside = ServerCpu(parent.pid, workers=1).read()
+        assert beside >= 0.25  # the child's spin
         assert serving < 0.25  # the parent only waits
     finally:
         parent.stdin.close()

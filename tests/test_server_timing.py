@@ -28,8 +28,8 @@ def test_parse_reads_durations_and_leaves_out_entries_without_one():
 
 def test_slowest_lists_the_slowest_choices_with_the_wait_outside_the_route():
     ms = [10.0, 90.0, 30.0]
-    phases = [{"commit": 4.0}, {"lookup": 20.0, "commit": 50.0, "retries": 1}, {}]
-    assert slowest(ms, phases, k=2) == [
+    phases = [{"commit": 4.0}, {"lookup": 20.0, "commit": 50.0}, {}]
+    assert slowest(ms, phases, [0, 1, 0], k=2) == [
         {"ms": 90.0, "lookup": 20.0, "commit": 50.0, "outside": 20.0, "retries": 1},
         {"ms": 30.0, "outside": 30.0, "retries": 0},
     ]

@@ -22,9 +22,9 @@ DEFAULT_URL = "sqlite:///influence.db"
 # return. On PostgreSQL that is up to 45 connections per worker process.
 POOL_SIZE = 45
 PG_KEPT = 20  # of those, kept open between requests (100 is PostgreSQL's default limit)
-
-
-WRITE_WAIT_S = 30.0  # as long as SQLite's busy timeout below
+# How long a SQLite writer waits for the write lock: in SQLite's busy handler (another
+# process's writer) and in the process's own queue (``_QueuedWriter``) alike.
+BUSY_S = 30.0
 
 
 class _QueuedWriter(sqlite3.Connection):
@@ -45,7 +45,7 @@ class _QueuedWriter(sqlite3.Connection):
     def take_write_turn(self) -> None:
         if self.writers is None:
             return
-        if not self.writers.acquire(timeout=WRITE_WAIT_S):
+        if not self.writers.acquire(timeout=BUSY_S):
             raise sqlite3.OperationalError("database is locked (waited for other writers)")
         self._holds = True
 
@@ -88,7 +88,7 @@ def make_engine(url: str = DEFAULT_URL, checkpoint_apart: bool = False) -> Engin
         writers = threading.Lock()
         engine = create_engine(
             url,
-            connect_args={"timeout": 30, "check_same_thread": False, "factory": _QueuedWriter},
+            connect_args={"timeout": BUSY_S, "check_same_thread": False, "factory": _QueuedWriter},
             pool_size=POOL_SIZE,
             max_overflow=0,
         )
@@ -100,7 +100,7 @@ def make_engine(url: str = DEFAULT_URL, checkpoint_apart: bool = False) -> Engin
             dbapi_conn.writers = writers
             cur = dbapi_conn.cursor()
             cur.execute("PRAGMA journal_mode=WAL")
-            cur.execute("PRAGMA busy_timeout=30000")
+            cur.execute(f"PRAGMA busy_timeout={int(1000 * BUSY_S)}")
             cur.execute("PRAGMA foreign_keys=ON")
             cur.execute("PRAGMA synchronous=NORMAL")
             if checkpoint_apart:

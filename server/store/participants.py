@@ -359,7 +359,11 @@ def config_of(session: Session, p: Participant) -> StudyConfig:
 
 def _condition(session: Session, p: Participant, name: str) -> ConditionConfig:
     """Condition ``name`` as the participant's own version of the study configures it."""
-    return next(c for c in config_of(session, p).conditions if c.name == name)
+    return condition_in(config_of(session, p), name)
+
+
+def condition_in(config: StudyConfig, name: str) -> ConditionConfig:
+    return next(c for c in config.conditions if c.name == name)
 
 
 def touch(session: Session, p: Participant) -> None:
@@ -575,7 +579,7 @@ def trial_spec(session: Session, p: Participant, index: int) -> TrialSpec:
 def spec_in(config: StudyConfig, p: Participant, index: int) -> TrialSpec:
     """Trial ``index`` of ``p`` as their version ``config`` has it."""
     trial = p.schedule[index]
-    cond = next(c for c in config.conditions if c.name == trial["condition"])
+    cond = condition_in(config, trial["condition"])
     return TrialSpec(
         trial["setting"],
         cond.planner,

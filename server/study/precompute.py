@@ -204,6 +204,14 @@ class TrialCache:
         with self._lock:
             self._pending -= 1
 
+    def _keep(self, key: str, fut: Future[SimulatedTrial]) -> None:
+        """Hold ``fut`` as the newest trial, dropping the oldest past capacity (under the
+        lock)."""
+        self._trials[key] = fut
+        self._trials.move_to_end(key)
+        while len(self._trials) > self._capacity:
+            self._trials.popitem(last=False)
+
     @staticmethod
     def key(spec: TrialSpec) -> str:
         return digest([spec.setting, spec.planner, spec.params, spec.seed, spec.memory])
@@ -230,10 +238,7 @@ class TrialCache:
                 fut = Future()
                 fut.set_result(found)
                 with self._lock:
-                    self._trials[key] = fut
-                    self._trials.move_to_end(key)
-                    while len(self._trials) > self._capacity:
-                        self._trials.popitem(last=False)
+                    self._keep(key, fut)
                 return fut
         with self._lock:
             fut = self._trials.get(key)  # started by another thread meanwhile
@@ -247,9 +252,7 @@ class TrialCache:
             else:
                 fut = self._pool.submit(simulate_shared, spec, self._shared)
             self._pending += 1
-            self._trials[key] = fut
-            while len(self._trials) > self._capacity:
-                self._trials.popitem(last=False)
+            self._keep(key, fut)
         fut.add_done_callback(self._done)  # outside the lock: it may run at once, and take it
         return fut
 
@@ -260,12 +263,6 @@ class TrialCache:
         the cache keeps for the participant's retry, or for another worker.
         """
         return await asyncio.shield(asyncio.wrap_future(self.trial(spec)))
-
-    def clip(self, spec: TrialSpec) -> Clip:
-        return self.trial(spec).result()[0]
-
-    def outcome(self, spec: TrialSpec, choice: str) -> Outcome:
-        return self.trial(spec).result()[1][choice]
 
     def warm(self, spec: TrialSpec) -> None:
         """Start simulating a trial in the background, if the queue has room."""
