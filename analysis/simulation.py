@@ -6,6 +6,11 @@ interaction number (every pair's interaction ``i`` starts from the same
 state), with Holm-corrected paired t post hoc tests; and the long-term
 effect on adaptive humans: lane progress against the Stackelberg robot in
 the first vs the last 10 interactions (paired by position).
+
+A human type drawn from a population runs as several people (``<type>#<i>``,
+``humans.experiment.people_of``); its interaction ``i`` is then the mean over
+its people (``by_type``), so the type is analysed as one simulated human
+whose every interaction is an average, and ``people`` says how many.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from analysis.figures import (
 )
 from analysis.report import json_ready
 
-ADAPTIVE = ("memory", "belief")
+ADAPTIVE = ("memory", "belief", "outcome-learner", "threshold-learner")
 # results.json kept the names the paper prints (t, F, p) when the statistics
 # took scipy's (statistic, pvalue): its fields are a published contract that
 # readers' scripts and the sweep rely on, so they are mapped here, explicitly.
@@ -57,10 +62,28 @@ def frame(records: list[Any]) -> pd.DataFrame:
                 "robot_reversed_s": x.metrics["robot_reversed_s"],
                 "collision": int(x.metrics["collision"]),
                 "first": x.metrics["first"],
+                "human_first": float(x.metrics["first"] == "human"),
             }
             for x in records
         ]
     )
+
+
+def by_type(data: pd.DataFrame) -> pd.DataFrame:
+    """Each population type's people averaged per robot and interaction (one row each, with
+    ``people`` their number; collisions summed); other humans as they are (``people`` 1)."""
+    kind = data["human"].str.partition("#")[0]
+    if (kind == data["human"]).all():
+        return data.assign(people=1)
+    keys = ["setting", "robot", "human", "interaction"]
+    merged = data.assign(human=kind).groupby(keys, sort=False)
+    out = merged.agg(
+        lane_progress_m=("lane_progress_m", "mean"), lane_progress_px=("lane_progress_px", "mean"),
+        robot_reversed_s=("robot_reversed_s", "mean"), collision=("collision", "sum"),
+        human_first=("human_first", "mean"), people=("lane_progress_m", "size"),
+    ).reset_index()  # fmt: skip
+    out["first"] = np.where(out["human_first"] >= 0.5, "human", "robot")
+    return out
 
 
 def _paired(first: Any, last: Any) -> dict[str, Any]:
@@ -159,6 +182,7 @@ def summarize(
     setting: str = "highway",
 ) -> dict[str, Any]:
     pairs, anova, posthoc, verdicts = [], [], [], []
+    data = by_type(data)
     for h in humans:
         for r in robots:
             own = data[(data.human == h) & (data.robot == r)]
@@ -172,7 +196,8 @@ def summarize(
                     "lane_progress_px_mean": float(own.lane_progress_px.mean()),
                     "lane_progress_px_se": _se(own.lane_progress_px),
                     "collisions": int(own.collision.sum()),
-                    "human_first_share": float((own["first"] == "human").mean()),
+                    "people": int(own.people.max()) if len(own) else 0,
+                    "human_first_share": float(own.human_first.mean()),
                     "robot_reversed_s_mean": float(own.robot_reversed_s.mean()),
                 }
             )
@@ -246,6 +271,8 @@ def example_paths(records: list[Any], robots: list[str], humans: list[str]) -> l
 
     shown = [r for r in ("stackelberg", "belief-entropy") if r in robots] or robots[:2]
     human = "bc-last4" if "bc-last4" in humans else humans[0]
+    # A population type is shown by its first person.
+    shown_as = human if any(x.human == human for x in records) else f"{human}#0"
     last = max(x.number for x in records)
     sc = scenarios.get(records[0].setting).to_dict() if records else {}
     return [
@@ -256,7 +283,7 @@ def example_paths(records: list[Any], robots: list[str], humans: list[str]) -> l
             "states": [[a[:2] for a in s] for s in x.states],
         }
         for x in records
-        if x.human == human and x.robot in shown and x.number == last
+        if x.human == shown_as and x.robot in shown and x.number == last
     ]
 
 

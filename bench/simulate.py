@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from server import humans
 from server.humans.experiment import (
     default_participants,
     groups,
@@ -47,7 +48,10 @@ def run(
     baseline_interactions: int = 5,
     progress: bool = True,
 ) -> dict[str, Any]:
-    robots, people = default_participants(SETTING)
+    robots, everyone = default_participants(SETTING)
+    # The paper's grid: its four robots and five humans (not the learners drawn from a
+    # population, which influence simulate adds as --people persons each).
+    people = [h for h in everyone if not humans.takes_person(h)]
     total = len(robots) * len(people) * interactions
 
     from tqdm import tqdm

@@ -38,7 +38,10 @@ def plan_of(human: humans.SimulatedHuman, robot: np.ndarray) -> Prediction:
 
 
 def test_every_listed_human_is_registered_and_unknown_names_are_refused():
-    assert humans.names() == ["stackelberg", "memory", "belief", "bc-first4", "bc-last4"]
+    assert humans.names() == [
+        "stackelberg", "memory", "belief", "bc-first4", "bc-last4", "outcome-learner",
+        "threshold-learner",
+    ]  # fmt: skip
     with pytest.raises(ValueError, match="unknown simulated human 'nobody'"):
         humans.make("nobody", HIGHWAY)
 
@@ -218,17 +221,19 @@ def test_every_human_answers_the_online_choice_and_learns_what_its_rule_takes_fr
         assert path[:, 0] == pytest.approx(65.0) and path[:, 3] == pytest.approx(4.0)
         assert path[:, 1] == pytest.approx(8.0 + 0.4 * np.arange(seen), abs=1e-3)
     elif name == "belief":
-        # Eq. (4): the robot kept to its lane 3 m beside the human where its manoeuvres into
-        # the human's lane would have come within the planner's margin: evidence that it
-        # coordinates. The update is the simulator's own, on the states read off the frames.
+        # Eq. (4) with the robot's own coordination term: the authors' highway robot pays to
+        # be within 10 m of the human, and this one stayed 7 m beside it for the whole
+        # interaction when manoeuvres that kept farther away were open to it: evidence that
+        # it does not coordinate. The update is the simulator's own, on the states read off
+        # the frames, judged by the robot's reward set (``robot_costs``).
         person = player.people["highway"]
         log_b = np.asarray(memory["log_belief"])
-        assert log_b[0] > log_b[1] and np.exp(log_b).sum() == pytest.approx(1.0)
+        assert log_b[1] > log_b[0] and np.exp(log_b).sum() == pytest.approx(1.0)
         outcome = frames(sc, np.stack([rest, after], axis=1))
         seen_states = states_from_frames(sc, clip["frames"] + outcome[1:])
         assert len(seen_states) == seen
         expected = belief.update(
-            initial["log_belief"], sc, person.model, person.costs, person.config,
+            initial["log_belief"], sc, person.model, person.robot_costs, person.config,
             person.tables.robot, seen_states, person.stride,
         )  # fmt: skip
         assert log_b.tolist() == pytest.approx(expected)

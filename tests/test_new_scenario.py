@@ -15,7 +15,6 @@ import numpy as np
 from server import cli
 from server.sim.agents import HUMAN
 from server.store.db import make_engine, session_factory, transaction
-from server.store.studies import create_study
 from server.study.config import StudyConfig
 from tests.crossroads_scenario import CROSSROADS
 from tests.participant_client import Walker
@@ -25,13 +24,16 @@ from tests.realtime_helpers import (
     participant,
     rows,
 )
+from tests.studies import create_open_study
 from tests.test_realtime import NO_PRACTICE
 
 
 def test_an_online_trial_over_http_runs_in_a_scenario_registered_by_a_test_module(live, http):
     engine = make_engine(live.db_url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, StudyConfig(name="crossing", settings=["crossroads"], trials_per_setting=2))
+        create_open_study(
+            s, StudyConfig(name="crossing", settings=["crossroads"], trials_per_setting=2)
+        )
     engine.dispose()
     geometry = http.get("/api/scenarios/crossroads").json()["scenario"]
     assert geometry["title"] == "Crossroads" and geometry["ground"] == "road"

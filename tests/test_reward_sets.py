@@ -63,21 +63,25 @@ def _plan(human: humans.SimulatedHuman, robot: np.ndarray) -> Prediction:
     return Prediction(np.zeros((human.horizon, 2)), robot, robot, "hand-built")
 
 
-def test_the_authors_human_holds_back_near_the_robot_where_the_papers_drives_on():
+def test_the_robots_model_of_a_human_holds_back_where_a_simulated_human_drives_on():
     # The robot ahead in the other lane, crawling: no contact is possible in the human's lane.
+    # Under the authors' costs the robot models a human who pays for every metre inside 30 m
+    # of it, so its model human does not close in; a simulated human is paid its points
+    # (U2), whatever the robot plans with, and drives on flat out.
     state = np.array([[65.0, 26.0, UP, 2.25], [55.0, 10.0, UP, 6.0]])
     dt = PlannerConfig().plan_dt
     h = PlannerConfig().horizon
     robot = state[ROBOT] + np.outer(np.arange(h + 1) * dt * 2.25, [0, 1, 0, 0])
-    paper = humans.make("stackelberg", HIGHWAY, PlannerConfig(rewards="paper"))
-    authors = humans.make("stackelberg", HIGHWAY, PlannerConfig(rewards="authors"))
+    person = humans.make("stackelberg", HIGHWAY, PlannerConfig(rewards="authors"))
     rng = np.random.default_rng(0)
-    free = paper.respond(Moment(state, 0, _plan(paper, robot)), paper.initial_memory(), rng)
-    wary = authors.respond(Moment(state, 0, _plan(authors, robot)), authors.initial_memory(), rng)
+    free = person.respond(Moment(state, 0, _plan(person, robot)), person.initial_memory(), rng)
     assert free.label == "own_lane@8"  # U2 pays only for contact: flat out past the robot
-    # The authors' human pays for every metre inside 30 m of the robot, so it does not close in.
-    assert wary.human_states[-1, 1] < free.human_states[-1, 1] - 5.0
-    gap = np.hypot(*(wary.human_states[:, :2] - robot[:, :2]).T)
+    planner = planners.make("stackelberg", HIGHWAY, PlannerConfig(rewards="authors"))
+    options = person.options(state)
+    pairs = planner.score(robot[None, None], options)
+    wary = options.states[int(planner.human_objective(pairs, [{}])[0, 0].argmax())]
+    assert wary[-1, 1] < free.human_states[-1, 1] - 5.0
+    gap = np.hypot(*(wary[:, :2] - robot[:, :2]).T)
     assert gap[-1] >= gap[0] - 1.0
 
 

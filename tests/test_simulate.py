@@ -12,8 +12,8 @@ import pytest
 from server.bots import run_bots
 from server.humans.cloning import ClonedPolicy
 from server.store.db import make_engine, session_factory, transaction
-from server.store.studies import create_study
 from server.study.config import StudyConfig
+from tests.studies import create_open_study
 
 SMALL = [
     "--robots",
@@ -129,7 +129,7 @@ def test_bad_requests_are_refused_with_a_message(tmp_path):
 
     migrate(db)
     with transaction(session_factory(engine)) as s:
-        create_study(s, StudyConfig(name="online", trials_per_setting=1))
+        create_open_study(s, StudyConfig(name="online", trials_per_setting=1))
     engine.dispose()
     r = cli("train-bc", "--db", db, "--study", "online", "--out", str(tmp_path / "m"))
     assert r.returncode == 2 and "no complete stored highway trajectories" in r.stderr
@@ -140,7 +140,7 @@ def test_bad_requests_are_refused_with_a_message(tmp_path):
 def test_every_simulated_human_takes_the_online_study_as_a_bot(live):
     engine = make_engine(live.db_url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, StudyConfig(name="bots", trials_per_setting=2))
+        create_open_study(s, StudyConfig(name="bots", trials_per_setting=2))
     engine.dispose()
     for policy in ("stackelberg", "memory", "belief", "bc-first4", "bc-last4"):
         tally = run_bots(live.url, "bots", 1, 1, policy, seed=1)

@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from analysis import sweep
-from server.humans.experiment import run_all
+from server.humans.experiment import default_participants, run_all
 
 
 def _strip(records):
@@ -125,4 +125,6 @@ def test_a_small_sweep_runs_every_cell_of_both_experiments():
     assert [c["belief_lambda"] for c in cells] == [0.0, 100.0]
     for c in cells:
         assert set(sweep.CLAIMS) <= set(c)
-    assert sum(jobs_seen) == 2 * (20 * 2 + 6 * 2)
+    car, foot = default_participants("highway"), default_participants("drone")
+    per_cell = len(car[0]) * len(car[1]) * 2 + len(foot[0]) * len(foot[1]) * 2
+    assert sum(jobs_seen) == 2 * per_cell

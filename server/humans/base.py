@@ -4,6 +4,12 @@ A simulated human keeps what it learns in a JSON-ready ``memory`` dict (as
 the planners do), so a run can be stored and resumed. Each planning step
 (``plan_dt``, the robot's grid) it forms a response over the planner's
 horizon and holds its first action until the next planning step.
+
+It is paid what a participant is paid: its manoeuvres are valued by the
+human's reward of eq. (U2), the displayed points, whatever reward set the
+robot plans with (``config.rewards``). That set is how the robot models a
+human; a simulated human that judges the robot (the Belief human) reads it
+as ``robot_costs``, the robot's own reward.
 """
 
 from __future__ import annotations
@@ -15,12 +21,12 @@ from typing import Any
 
 import numpy as np
 
+from server.humans.manoeuvres import points_against
 from server.planners.candidates import Candidates, ManeuverTables, generate_sets
 from server.planners.config import PlannerConfig
 from server.planners.stackelberg import Prediction, StackelbergPlanner
 from server.sim import dynamics
 from server.sim.agents import ROBOT
-from server.sim.outcome import choice_from_first, measure
 from server.sim.rollout import PairRollout, score_pairs
 from server.sim.scenarios.base import Scenario
 
@@ -68,14 +74,20 @@ class SimulatedHuman:
         self.horizon = self.config.horizon
         self.model = dataclasses.replace(scenario, dt=self.config.plan_dt)
         self.tables = ManeuverTables.of(scenario)
-        self.costs = scenario.reward_set(self.config.rewards)
+        # The human's own objective is U2 (None: the paper's rewards); the robot's reward
+        # set is what it plans with, which a human that judges the robot needs.
+        self.costs = None
+        self.robot_costs = scenario.reward_set(self.config.rewards)
 
     # -- memory -------------------------------------------------------------------
     def initial_memory(self) -> Memory:
         return {"human": self.name, "interactions": 0, "held": None, "gumbel": None}
 
-    def end_interaction(self, memory: Memory, states: np.ndarray) -> Memory:
-        """What the human carries to the next interaction, given its states ``(T + 1, 2, 4)``."""
+    def end_interaction(
+        self, memory: Memory, states: np.ndarray, points: float | None = None
+    ) -> Memory:
+        """What the human carries to the next interaction, given its states ``(T + 1, 2, 4)``
+        and the points it was shown for it (None: scored from the states, as the page does)."""
         return {
             **memory, "interactions": int(memory["interactions"]) + 1, "held": None,
             "gumbel": None,
@@ -112,17 +124,29 @@ class SimulatedHuman:
             memory = {**memory, "held": r.actions[0].tolist()}
         return np.asarray(memory["held"], dtype=float), memory
 
-    def choose(self, state: np.ndarray, memory: Memory, rng: np.random.Generator, t: int) -> str:
-        """The online study's choice at the end of a clip: "pass" if its pick goes first.
+    def choice_values(
+        self, state: np.ndarray, memory: Memory, rng: np.random.Generator, t: int
+    ) -> dict[str, float]:
+        """Points the human expects of each online choice from joint state ``(2, 4)`` at step
+        ``t``: the choice's manoeuvre against the robot motion it expects, over the look-ahead."""
+        robot = self.expected_robot(Moment(state, t), memory, rng)
+        margin = self.config.collision_margin
+        return points_against(self.scenario, self.model, state, robot, margin)
 
-        The pick is the Boltzmann choice among its manoeuvres, as it drives.
+    def choose(
+        self, state: np.ndarray, memory: Memory, rng: np.random.Generator, t: int
+    ) -> tuple[str, Memory]:
+        """The online study's choice at the end of a clip, and the memory that notes it.
+
+        Boltzmann over what each choice leads to (``choice_values``):
+        ``P(c) ~ exp(human_beta * points_c)``; an infinite ``human_beta`` takes the better.
         """
+        values = self.choice_values(state, memory, rng, t)
+        names = list(values)
+        points_c = np.array([values[c] for c in names])
         if math.isfinite(self.config.human_beta):
-            taste = rng.gumbel(size=len(self.tables.human.labels)).tolist()
-            memory = {**memory, "gumbel": taste}
-        r = self.respond(Moment(state, t), memory, rng)
-        both = np.stack([r.robot_states, r.human_states], axis=1)
-        return choice_from_first(measure(self.model, both[None]).records()[0]["first"])
+            points_c = self.config.human_beta * points_c + rng.gumbel(size=len(names))
+        return names[int(points_c.argmax())], memory
 
     # -- shared pieces ----------------------------------------------------------------
     def options(self, state: np.ndarray) -> Candidates:

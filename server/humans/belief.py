@@ -33,9 +33,11 @@ class BeliefHuman(SimulatedHuman):
         """(cooperative, aggressive) probabilities."""
         return belief.probabilities(memory)
 
-    def end_interaction(self, memory: Memory, states: np.ndarray) -> Memory:
+    def end_interaction(
+        self, memory: Memory, states: np.ndarray, points: float | None = None
+    ) -> Memory:
         """Eq. (4): the belief times the likelihood of what the robot did."""
-        mem = super().end_interaction(memory, states)
+        mem = super().end_interaction(memory, states, points)
         mem["log_belief"] = belief.updated(self, memory, states)
         return mem
 

@@ -19,8 +19,9 @@ from typing import Any
 import numpy as np
 
 from server.humans.base import Memory, Moment, Response, SimulatedHuman
+from server.humans.scripted import ScriptedHuman
 from server.planners.config import PlannerConfig
-from server.sim import world
+from server.sim import dynamics, world
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.fastmath import clip
 from server.sim.scenarios.base import Scenario
@@ -137,7 +138,8 @@ class ClonedHuman(SimulatedHuman):
     """Drives by its cloned policy every control step; it does not model the robot.
 
     For the online choice it imagines the next seconds under its own policy,
-    the robot keeping its speed and heading, and passes if it ends up first.
+    the robot keeping its speed and heading, and picks the choice whose
+    manoeuvre, against the same robot, comes nearest to what it would do.
     """
 
     name = "bc"
@@ -158,6 +160,23 @@ class ClonedHuman(SimulatedHuman):
     ) -> tuple[np.ndarray, Memory]:
         """Its policy's control now (it has no manoeuvres to choose among)."""
         return self.policy.control(self.scenario, now.state[None])[0], memory
+
+    def choose(
+        self, state: np.ndarray, memory: Memory, rng: np.random.Generator, t: int
+    ) -> tuple[str, Memory]:
+        """The choice whose manoeuvre is nearest (mean distance of the car) to its policy's."""
+        own = self.respond(Moment(state, t), memory, rng)
+        robot = own.robot_states
+        gaps = {}
+        for choice in self.scenario.maneuvers:
+            driver = ScriptedHuman(self.scenario, choice, state)
+            human = [np.asarray(state[HUMAN], dtype=float)]
+            for k in range(len(robot) - 1):  # the look-ahead's 10 planning steps
+                u = driver.control(np.stack([robot[k], human[-1]]), k * self.model.dt)
+                human.append(dynamics.step(human[-1], u, self.model.dt, self.model.human))
+            path = np.asarray(human)[:, :2]
+            gaps[choice] = float(np.hypot(*(path - own.human_states[:, :2]).T).mean())
+        return min(gaps, key=gaps.__getitem__), memory
 
     def respond(self, now: Moment, memory: Memory, rng: np.random.Generator) -> Response:
         sc = self.scenario

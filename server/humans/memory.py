@@ -55,8 +55,10 @@ class MemoryHuman(SimulatedHuman):
     def initial_memory(self) -> Memory:
         return {**super().initial_memory(), "history": []}
 
-    def end_interaction(self, memory: Memory, states: np.ndarray) -> Memory:
-        mem = super().end_interaction(memory, states)
+    def end_interaction(
+        self, memory: Memory, states: np.ndarray, points: float | None = None
+    ) -> Memory:
+        mem = super().end_interaction(memory, states, points)
         robot = np.asarray(states, dtype=float)[:, ROBOT].round(6).tolist()
         mem["history"] = [*memory["history"], robot][-REMEMBERED:]
         return mem

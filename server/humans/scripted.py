@@ -140,9 +140,23 @@ def _following_speed(sc: Scenario, state: np.ndarray, gap_s: float) -> float:
     return max(0.0, robot_speed + FOLLOW_GAIN * (bumper_gap - wanted))
 
 
+def _out_of_reach(sc: Scenario, state: np.ndarray) -> bool:
+    """Whether the two are too far apart to touch within ``EMERGENCY_HORIZON_S`` whatever
+    either does: their grown bodies' half-diagonals plus the most both can cover (so
+    skipping the test then changes nothing)."""
+    reach = sum(
+        0.5 * float(np.hypot(a.length + 2 * EMERGENCY_MARGIN, a.width + 2 * EMERGENCY_MARGIN))
+        + (a.max_speed + a.max_accel * EMERGENCY_HORIZON_S) * EMERGENCY_HORIZON_S
+        for a in (sc.robot, sc.human)
+    )
+    return float(norm2(state[ROBOT, :2] - state[HUMAN, :2])) > reach
+
+
 def _emergency(sc: Scenario, state: np.ndarray, u: np.ndarray) -> np.ndarray:
     """``u``, unless the cars would touch within a second: then brake, or go on at full
     throttle if only that avoids the contact."""
+    if _out_of_reach(sc, state):
+        return u
     robot = _extrapolate(sc.robot, state[ROBOT], 0.0)
 
     def touches(accel: float) -> bool:

@@ -24,6 +24,7 @@ import numpy as np
 from server import humans, planners
 from server.humans.episode import run_batch
 from server.humans.experiment import _tag, start_state
+from server.humans.population import Person, Population, load
 from server.sim import allocator, scenarios
 
 
@@ -40,6 +41,8 @@ class Within:
     interactions: int
     seed: int
     setting: str = "drone"
+    # For a population type, each person's parameters (``Person`` as data), by person number.
+    persons: tuple[tuple[int, tuple[tuple[str, float], ...]], ...] = ()
 
     @property
     def robot(self) -> str:  # the Dask key names a job by its first robot
@@ -56,7 +59,12 @@ class Within:
         """One row per interaction: person, human, robot, block (1, 2, ...), number, outcome."""
         allocator.tune()
         sc = scenarios.get(self.setting)
-        people = [humans.make(self.human, sc) for _ in self.people]
+        params = {p: Person.from_dict(dict(v)) for p, v in self.persons}
+        people = [
+            humans.make(self.human, sc, person=params[p]) if p in params
+            else humans.make(self.human, sc)
+            for p in self.people
+        ]  # fmt: skip
         h_mems = [p.initial_memory() for p in people]
         h_rngs = [np.random.default_rng([self.seed, 2, p, _tag(self.human)]) for p in self.people]
         rows: list[dict[str, Any]] = []
@@ -87,12 +95,25 @@ class Within:
 
 
 def balanced(
-    human: str, people: int, robots: tuple[str, ...], interactions: int, seed: int, setting: str
+    human: str,
+    people: int,
+    robots: tuple[str, ...],
+    interactions: int,
+    seed: int,
+    setting: str,
+    population: Population | None = None,
 ) -> list[Within]:
-    """``people`` persons of type ``human``, the robots' order alternating (balanced)."""
+    """``people`` persons of type ``human``, the robots' order alternating (balanced); a
+    population type's persons drawn from ``population`` (the same draws for any robots)."""
     orders = [robots, robots[::-1]]
-    return [
-        Within(human, tuple(range(k, people, 2)), orders[k], interactions, seed, setting)
-        for k in range(2)
-        if k < people
-    ]
+    drawn: dict[int, tuple[tuple[str, float], ...]] = {}
+    if humans.takes_person(human):
+        pop = population if population is not None else load()
+        draws = pop.draw(np.random.default_rng([seed, 3, _tag(human)]), people)
+        drawn = {p: tuple(sorted(d.to_dict().items())) for p, d in enumerate(draws)}
+    jobs = []
+    for k in range(min(2, people)):
+        mine = tuple(range(k, people, 2))
+        persons = tuple((p, drawn[p]) for p in mine if p in drawn)
+        jobs.append(Within(human, mine, orders[k], interactions, seed, setting, persons))
+    return jobs

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+from server.planners.authors_switch import AuthorsSwitchPlanner
 from server.planners.belief_entropy import BeliefEntropyPlanner
 from server.planners.config import PlannerConfig
 from server.planners.noise import NoisePlanner
@@ -33,10 +34,14 @@ def make(name: str, scenario: Scenario, config: PlannerConfig | None = None) -> 
     return _REGISTRY.get(name)(scenario, config)
 
 
-for _cls in (StackelbergPlanner, NoisePlanner, StateEntropyPlanner, BeliefEntropyPlanner):
+for _cls in (
+    StackelbergPlanner, NoisePlanner, StateEntropyPlanner, BeliefEntropyPlanner,
+    AuthorsSwitchPlanner,
+):  # fmt: skip
     register(_cls.name, _cls)
 
 __all__ = [
+    "AuthorsSwitchPlanner",
     "BeliefEntropyPlanner",
     "NoisePlanner",
     "Plan",

@@ -12,19 +12,27 @@ manoeuvres from the same states, against the human motion actually observed.
 The hypotheses split the robot's reward r_R = r_task + r_coord (section 5):
 
 cooperative
-    r_coord is the robot's own coordination term of eq. (U1), -10 a step of
-    contact, with contact tested as the planner tests it (the bodies within
-    ``coop_radius``, by default the planner's 0.5 m margin on each body): a
-    robot that avoids collisions, and so gives way to a human who insists.
+    r_coord is the robot's own coordination term, the one it plans with
+    (``belief_coordination="robot"``, the default): under a shaped reward set
+    its near term (the authors' highway and intersection robot pays 100 a
+    second per metre inside 10 m of the human); under the paper's rewards eq.
+    (U1)'s -10 a step of contact, contact tested as the planner tests it (the
+    bodies within ``coop_radius``, the planner's 0.5 m margin on each body). A
+    robot that avoids the human, and so gives way to a human who insists.
 aggressive
     r_coord is -10 a step only at actual contact (``aggressive_radius`` 0):
-    a robot that keeps no margin, pressing on as long as the cars do not touch.
+    a robot that keeps no distance, pressing on as long as the cars do not touch.
+
+``belief_coordination="radius"`` keeps the earlier reading under every reward
+set: cooperative is "within ``coop_radius``" (1 m) against contact. Under the
+authors' costs the robot keeps about 10 m from the human, so no alternative
+ever came within 1 m and no window was evidence of anything.
 
 r_task is the rest of the robot's reward in its reward set (-v_H for the
 paper's driving robot, its forward speed for the drone, the shaped terms
-but the near one for the authors' costs). Under it a robot that gives way
-when pressing on would have come within the margin is evidence that it
-coordinates; one that presses on into the margin, evidence that it does not.
+but the near one for the authors' costs). Under it a robot that keeps away
+when pressing on would have come close is evidence that it coordinates; one
+that presses on, evidence that it does not.
 
 The human judges the robot's choices over consecutive windows of the
 planning look-ahead (10 planning steps, 3 s): from the state at a window's
@@ -52,7 +60,7 @@ from server.sim.rewards import COLLISION_ROBOT
 from server.sim.scenarios.base import Scenario
 from server.sim.shaped import ShapedCosts
 from server.sim.tracking import track
-from server.sim.world import separation
+from server.sim.world import centre_distance, separation
 
 HYPOTHESES = ("cooperative", "aggressive")
 
@@ -79,15 +87,46 @@ def radii(config: PlannerConfig) -> np.ndarray:
     return np.array([config.coop_radius, config.aggressive_radius])
 
 
-def coordination(config: PlannerConfig, sep: np.ndarray) -> np.ndarray:
+def coordination(
+    config: PlannerConfig, sep: np.ndarray, near: np.ndarray | None = None
+) -> np.ndarray:
     """r_coord summed over steps under each hypothesis ``(..., 2)``, from body separations
-    ``(..., T)``.
+    ``(..., T)`` and, under a shaped reward set, the robot's near term ``near`` ``(..., T)``
+    (its per-step reward for keeping away, <= 0).
 
     ``separation`` is how far both bodies may grow on every side before they
     touch, so "the gap is below r" is ``sep < r / 2``.
     """
     within = [(sep < r / 2).sum(axis=-1) for r in radii(config)]
-    return -COLLISION_ROBOT * np.stack(within, axis=-1).astype(float)
+    out = -COLLISION_ROBOT * np.stack(within, axis=-1).astype(float)
+    if near is not None and config.belief_coordination == "robot":
+        out[..., 0] = near.sum(axis=-1)
+    return out
+
+
+def rationality(config: PlannerConfig, costs: ShapedCosts | None) -> float:
+    """The human's rationality for the robot, per unit of the robot's reward as planned.
+
+    ``belief_beta`` is per unit of the paper's scale, where coordinating is
+    worth -10 a step of contact. A shaped set whose near term is the robot's
+    coordination has a scale of its own: the authors' driving robot pays 100 a
+    second per metre inside its radius, ten times that, so its rewards are
+    read at a tenth of ``belief_beta``. Without this, one glance at a robot
+    keeping 1 m further away than it might have would be worth e^100 (the
+    log-likelihood ratios of a Stackelberg robot's windows reached 600 nats).
+    """
+    if costs is None or not costs.robot.near_weight or config.belief_coordination != "robot":
+        return config.belief_beta
+    return config.belief_beta * COLLISION_ROBOT / costs.robot.near_weight
+
+
+def near_term(
+    costs: ShapedCosts | None, config: PlannerConfig, robot: np.ndarray, human: np.ndarray
+) -> np.ndarray | None:
+    """The robot's per-step near term ``(...)`` under shaped ``costs`` (None without one)."""
+    if costs is None or not costs.robot.near_weight or config.belief_coordination != "robot":
+        return None
+    return -costs.robot.near_cost(centre_distance(robot, human))
 
 
 def robot_task(
@@ -111,7 +150,8 @@ def returns(
 ) -> np.ndarray:
     """R_theta ``(..., 2)``: summed over steps, for robot and human states ``(..., T, 4)``."""
     task = robot_task(model, costs, robot, human).sum(axis=-1)
-    coord = coordination(config, separation(model, robot, human))
+    near = near_term(costs, config, robot, human)
+    coord = coordination(config, separation(model, robot, human), near)
     return task[..., None] + coord
 
 
@@ -156,7 +196,7 @@ def interaction_loglik(
         actual = states[p + 1 : p + n + 1, ROBOT]
         options = np.concatenate([cand[w * k : (w + 1) * k, 1 : n + 1], actual[None]])
         values = returns(model, costs, config, options, human[None])
-        total += choice_loglik(values, len(options) - 1, config.belief_beta)
+        total += choice_loglik(values, len(options) - 1, rationality(config, costs))
     return total
 
 
@@ -166,7 +206,7 @@ def literal_loglik(
     """The unnormalised reading: beta R_theta(xi) over the whole interaction, ``(2,)``."""
     states = np.asarray(states, dtype=float)
     robot, human = states[:, ROBOT], states[:, HUMAN]
-    return config.belief_beta * returns(scenario, costs, config, robot, human)
+    return rationality(config, costs) * returns(scenario, costs, config, robot, human)
 
 
 def update(
@@ -195,8 +235,9 @@ def probabilities(memory: dict[str, Any]) -> np.ndarray:
 def updated(judge: Any, memory: dict[str, Any], states: np.ndarray) -> list[float]:
     """``update`` of ``memory``'s belief as ``judge`` sees the interaction: the Belief
     human, or the Belief Entropy planner modelling it (both have the scenario, its
-    planning-rate model, the costs, the config, the robot's manoeuvres and the stride)."""
+    planning-rate model, the robot's reward set ``robot_costs``, the config, the robot's
+    manoeuvres and the stride)."""
     return update(
-        memory["log_belief"], judge.scenario, judge.model, judge.costs, judge.config,
+        memory["log_belief"], judge.scenario, judge.model, judge.robot_costs, judge.config,
         judge.tables.robot, states, judge.stride,
     )  # fmt: skip

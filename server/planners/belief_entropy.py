@@ -99,10 +99,12 @@ class BeliefEntropyPlanner(StackelbergPlanner):
         ro = pairs.rollout
         robot = ro.robot_states[..., :, None, 1:, :]
         human = ro.human_states[..., None, :, 1:, :]
-        task = ro.robot_task
+        task, near = ro.robot_task, None
         if task is None:
             task = belief.robot_task(self.model, self.costs, robot, human)
-        coord = belief.coordination(self.config, ro.separation)
+        elif self.config.belief_coordination == "robot":
+            near = ro.robot_reward - task  # the shaped near term: the robot's coordination
+        coord = belief.coordination(self.config, ro.separation, near)
         return task.sum(axis=-1)[..., None] + coord
 
     def prepare(self, manoeuvres: Pairs, memories: list[Memory]) -> dict[str, np.ndarray]:
@@ -113,14 +115,16 @@ class BeliefEntropyPlanner(StackelbergPlanner):
         )
         if self.config.belief_update == "literal":
             return {"log_b": log_b}
-        alt = self.config.belief_beta * self.pair_returns(manoeuvres)  # (B, K', M, 2)
+        alt = belief.rationality(self.config, self.costs) * self.pair_returns(
+            manoeuvres
+        )  # (B, K', M, 2)
         top = alt.max(axis=1)
         return {"log_b": log_b, "z": top + np.log(np.exp(alt - top[:, None]).sum(axis=1))}
 
     def next_belief(self, pairs: Pairs, context: dict[str, np.ndarray]) -> np.ndarray:
         """(B, K, M, 2) log-belief after this interaction if each pair's prediction came true."""
         log_b = context["log_b"][:, None, None, :]
-        own = self.config.belief_beta * self.pair_returns(pairs)  # (B, K, M, 2)
+        own = belief.rationality(self.config, self.costs) * self.pair_returns(pairs)  # (B, K, M, 2)
         if self.config.belief_update == "literal":
             return belief.normalise_log(log_b + own * self.stride)
         # The choice now: each pair against the robot's manoeuvres from this state, under the

@@ -65,12 +65,22 @@ class PlannerConfig:
             robot's alternatives (``server.planners.belief``); ``"literal"``:
             ``b <- b * exp(beta * R_R^theta(xi))`` without the normaliser.
         belief_beta : the human's rationality coefficient for the robot in eq. (4).
-        coop_radius, aggressive_radius : the hypotheses' coordination terms:
+        belief_coordination : the cooperative hypothesis' coordination term.
+            ``"robot"`` (default): the robot's own, as it plans (under a shaped
+            reward set its near term; under the paper's rewards eq. U1's contact
+            term at the planner's margin, ``coop_radius``). ``"radius"``: -10 a
+            step within ``coop_radius`` under every reward set (the earlier reading).
+        coop_radius, aggressive_radius : the hypotheses' contact terms:
             -10 a step whenever the gap between the bodies is below the radius.
             Cooperative: 1 m, the planner's own 0.5 m margin on each body (eq.
             U1's collision term as the robot plans with it); aggressive: 0,
             actual contact only.
         belief_prior : initial (cooperative, aggressive) belief.
+
+    The authors' drone (``belief-entropy-authors``)
+        authors_press_probability : the chance, drawn at each interaction, that
+            the robot presses on (no margin, contact only) instead of planning as
+            the Stackelberg robot: .75, as in the authors' study code.
 
     Simulated humans
         human_beta : Boltzmann rationality of a simulated human choosing among its
@@ -112,9 +122,12 @@ class PlannerConfig:
     belief_lambda: float = 100.0
     belief_update: Literal["normalised", "literal"] = "normalised"
     belief_beta: float = 1.0
+    belief_coordination: Literal["robot", "radius"] = "robot"
     coop_radius: float = 1.0
     aggressive_radius: float = 0.0
     belief_prior: tuple[float, float] = (0.5, 0.5)
+
+    authors_press_probability: float = 0.75
 
     human_beta: float = 0.1
 
@@ -128,6 +141,8 @@ class PlannerConfig:
                 problems.append(f"{name} must be >= 0")
         if self.ce_elites > self.ce_samples:
             problems.append("ce_elites must not exceed ce_samples")
+        if self.belief_coordination not in ("robot", "radius"):
+            problems.append("belief_coordination must be 'robot' or 'radius'")
         if self.belief_update not in ("normalised", "literal"):
             problems.append("belief_update must be 'normalised' or 'literal'")
         if not self.human_beta > 0:
@@ -143,6 +158,8 @@ class PlannerConfig:
                 problems.append(f"{name} must be >= 0")
         if self.follower not in ("best", "softmax"):
             problems.append("follower must be 'best' or 'softmax'")
+        if not 0.0 <= self.authors_press_probability <= 1.0:
+            problems.append("authors_press_probability must be in [0, 1]")
         if not 0.0 <= self.noise_probability <= 1.0:
             problems.append("noise_probability must be in [0, 1]")
         if not 0.0 < self.noise_shrink < 1.0:

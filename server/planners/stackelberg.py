@@ -135,6 +135,11 @@ class StackelbergPlanner:
         self._knots = _knot_weights(self.config.horizon, self.config.ce_knots)
         self._lo, self._hi = _control_bounds(scenario.robot)
 
+    @property
+    def robot_costs(self) -> Any:
+        """The robot's own reward set (what a human judging the robot reads it by)."""
+        return self.costs
+
     # -- memory -----------------------------------------------------------------
     def initial_memory(self) -> Memory:
         return {"planner": self.name, "step": 0, "prev": None, "interactions": 0, "rng": None}
@@ -195,6 +200,46 @@ class StackelbergPlanner:
         return actions
 
     # -- the solve --------------------------------------------------------------
+    def _enumerate(
+        self, states: np.ndarray, mems: list[Memory], human_delays: tuple[int, ...] = ()
+    ) -> _Enumerated:
+        """This step's candidates in ``B`` worlds (``mems`` observe their states, in place)."""
+        cfg = self.config
+        b = len(states)
+        for state, mem in zip(states, mems, strict=True):
+            self.observe(state, mem)
+        robot, humans = generate_sets(
+            self.model, self.tables, states, cfg.horizon, (self.human_delay, *human_delays)
+        )
+        # The previous plan, shifted by what has passed since, is always a candidate.
+        warm = np.zeros((b, 1, cfg.horizon, 2))
+        has_warm = np.array([m.get("prev") is not None for m in mems])
+        for i in np.flatnonzero(has_warm):
+            prev = np.asarray(mems[i]["prev"], dtype=float)
+            warm[i, 0] = shift_plan(prev, mems[i].get("advance", 1) / self.stride)
+        warm_states = dynamics.rollout(
+            states[:, None, ROBOT], warm, self.model.dt, self.model.robot
+        )
+        controls = np.concatenate([robot.controls, warm], axis=1)
+        trajectories = np.concatenate([robot.states, warm_states], axis=1)
+        pairs = self.score(trajectories, humans[0])
+        k = robot.controls.shape[1]
+        # What the robot could do: its manoeuvres, without the warm start.
+        context = self.prepare(pairs.robots(k), mems)
+        return _Enumerated(humans, controls, trajectories, pairs, context, has_warm, k)
+
+    def bonus_at_response(self, states: np.ndarray, memories: list[Memory]) -> np.ndarray:
+        """(B, K) what the modification adds to each enumerated robot manoeuvre's value, at
+        the human model's response to it (0 for Stackelberg): the term that can make this
+        robot choose otherwise. ``states`` ``(B, 2, 4)``; the memories are not changed."""
+        mems = [dict(m) for m in memories]
+        e = self._enumerate(np.asarray(states, dtype=float), mems)
+        pairs = e.pairs.robots(e.manoeuvres)
+        response = self.human_objective(pairs, mems).argmax(axis=-1)  # (B, K)
+        bonus = np.broadcast_to(self.robot_bonus(pairs, mems, e.context),
+                                pairs.rollout.robot_return.shape)  # fmt: skip
+        return np.take_along_axis(bonus, response[..., None], axis=-1)[..., 0]
+
     def score(self, robot_states: np.ndarray, human: Candidates) -> Pairs:
         """Pairs of robot ``(B, K, H + 1, 4)`` and human ``(B, M, H + 1, 4)`` trajectories."""
         rollout = score_pairs(
@@ -265,28 +310,10 @@ class StackelbergPlanner:
         b = len(states)
         worlds = np.arange(b)
         mems = [dict(m) for m in memories]
-        for state, mem in zip(states, mems, strict=True):
-            self.observe(state, mem)
-        robot, humans = generate_sets(
-            self.model, self.tables, states, cfg.horizon, (self.human_delay, *human_delays)
-        )
-        human = humans[0]
-        # The previous plan, shifted by what has passed since, is always a candidate.
-        warm = np.zeros((b, 1, cfg.horizon, 2))
-        has_warm = np.array([m.get("prev") is not None for m in mems])
-        for i in np.flatnonzero(has_warm):
-            prev = np.asarray(mems[i]["prev"], dtype=float)
-            warm[i, 0] = shift_plan(prev, mems[i].get("advance", 1) / self.stride)
-        warm_states = dynamics.rollout(
-            states[:, None, ROBOT], warm, self.model.dt, self.model.robot
-        )
-        controls = np.concatenate([robot.controls, warm], axis=1)
-        trajectories = np.concatenate([robot.states, warm_states], axis=1)
-
-        enumerated = self.score(trajectories, human)
-        # What the robot could do: its manoeuvres, without the warm start.
-        context = self.prepare(enumerated.robots(robot.controls.shape[1]), mems)
-        values, response = self.leader_values(enumerated, mems, context)
+        e = self._enumerate(states, mems, human_delays)
+        humans, human, controls, trajectories = e.humans, e.humans[0], e.controls, e.trajectories
+        context, has_warm = e.context, e.has_warm
+        values, response = self.leader_values(e.pairs, mems, context)
         values[~has_warm, -1] = -np.inf  # no previous plan: no warm start to choose
         k = values.argmax(axis=1)
         best_u, best_v = controls[worlds, k], values[worlds, k]
@@ -332,6 +359,16 @@ class StackelbergPlanner:
             options = [h.world(w) for h in humans[1:]]
             plans.append(Plan(executed[w], predictions[w], mem, options))
         return plans
+
+
+class _Enumerated(NamedTuple):
+    humans: list[Candidates]  # the human's manoeuvres per reaction delay, the model's first
+    controls: np.ndarray  # (B, K + 1, H, 2) the robot's manoeuvres, then the warm start
+    trajectories: np.ndarray  # (B, K + 1, H + 1, 4)
+    pairs: Pairs  # every robot trajectory against the model's human manoeuvres
+    context: Any  # ``prepare``'s, from the manoeuvres alone
+    has_warm: np.ndarray  # (B,) bool: a previous plan to warm-start from
+    manoeuvres: int  # K
 
 
 def _control_bounds(spec: Any) -> tuple[np.ndarray, np.ndarray]:

@@ -27,26 +27,32 @@ points_pass_minus_yield
 best_responder_yields
     share of starts where the Stackelberg simulated human, choosing at the
     end of the clip as the online bots do, would yield.
+bonus_varies_share
+    for a planner that adds a term to eq. (1) (Belief Entropy's lambda H(b'),
+    State Entropy's): share of its planning states (clip and both outcomes) in
+    which that term, at the human model's response to each of the robot's
+    manoeuvres, differs across them by more than ``BONUS_VARIES`` (where it
+    does not, the term cannot change what the robot does); by phase in
+    ``bonus_varies_by_phase``. None for a planner without one.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import os
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from server import humans
+from server import humans, planners
 from server.planners.config import PlannerConfig
 from server.sim import controllers, scenarios, world
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.fastmath import norm2
 from server.sim.scenarios.base import Scenario
+from server.study import cores
 from server.study.trial import CHOICES, TrialSpec, run_clip, run_outcome
 
 # What a real interaction shows, per field, for the Stackelberg robot (issue 14's aims).
@@ -59,6 +65,7 @@ AIMS = {
     "collision_rate": ("<=", 0.01),
     "best_responder_yields": (">=", 0.5),
 }
+BONUS_VARIES = 1e-6  # the term "differs across the manoeuvres" by more than this
 REACT_M = 1.0  # the robot "reacts" when its paths under the two choices differ by more
 MERGE_M = 1.0  # the highway clip shows the merge when the robot moves this far sideways
 SPEED_TOLERANCE = 0.1  # m/s: "held its speed" allows for the controller's ripple
@@ -76,6 +83,37 @@ class StartAudit:
     points: dict[str, float]
     min_distance_m: dict[str, float]
     best_responder_choice: str
+    # Per phase (clip, yield, pass), each planning state's spread of the planner's added term.
+    bonus_spread: dict[str, list[float]] | None = None
+
+
+class _Watched:
+    """A planner whose every planning call is noted (the states and memories it planned
+    from), so the audit can ask what its added term was at each of them."""
+
+    def __init__(self, planner: Any) -> None:
+        self.planner = planner
+        self.calls: list[tuple[np.ndarray, list[dict[str, Any]]]] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.planner, name)
+
+    def plan_batch(self, states: Any, memories: Any, *args: Any, **kwargs: Any) -> Any:
+        self.calls.append((np.array(states), [dict(m) for m in memories]))
+        return self.planner.plan_batch(states, memories, *args, **kwargs)
+
+    def spreads(self) -> list[float]:
+        """Each noted call's spread of the added term across the robot's manoeuvres."""
+        out = []
+        for states, memories in self.calls:
+            bonus = self.planner.bonus_at_response(states, memories)
+            out += (bonus.max(axis=1) - bonus.min(axis=1)).tolist()
+        self.calls = []
+        return out
+
+
+def _adds_a_term(planner: Any) -> bool:
+    return type(planner).robot_bonus is not planners.StackelbergPlanner.robot_bonus
 
 
 def nominal_states(sc: Scenario, start: np.ndarray) -> np.ndarray:
@@ -154,14 +192,21 @@ def audit_start(setting: str, planner: str, params: dict[str, Any], seed: int) -
     sc = scenarios.get(setting)
     config = PlannerConfig.from_dict(params)
     spec = TrialSpec(setting, planner, params, seed, None)
-    clip = run_clip(spec)
-    outcomes = {choice: run_outcome(spec, clip, choice) for choice in CHOICES}
+    robot = spec.planner_for(sc)
+    watched = _Watched(robot) if _adds_a_term(robot) else None
+    clip = run_clip(spec, watched or robot)
+    spreads = {"clip": watched.spreads()} if watched else None
+    outcomes = {}
+    for choice in CHOICES:
+        outcomes[choice] = run_outcome(spec, clip, choice, watched or robot)
+        if watched is not None and spreads is not None:
+            spreads[choice] = watched.spreads()
     shown = (
         merge_shown(sc, clip.states) if sc.influence == "merge" else claim_shown(sc, clip.states)
     )
     # The best responder: the Stackelberg human with no decision noise.
     chooser = humans.make("stackelberg", sc, dataclasses.replace(config, human_beta=math.inf))
-    choice = chooser.choose(
+    choice, _ = chooser.choose(
         clip.states[-1], chooser.initial_memory(), np.random.default_rng(seed), sc.clip_steps
     )
     return StartAudit(
@@ -173,6 +218,7 @@ def audit_start(setting: str, planner: str, params: dict[str, Any], seed: int) -
         points={c: float(o.points) for c, o in outcomes.items()},
         min_distance_m={c: float(o.metrics["min_distance_m"]) for c, o in outcomes.items()},
         best_responder_choice=choice,
+        bonus_spread=spreads,
     )
 
 
@@ -204,6 +250,21 @@ def summarise(
         "median_min_distance_m": {
             c: round(float(np.median([r.min_distance_m[c] for r in rows])), 2) for c in CHOICES
         },
+        **_bonus_shares(rows),
+    }
+
+
+def _bonus_shares(rows: list[StartAudit]) -> dict[str, Any]:
+    """``bonus_varies_share`` over every planning state, and by phase (None without a term)."""
+    if not rows or rows[0].bonus_spread is None:
+        return {"bonus_varies_share": None, "bonus_varies_by_phase": None}
+    phases = {k: [v for r in rows for v in (r.bonus_spread or {})[k]] for k in rows[0].bonus_spread}
+    every = [v for values in phases.values() for v in values]
+    return {
+        "bonus_varies_share": _share(v > BONUS_VARIES for v in every),
+        "bonus_varies_by_phase": {
+            k: _share(v > BONUS_VARIES for v in vs) for k, vs in phases.items()
+        },
     }
 
 
@@ -232,19 +293,7 @@ def audit(
     for s in settings:
         scenarios.get(s).reward_set(config.rewards)  # refuses an unknown setting or set
     jobs = [(s, p, params, seed) for s in settings for p in planner_names for seed in range(seeds)]
-    processes = processes or os.cpu_count() or 1
-    results: list[StartAudit] = []
-    if processes == 1:
-        for job in jobs:
-            results.append(_audit_job(job))
-            if progress:
-                progress(1)
-    else:
-        with ProcessPoolExecutor(processes) as pool:
-            for r in pool.map(_audit_job, jobs, chunksize=4):
-                results.append(r)
-                if progress:
-                    progress(1)
+    results: list[StartAudit] = cores.each(_audit_job, jobs, processes, progress)
     out = []
     for i in range(0, len(jobs), seeds):
         setting, planner, _, _ = jobs[i]
