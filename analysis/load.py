@@ -16,7 +16,7 @@ TYPES = {"integer": "Int64", "number": "float64", "string": "string"}
 LATER = {
     "study_id", "session_id", "frame_median_ms", "frame_p95_ms", "frame_max_ms",
     "dropped_frames", "hidden_ms", "blur_events", "replays", "viewport_w", "viewport_h",
-    "device_pixel_ratio", "attention", "attention_correct",
+    "device_pixel_ratio", "attention", "attention_correct", "status",
 }  # fmt: skip
 
 

@@ -1,24 +1,28 @@
 """Counterbalancing among the people who count, over real HTTP on SQLite and PostgreSQL:
 conditions and Latin-square rows balanced among completers whatever the declines,
-screen-outs and dropouts, slots given back on a time-out, and quotas that close the study."""
+screen-outs and dropouts, slots given back on a time-out, and quotas that close the study;
+in a within-subject design, robot orders and setting orders balanced over the whole design."""
 
 from __future__ import annotations
 
 import random
 from collections import Counter
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 import httpx
+import pytest
 from sqlalchemy import select
 
 from server.clock import ManualClock
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Condition, Participant, Study
-from server.store.studies import create_study
+from server.store.participants import HOLDING
 from server.study.config import ConditionConfig, StudyConfig
-from server.study.schedule import balance_rows
+from server.study.schedule import balance_rows, williams_square
 from tests.conftest import LiveServer
 from tests.participant_client import Walker, rid
+from tests.studies import create_open_study
 
 TIMEOUT_MIN = 30
 CONFIG = StudyConfig(
@@ -32,7 +36,7 @@ CONFIG = StudyConfig(
 def _make(url: str, config: StudyConfig) -> None:
     engine = make_engine(url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, config)
+        create_open_study(s, config)
     engine.dispose()
 
 
@@ -168,3 +172,125 @@ def test_a_quota_place_held_by_a_dropout_is_given_back_after_the_timeout(db_url)
         taker = Walker(http, "back", PROLIFIC_PID="next")
         taker.qualify()
         assert taker.step == {"kind": "trial", "index": 0, "phase": "clip"}
+
+
+# Within-subject designs: every participant meets every robot. Planning is kept cheap (two
+# steps ahead, no refinement): these tests are about who meets what in which order.
+ROBOTS = {"stack": "stackelberg", "noise": "noise", "belief": "belief-entropy"}
+CHEAP = {"horizon": 2, "ce_iterations": 0}
+
+
+def within_config(robots: int, **overrides: Any) -> StudyConfig:
+    """A within-subject study of the first ``robots`` of ``ROBOTS``, three settings."""
+    names = list(ROBOTS)[:robots]
+    conditions = [ConditionConfig(name=n, planner=ROBOTS[n], params=CHEAP) for n in names]
+    design = {
+        "name": f"within{robots}",
+        "conditions": conditions,
+        "within": names,
+        "trials_per_setting": 1,  # three settings: six setting orders
+        "timeout_minutes": TIMEOUT_MIN,
+    }
+    return StudyConfig(**(design | overrides))
+
+
+Met = tuple[str, tuple[str, ...], tuple[str, ...], str]  # status, robots, settings, condition
+
+
+def met(url: str, study: str) -> list[Met]:
+    """What each allocated participant meets, read from their stored schedule: status, the
+    robots in order, the settings in order (the first robot's block), their condition."""
+    engine = make_engine(url)
+    with reader_factory(engine)() as s:
+        rows = s.execute(
+            select(Participant.status, Participant.schedule, Condition.name)
+            .join(Condition, Participant.condition_id == Condition.id)
+            .join(Study, Participant.study_id == Study.id)
+            .where(Study.name == study)
+        ).all()
+    engine.dispose()
+    out = []
+    for status, schedule, condition in rows:
+        trials = [t for t in schedule if not t.get("attention")]
+        robots = tuple(dict.fromkeys(t["condition"] for t in trials))
+        settings = tuple(t["setting"] for t in trials if t["condition"] == robots[0])
+        out.append((status, robots, settings, condition))
+    return out
+
+
+def within_run(
+    live: LiveServer, config: StudyConfig, clock: ManualClock
+) -> tuple[list[Met], list[Met]]:
+    """24 completers of a within-subject study, concurrently, with drop-outs: 15 arrive at
+    once (2 decline, 1 is screened out, 3 leave after a trial, 9 complete); the leavers'
+    time-out passes; 15 more arrive at once and complete. What the 12 who held a place
+    before the time-out meet, and what the completers meet."""
+    first = ["decline"] * 2 + ["screen-out"] + ["dropout"] * 3 + ["complete"] * 9
+    random.Random(len(config.within or ())).shuffle(first)
+    with ThreadPoolExecutor(max_workers=6) as pool:
+        done = list(pool.map(lambda a: _take_part(live.url, config.name, *a), enumerate(first)))
+        assert Counter(done) == {"withdrawn": 2, "screened-out": 1, "left": 3, "completed": 9}
+        held = [m for m in met(live.db_url, config.name) if m[0] in HOLDING]
+        clock.advance(60 * (TIMEOUT_MIN + 1))
+        later = enumerate(["complete"] * 15, len(first))
+        fates = set(pool.map(lambda a: _take_part(live.url, config.name, *a), later))
+        assert fates == {"completed"}
+    return held, [m for m in met(live.db_url, config.name) if m[0] == "completed"]
+
+
+def _orders(config: StudyConfig, people: list[Met]) -> tuple[dict, dict]:
+    """How many of ``people`` meet each robot order and each setting order of the design."""
+    assert config.within is not None
+    robots = [tuple(config.within[i] for i in r) for r in williams_square(len(config.within))]
+    settings = [tuple(config.settings[i] for i in r) for r in williams_square(len(config.settings))]
+    by_robots, by_settings = Counter(m[1] for m in people), Counter(m[2] for m in people)
+    return {k: by_robots[k] for k in robots}, {k: by_settings[k] for k in settings}
+
+
+@pytest.mark.parametrize("robots", [2, 3])
+def test_within_subject_robot_and_setting_orders_balance_over_24_completers_despite_dropouts(
+    db_url, robots
+):
+    config = within_config(robots)
+    clock = ManualClock()
+    with LiveServer(db_url, clock=clock) as live:
+        _make(db_url, config)
+        held, completers = within_run(live, config, clock)
+    # Before the time-out, the 12 places held (9 completers and the 3 who left) are balanced
+    # in both factors already: the first robot is not everyone's first.
+    assert len(held) == 12
+    for counts in _orders(config, held):
+        assert _spread(list(counts.values())) <= 1, counts
+    assert len(completers) == 24
+    by_robots, by_settings = _orders(config, completers)
+    assert sum(by_robots.values()) == sum(by_settings.values()) == 24  # every order is listed
+    assert _spread(list(by_robots.values())) <= 1, by_robots
+    assert _spread(list(by_settings.values())) <= 1, by_settings
+    assert all(condition == order[0] for _, order, _, condition in completers)
+    firsts = Counter(condition for *_, condition in completers)
+    assert sorted(firsts) == sorted(config.within or ())
+    assert _spread(list(firsts.values())) <= 1, firsts
+
+
+def test_a_within_subject_quota_counts_people_and_closes_when_they_have_met_every_robot(db_url):
+    config = within_config(
+        2, name="wquota", settings=["highway"], target_per_condition=2, full={"code": "FULL-W"}
+    )
+    with LiveServer(db_url) as live, httpx.Client(base_url=live.url, timeout=60) as http:
+        _make(db_url, config)
+        people = [Walker(http, "wquota", PROLIFIC_PID=f"w{i}") for i in range(3)]
+        for w in people[:2]:
+            w.qualify()
+        people[2].qualify()  # two people hold the places: each meets both robots
+        assert people[2].step == {"kind": "done", "outcome": "full"}
+        assert people[2].state["content"]["code"] == "FULL-W"
+        for w in people[:2]:
+            w.finish()
+        r = http.post("/api/studies/wquota/start", json={"params": {"PROLIFIC_PID": "w3"}})
+        assert r.status_code == 403 and r.json()["exit"]["code"] == "FULL-W"
+    engine = make_engine(db_url)
+    with reader_factory(engine)() as s:
+        assert s.scalar(select(Study.state).where(Study.name == "wquota")) == "closed"
+    engine.dispose()
+    completers = [m for m in met(db_url, "wquota") if m[0] == "completed"]
+    assert sorted(m[1] for m in completers) == [("noise", "stack"), ("stack", "noise")]

@@ -19,6 +19,8 @@ class TokenOut(Out):
     token: str
     token_type: str
     expires_at: str
+    # An admin reset the password: this token may only change it (then it works as any).
+    must_change_password: bool = False
 
 
 class Revoked(Out):
@@ -28,6 +30,24 @@ class Revoked(Out):
 class Account(Out):
     username: str
     admin: bool
+    must_change_password: bool = False
+
+
+class AccountRow(Account):
+    disabled: bool
+    created_at: str
+
+
+class PasswordChanged(Out):
+    changed: bool
+    other_tokens_revoked: int  # every other session of the account signs in again
+
+
+class PasswordReset(Out):
+    username: str
+    # Shown once, to pass on out of band; it must be changed at the next sign-in.
+    temporary_password: str
+    must_change_password: bool
 
 
 class SettingOption(Out):
@@ -39,7 +59,10 @@ class Options(Out):
     planners: list[str]
     settings: list[SettingOption]
     exports: list[str]
+    raw_id_exports: list[str]  # tables of raw recruitment ids by nature: owners only, audited
     defaults: StudyConfig
+    statuses: list[str]  # every participant status, in the monitor's order
+    roles: list[str]  # the roles in a study, each allowed what the ones before it are
 
 
 class ConditionOut(Out):
@@ -109,9 +132,12 @@ class Monitor(Out):
     screened_out: int
     timed_out: int
     excluded: int
+    ids: str  # "raw" (editors and owners) or "pseudonyms" (viewers): how people's ids are shown
     people: list[dict[str, Any]]
     page: Page
     curves: list[dict[str, Any]]
+    # Who the curves leave out and why (completers only unless include_incomplete).
+    curves_sample: dict[str, Any]
 
 
 class Exclusion(Out):

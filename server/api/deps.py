@@ -13,7 +13,7 @@ from sqlalchemy.orm import Session
 
 from server.store import roles
 from server.store.audit import Actor
-from server.store.auth import Caller, authenticate
+from server.store.auth import Caller, authenticate, require_own_password
 from server.store.db import transaction
 from server.store.errors import Forbidden
 
@@ -39,7 +39,9 @@ def get_reader(request: Request) -> Iterator[Session]:
 ReaderDep = Annotated[Session, Depends(get_reader, scope="function")]
 
 
-def experimenter(request: Request) -> Caller:
+def signed_in(request: Request) -> Caller:
+    """The caller of a good token, even one whose password an admin reset (only the routes
+    that change the password, sign out and say who is signed in take this one)."""
     header = request.headers.get("authorization", "")
     scheme, _, token = header.partition(" ")
     with request.app.state.readers() as session:
@@ -48,6 +50,14 @@ def experimenter(request: Request) -> Caller:
             token.strip() if scheme.lower() == "bearer" else None,
             request.app.state.clock.now(),
         )
+
+
+SignedInDep = Annotated[Caller, Depends(signed_in)]
+
+
+def experimenter(caller: SignedInDep) -> Caller:
+    """The signed-in experimenter, once they have their own password (403 until then)."""
+    return require_own_password(caller)
 
 
 ExperimenterDep = Annotated[Caller, Depends(experimenter)]

@@ -1,8 +1,10 @@
-"""Experimenter routes: sign in and out, accounts, studies, collaborators, monitoring,
-exclusions, deletion on request, exports, links, the audit log.
+"""Experimenter routes: sign in and out, accounts (passwords, resets, disabling), studies,
+collaborators, monitoring, exclusions, deletion on request, exports, links, the audit log.
 
 Every route but sign-in needs an experimenter's bearer token, and each one
-that names a study the caller's role in it (``server.store.roles``).
+that names a study the caller's role in it (``server.store.roles``). A token
+whose account an admin reset may only change the password, sign out and ask
+who it is (``SignedInDep``); every other route answers it 403 until then.
 """
 
 from __future__ import annotations
@@ -16,9 +18,11 @@ from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field
 
 from analysis.curves import pass_by_interaction, records
+from analysis.paper import sample
 from server import planners
 from server.api.admin_schemas import (
     Account,
+    AccountRow,
     AuditEntry,
     Collaborator,
     Deleted,
@@ -26,6 +30,8 @@ from server.api.admin_schemas import (
     Links,
     Monitor,
     Options,
+    PasswordChanged,
+    PasswordReset,
     Removed,
     Revoked,
     StudySummary,
@@ -38,15 +44,24 @@ from server.api.deps import (
     ExperimenterDep,
     OwnerDep,
     ReaderDep,
+    SignedInDep,
     ViewerDep,
     writing,
 )
 from server.sim import scenarios
-from server.store import audit, deletion, exports, inperson, monitoring, roles, studies
+from server.store import audit, auth, deletion, exports, inperson, monitoring, roles, studies
 from server.store.audit import Actor
-from server.store.auth import Limit, create_experimenter, revoke_token, sign_in
-from server.store.errors import Conflict, Forbidden, Invalid
-from server.store.models import Study
+from server.store.auth import (
+    MAX_PASSWORD,
+    MIN_PASSWORD,
+    SIGN_IN_MAX,
+    Limit,
+    create_experimenter,
+    revoke_token,
+    sign_in,
+)
+from server.store.errors import Conflict
+from server.store.models import PARTICIPANT_STATUSES, ROLES, Study
 from server.study.config import StudyConfig
 
 router = APIRouter(prefix="/api/admin")
@@ -60,14 +75,32 @@ MAX_OFFSET = 2**63 - 1
 class SignIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
     username: str = Field(max_length=100)
-    password: str = Field(max_length=1000)
+    password: str = Field(max_length=SIGN_IN_MAX)
 
 
 class NewAccount(BaseModel):
     model_config = ConfigDict(extra="forbid")
     username: str = Field(min_length=1, max_length=100, pattern=r"^\S(.*\S)?$")
-    password: str = Field(min_length=10, max_length=1000)
+    password: str = Field(min_length=MIN_PASSWORD, max_length=MAX_PASSWORD)
     admin: bool = False
+
+
+class PasswordChange(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    current_password: str = Field(max_length=SIGN_IN_MAX)
+    new_password: str = Field(min_length=MIN_PASSWORD, max_length=MAX_PASSWORD)
+
+
+class ResetBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    confirm: Literal[True] = Field(
+        description="must be true: the account's password is replaced and its tokens revoked"
+    )
+
+
+class DisabledBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    disabled: bool = Field(description="true: no sign-in and every token revoked; false: enabled")
 
 
 class RoleBody(BaseModel):
@@ -114,20 +147,26 @@ def _summary(study: Study, role: str) -> dict[str, Any]:
 
 
 @router.post("/token", response_model=TokenOut)
-def token(body: SignIn, request: Request) -> dict[str, str]:
+def token(body: SignIn, request: Request) -> dict[str, Any]:
     """Sign in: a bearer token that ends after the configured lifetime (429 past the limit)."""
     settings = request.app.state.settings
     address = request.client.host if request.client else "unknown"
-    token, expires = sign_in(
+    token, expires, must_change = sign_in(
         request.app.state.sessions, body.username, body.password, address,
         now=request.app.state.clock.now(), lifetime=timedelta(hours=settings.token_hours),
-        limit=Limit(settings.sign_in_failures, settings.sign_in_window_s),
+        limit=_limit(request),
     )  # fmt: skip
-    return {"token": token, "token_type": "bearer", "expires_at": expires.isoformat()}
+    return {"token": token, "token_type": "bearer", "expires_at": expires.isoformat(),
+            "must_change_password": must_change}  # fmt: skip
+
+
+def _limit(request: Request) -> Limit:
+    settings = request.app.state.settings
+    return Limit(settings.sign_in_failures, settings.sign_in_window_s)
 
 
 @router.post("/sign-out", response_model=Revoked)
-def sign_out(caller: ExperimenterDep, request: Request) -> dict[str, bool]:
+def sign_out(caller: SignedInDep, request: Request) -> dict[str, bool]:
     """Revoke the token this request came with."""
     with writing(request) as session:
         revoke_token(session, caller.token_id, request.app.state.clock.now())
@@ -135,15 +174,66 @@ def sign_out(caller: ExperimenterDep, request: Request) -> dict[str, bool]:
 
 
 @router.get("/me", response_model=Account)
-def me(caller: ExperimenterDep) -> dict[str, Any]:
-    return {"username": caller.username, "admin": caller.is_admin}
+def me(caller: SignedInDep) -> dict[str, Any]:
+    return {"username": caller.username, "admin": caller.is_admin,
+            "must_change_password": caller.must_change_password}  # fmt: skip
+
+
+@router.post("/password", response_model=PasswordChanged)
+def change_password(body: PasswordChange, request: Request, caller: SignedInDep) -> dict[str, Any]:
+    """Change one's own password, giving the current one (403 if it is wrong; wrong ones
+    count toward the sign-in limit). Every other token of the account is revoked; this
+    one keeps working, and after an admin's reset it may do everything again."""
+    address = request.client.host if request.client else "unknown"
+    n = auth.change_password(
+        request.app.state.sessions, caller.username, body.current_password, body.new_password,
+        address, now=request.app.state.clock.now(), limit=_limit(request),
+        actor=Actor(caller.id, caller.username), keep_token=caller.token_id,
+    )  # fmt: skip
+    return {"changed": True, "other_tokens_revoked": n}
+
+
+@router.get("/accounts", response_model=list[AccountRow])
+def list_accounts(_: AdminDep, session: ReaderDep) -> list[dict[str, Any]]:
+    return auth.accounts(session)
 
 
 @router.post("/accounts", status_code=201, response_model=Account)
-def create_account(body: NewAccount, request: Request, _: AdminDep) -> dict[str, Any]:
+def create_account(body: NewAccount, request: Request, caller: AdminDep) -> dict[str, Any]:
+    actor = Actor(caller.id, caller.username)
     with writing(request) as session:
-        person = create_experimenter(session, body.username, body.password, admin=body.admin)
+        person = create_experimenter(session, body.username, body.password, body.admin, actor)
         return {"username": person.username, "admin": person.is_admin}
+
+
+@router.post("/accounts/{username}/reset", response_model=PasswordReset)
+def reset_password(
+    username: str, body: ResetBody, request: Request, caller: AdminDep
+) -> dict[str, Any]:
+    """Give the account a temporary password, shown once in the answer: its tokens are
+    revoked, and after signing in with it the account can only choose a new one."""
+    actor = Actor(caller.id, caller.username)
+    with writing(request) as session:
+        temporary = auth.reset_password(session, username, actor, request.app.state.clock.now())
+    return {"username": username, "temporary_password": temporary, "must_change_password": True}
+
+
+@router.put("/accounts/{username}/disabled", response_model=AccountRow)
+def set_disabled(
+    username: str, body: DisabledBody, request: Request, caller: AdminDep
+) -> dict[str, Any]:
+    """Disable an account (its tokens stop working at once; it cannot sign in) or enable it."""
+    actor = Actor(caller.id, caller.username)
+    with writing(request) as session:
+        now = request.app.state.clock.now()
+        return auth.account_row(auth.set_disabled(session, username, body.disabled, actor, now))
+
+
+@router.get("/audit", response_model=list[AuditEntry])
+def accounts_audit(_: AdminDep, session: ReaderDep) -> list[dict[str, Any]]:
+    """Changes to accounts, newest first (the last 1000): created, passwords changed and
+    reset, disabled and enabled, tokens revoked."""
+    return audit.entries(session, None)
 
 
 @router.get("/options", response_model=Options)
@@ -152,7 +242,11 @@ def options(_: ExperimenterDep) -> dict[str, Any]:
     return {
         "planners": planners.names(),
         "settings": [{"name": n, "title": scenarios.get(n).title} for n in scenarios.names()],
-        "exports": list(exports.ROWS),
+        "exports": exports.table_names(),
+        "raw_id_exports": sorted(exports.RAW_ID_TABLES),  # an owner's only, and audited
+        # The lists the page shows, from the one place each is defined.
+        "statuses": list(PARTICIPANT_STATUSES),
+        "roles": list(ROLES),
         "defaults": StudyConfig(name="new-study").model_dump(),
     }
 
@@ -250,14 +344,20 @@ def links(name: str, request: Request, _: ViewerDep, session: ReaderDep) -> dict
 
 @router.get("/studies/{name}/monitor", response_model=Monitor)
 def monitor(
-    name: str, _: ViewerDep, session: ReaderDep,
+    name: str, access: ViewerDep, session: ReaderDep,
     offset: Annotated[int, Query(ge=0, le=MAX_OFFSET)] = 0,
     limit: Annotated[int, Query(ge=1, le=monitoring.MAX_PAGE)] = monitoring.PAGE,
+    include_incomplete: bool = False,
 ) -> dict[str, Any]:  # fmt: skip
-    """Counts over every participant; ``people`` lists ``limit`` of them from ``offset``;
-    ``curves`` the pass % by interaction number per setting and condition."""
-    watched = monitoring.monitor(session, name, offset, limit)
-    return {**watched, "curves": records(pass_by_interaction(monitoring.choices(session, name)))}
+    """Counts over every participant; ``people`` lists ``limit`` of them from ``offset``
+    (recruitment ids raw for editors and owners, pseudonyms for viewers: ``ids`` says
+    which), each with a quality flag; ``curves`` the pass % by interaction number per
+    setting and condition, of completers only unless ``include_incomplete`` (as
+    ``influence analyze``); ``curves_sample`` says who the curves left out and why."""
+    watched = monitoring.monitor(session, name, offset, limit, role=access.role)
+    trials = monitoring.choices(session, name).assign(excluded=0)  # excluded: already out
+    kept, who = sample(trials, include_incomplete)
+    return {**watched, "curves": records(pass_by_interaction(kept)), "curves_sample": who}
 
 
 @router.post("/studies/{name}/participants/{pid}/{action}", response_model=Exclusion)
@@ -303,23 +403,17 @@ def export(
     format: Literal["csv", "json"] = "csv", ids: Literal["pseudonyms", "raw"] = "pseudonyms",
 ) -> StreamingResponse:  # fmt: skip
     """A table of the study's data; recruitment ids as pseudonyms unless an owner asks for
-    ``ids=raw``, which the audit log records."""
-    if table not in exports.ROWS:
-        raise Invalid(f"table must be one of {list(exports.ROWS)}")
+    ``ids=raw``, or for the bonus table (Prolific's own ids), which the audit log records
+    (``exports.authorize``, the rule the command line follows too)."""
     study = studies.get_study(session, name)  # 404 before the stream starts
-    if table == "bonus" and studies.study_config(study).bonus is None:
-        raise Invalid(f"study {name!r} has no bonus rate: set bonus.per_point in its configuration")
-    # The bonus table is Prolific's own ids by nature (it pays them): an owner's, audited.
-    raw = ids == "raw" or table == "bonus"
-    if raw:
-        if roles.rank(access.role) < roles.rank("owner"):
-            raise Forbidden(f"raw recruitment ids need the owner role; you are {access.role}")
+    grant = exports.authorize(study, table, access.role, raw_ids=ids == "raw")
+    if grant.raw_ids:
         with writing(request) as s:
-            audit.record(s, access.actor, access.study_id, "raw-ids-exported", table=table)
+            grant.record(s, access.actor)
 
     def chunks():  # a session of its own: the request's closes when the route returns
         with request.app.state.readers() as s:
-            yield from exports.stream(s, name, table, format, raw_ids=raw)
+            yield from exports.stream(s, name, table, format, raw_ids=grant.raw_ids)
 
     media = "text/csv" if format == "csv" else "application/json"
     filename = f"{name}-{table}.{format}"

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import secrets
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Request
+from fastapi import APIRouter, Depends, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from pydantic import ValidationError
@@ -75,7 +76,8 @@ def study_link(
     """The recruitment link. A GET stores nothing: link previews, mail scanners and
     crawlers open links too. An open study's link is a page whose script starts (or
     resumes, by the link's recruitment ids) with a POST and goes on to the participant's
-    own page; a paused, closed or full study's, or an unknown one's, says so to a person."""
+    own page; a draft, paused, closed or full study's, or an unknown one's, says so to a
+    person."""
     with request.app.state.readers() as session:
         try:
             found = get_study(session, study)
@@ -104,9 +106,23 @@ def current(token: str, request: Request) -> State:
 
 @router.post("/api/p/{token}/check", response_model=State)
 def check(token: str, body: CheckBody, request: Request) -> State:
+    """The requirements check: on to consent, or (still at the check) what to change in
+    ``content.shortfalls``, worded for the participant, and ``content.unmet``, the
+    requirements' names. Check again, or leave with ``/leave``."""
     measured = body.model_dump(exclude={"request_id"})
-    p = ops.check_requirements(request.app.state.sessions, token, measured, body.request_id)
-    return state_of(request, p)
+    factory = request.app.state.sessions
+    p, unmet, short = ops.check_requirements(factory, token, measured, body.request_id)
+    state = state_of(request, p)
+    if unmet:
+        state.content |= {"unmet": unmet, "shortfalls": short}
+    return state
+
+
+@router.post("/api/p/{token}/leave", response_model=State)
+def leave(token: str, body: AckBody, request: Request) -> State:
+    """At the requirements check: the participant cannot meet them and leaves, with the
+    ``unsupported`` exit's code and redirect."""
+    return state_of(request, ops.leave_at_check(request.app.state.sessions, token, body.request_id))
 
 
 @router.post("/api/p/{token}/consent", response_model=State)
@@ -138,8 +154,17 @@ def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
 
 
 @router.get("/api/p/{token}/trial", response_model=Clip)
-async def trial_clip(token: str, request: Request) -> dict[str, Any]:
-    """The clip of the current trial: frames of the start of the interaction, and its road."""
+async def trial_clip(
+    token: str,
+    request: Request,
+    view: Annotated[str | None, Query(pattern=r"^[A-Za-z0-9_-]{8,40}$")] = None,
+) -> dict[str, Any]:
+    """The clip of the current trial: frames of the start of the interaction, and its road.
+
+    ``view``: an id the page makes afresh on each load, so that its retries of this
+    request count once; every other time the clip is sent (a reload mid-clip, a second
+    tab, a request without ``view``) counts as a replay of the trial.
+    """
     p, config, spec = await for_trial(
         request, ops.current_trial_spec, request.app.state.lookups, token
     )
@@ -147,6 +172,10 @@ async def trial_clip(token: str, request: Request) -> dict[str, Any]:
     clip, _ = await request.app.state.trials.simulated(spec)
     sc = scenarios.get(spec.setting)
     index = p.step["index"]
+    await for_trial(
+        request, ops.clip_shown, request.app.state.sessions, token, index,
+        view or secrets.token_urlsafe(12),
+    )  # fmt: skip
     return {
         "trial": index,
         "of": len(p.schedule),

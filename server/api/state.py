@@ -54,7 +54,12 @@ def _content(request: Request, config: StudyConfig, p: Participant) -> dict[str,
             "full": config.full,
             "unsupported": config.unsupported,
         }.get(step["outcome"])
-        return {"debrief": config.debrief, **(link.model_dump() if link else {})}
+        exit_link = link.model_dump() if link else {}
+        # The debrief explains what the study was about: for those who took part in it to
+        # the end, not for someone who declined, was screened out or turned away.
+        if step["outcome"] == "completed":
+            return {"debrief": config.debrief, **exit_link}
+        return exit_link
     return {}
 
 

@@ -3,6 +3,8 @@
 Every change to a study's configuration, state, exclusions, collaborators,
 every deletion on request and every export with raw ids is written in the
 same transaction as the change, so there is no change without its entry.
+So is every change to an account (created, password changed or reset,
+disabled or enabled, tokens revoked): those entries have no study.
 """
 
 from __future__ import annotations
@@ -49,13 +51,10 @@ def record(
     return entry
 
 
-def entries(session: Session, study_id: int, limit: int = 1000) -> list[dict[str, Any]]:
-    rows = session.scalars(
-        select(AuditEntry)
-        .where(AuditEntry.study_id == study_id)
-        .order_by(AuditEntry.id.desc())
-        .limit(limit)
-    )
+def entries(session: Session, study_id: int | None, limit: int = 1000) -> list[dict[str, Any]]:
+    """A study's entries, newest first; with ``study_id`` None, the accounts' entries."""
+    of = AuditEntry.study_id.is_(None) if study_id is None else AuditEntry.study_id == study_id
+    rows = session.scalars(select(AuditEntry).where(of).order_by(AuditEntry.id.desc()).limit(limit))
     return [
         {"id": e.id, "at": e.created_at.isoformat(), "actor": e.actor, "action": e.action,
          "data": e.data}

@@ -35,8 +35,8 @@ class Forbidden(StoreError):
 
 
 class Unavailable(Closed):
-    """The study takes no one now: ``reason`` is paused, closed or full; ``exit`` the
-    study's "full" exit (code and/or redirect) where one applies."""
+    """The study takes no one now: ``reason`` is draft (not open yet), paused, closed or
+    full; ``exit`` the study's "full" exit (code and/or redirect) where one applies."""
 
     def __init__(self, message: str, reason: str, exit: dict[str, object] | None) -> None:
         super().__init__(message, reason=reason, exit=exit)

@@ -14,9 +14,10 @@ begins with ``'`` gets one too, so ``unguard`` gives back every value exactly.
 Recruitment ids are pseudonymous by default: ``external_id`` holds a keyed
 hash (HMAC-SHA-256 with the study's own key, which stays in the database),
 the same for a person throughout the study's exports and different in every
-other study. An owner may ask for the raw ids (``raw_ids``); the caller records
-that in the audit log. Simulated participants' ids (``sim:<human>``) name a
-model, not a person, and are never replaced.
+other study. An owner may ask for the raw ids (``raw_ids``), and the bonus table is
+Prolific's own ids by nature; ``authorize`` is the one rule the API and the command line
+follow for that, and it writes the audit entry. Simulated participants' ids
+(``sim:<human>``) name a model, not a person, and are never replaced.
 """
 
 from __future__ import annotations
@@ -27,12 +28,15 @@ import hmac
 import io
 import json
 from collections.abc import Iterator
+from dataclasses import dataclass
 from datetime import datetime
 from typing import Any
 
 from sqlalchemy import case, func, select
 from sqlalchemy.orm import Session
 
+from server.store import audit, quality, roles
+from server.store.errors import Forbidden, Invalid
 from server.store.models import (
     QUALITY_COLUMNS,
     Condition,
@@ -63,6 +67,12 @@ LONG = [
     ("condition", "string", "robot condition of the trial"),
     ("study_version", "integer", "study configuration version the participant started on"),
     ("excluded", "integer", "1 if the experimenter excluded the participant, else 0"),
+    (
+        "status",
+        "string",
+        "the participant's status at the export: completed, in-progress, withdrawn, timed-out "
+        "(analyses keep completers only unless told otherwise)",
+    ),
     ("setting", "string", "road setting (scenario) of the trial"),
     ("trial", "integer", "trial index in the participant's schedule, from 0"),
     ("kind", "string", "online (clip and choice), live (an in-person drive) or simulated"),
@@ -119,7 +129,12 @@ WIDE = [
     ("external_id", "string", "pseudonym of the recruitment id (raw in a raw-id export)"),
     ("study_id", "string", "Prolific STUDY_ID the participant's link carried"),
     ("session_id", "string", "Prolific SESSION_ID (the submission) the participant's link carried"),
-    ("condition", "string", "between-subject robot condition (empty before the questions)"),
+    (
+        "condition",
+        "string",
+        "between-subject robot condition; within subjects, the robot met first (empty before "
+        "the questions)",
+    ),
     (
         "latin_row",
         "integer",
@@ -146,6 +161,27 @@ WIDE = [
     ("last_seen", "datetime", "last request (UTC)"),
     ("attention_checks", "integer", "attention-check trials answered"),
     ("attention_passed", "integer", "attention-check trials answered as the screen asked"),
+    ("median_reaction_ms", "number", "median reaction time of the online trials, ms"),
+    (
+        "trials_faster_than_clip",
+        "integer",
+        "online trials answered sooner after the previous step (the previous answer, or the "
+        "arrival) than their clip lasts, by the server's clock: no person can, the choice "
+        "buttons appear only once the clip has played",
+    ),
+    (
+        "quality",
+        "string",
+        "ok, check (see quality_reasons) or empty when nothing was measured (no trial yet; "
+        "a bot or a drive with a plausible pace): the monitor's flag",
+    ),
+    (
+        "quality_reasons",
+        "string",
+        "why the participant is flagged, '; '-separated: tab hidden or focus lost during a "
+        "clip, choppy playback, a median reaction under the study's min_median_reaction_ms, "
+        "trials faster than their clip",
+    ),
 ]
 QUESTIONS = [
     ("participant", "integer", "participant id"),
@@ -281,7 +317,8 @@ def _long_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str,
             "participant": p.id, "external_id": ids(p.external_id),
             "study_id": p.external.get("STUDY_ID"), "session_id": p.external.get("SESSION_ID"),
             "condition": t.condition,
-            "study_version": p.study_version, "excluded": p.excluded, "setting": t.setting,
+            "study_version": p.study_version, "excluded": p.excluded, "status": p.status,
+            "setting": t.setting,
             "trial": t.index, "kind": t.kind, "interaction": t.interaction, "choice": t.choice,
             "passed": int(passed(t)), "reaction_ms": t.reaction_ms,
             "lane_progress_m": o["lane_progress_m"], "lane_progress_px": o["lane_progress_px"],
@@ -310,7 +347,8 @@ def _wide_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str,
         .group_by(Trial.participant_id)
         .subquery()
     )
-    survey = {item.id: item for item in study_config(session.get(Study, study_id)).survey}
+    config = study_config(session.get(Study, study_id))
+    survey = {item.id: item for item in config.survey}
     items = list(survey)
     stmt = (
         select(
@@ -328,20 +366,28 @@ def _wide_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str,
         .order_by(Participant.arrival)
         .execution_options(yield_per=BATCH)
     )
-    for p, condition, n, rate, rt, checks, checks_passed in session.execute(stmt):
-        answers = _survey_of(session, p.id, survey) if items else {}
-        yield {
-            "participant": p.id, "external_id": ids(p.external_id),
-            "study_id": p.external.get("STUDY_ID"), "session_id": p.external.get("SESSION_ID"),
-            "condition": condition, "latin_row": p.latin_row,
-            "study_version": p.study_version, "status": p.status, "excluded": p.excluded,
-            "score": p.score, "trials_done": n or 0,
-            "pass_rate": None if rate is None else float(rate),
-            "mean_reaction_ms": None if rt is None else float(rt),
-            "started_at": p.created_at, "last_seen": p.last_seen,
-            "attention_checks": checks or 0, "attention_passed": checks_passed or 0,
-            **{f"survey_{i}": answers.get(i) for i in items},
-        }  # fmt: skip
+    for batch in session.execute(stmt).partitions():
+        seen = quality.evidence(session, [row[0] for row in batch])
+        for p, condition, n, rate, rt, checks, checks_passed in batch:
+            e = seen[p.id]
+            flag = e.flag(config.min_median_reaction_ms)
+            answers = _survey_of(session, p.id, survey) if items else {}
+            yield {
+                "participant": p.id, "external_id": ids(p.external_id),
+                "study_id": p.external.get("STUDY_ID"),
+                "session_id": p.external.get("SESSION_ID"),
+                "condition": condition, "latin_row": p.latin_row,
+                "study_version": p.study_version, "status": p.status, "excluded": p.excluded,
+                "score": p.score, "trials_done": n or 0,
+                "pass_rate": None if rate is None else float(rate),
+                "mean_reaction_ms": None if rt is None else float(rt),
+                "started_at": p.created_at, "last_seen": p.last_seen,
+                "attention_checks": checks or 0, "attention_passed": checks_passed or 0,
+                "median_reaction_ms": e.median_reaction_ms,
+                "trials_faster_than_clip": len(e.fast),
+                "quality": flag["flag"], "quality_reasons": "; ".join(flag["reasons"]) or None,
+                **{f"survey_{i}": answers.get(i) for i in items},
+            }  # fmt: skip
 
 
 def _survey_of(
@@ -413,8 +459,8 @@ def _event_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str
 def _bonus_rows(session: Session, study_id: int, ids: _Ids) -> Iterator[dict[str, Any]]:
     """Completers with a Prolific id and a bonus above 0, at the study's current rate.
 
-    The ids are Prolific's own whatever ``ids`` says: paying needs them (the route lets
-    only owners export this table, and audits it, as a raw-id export).
+    The ids are Prolific's own whatever ``ids`` says: paying needs them (``authorize``
+    lets only owners export this table, and audits it, as a raw-id export).
 
     Excluded participants are left out: paying them is the experimenter's call.
     """
@@ -458,6 +504,71 @@ ROWS = {
     "codebook": _codebook_rows,
 }
 COLUMNS = {**TABLES, "codebook": CODEBOOK}
+# Tables made of raw recruitment ids whatever the caller asks: paying needs Prolific's own.
+RAW_ID_TABLES = frozenset({"bonus"})
+
+
+def table_names() -> list[str]:
+    """Every export table, the codebook's included: what the API and the command line offer."""
+    return list(ROWS)
+
+
+@dataclass(frozen=True)
+class Grant:
+    """An export ``authorize`` allowed: ``raw_ids`` says whether it carries raw recruitment
+    ids, and then ``record`` must write its audit entry before any row leaves."""
+
+    study_id: int
+    table: str
+    raw_ids: bool
+
+    def record(self, session: Session, actor: audit.Actor) -> None:
+        """The audit entry of a raw-id export, in the caller's (write) transaction; a
+        pseudonymous export needs none."""
+        if self.raw_ids:
+            audit.record(session, actor, self.study_id, "raw-ids-exported", table=self.table)
+
+
+def authorize(study: Study, table: str, role: str, raw_ids: bool = False) -> Grant:
+    """The export rule, the one the API and the command line follow.
+
+    - ``table`` is one of ``table_names()`` (``Invalid`` otherwise); the bonus table only
+      for a study with a bonus rate;
+    - raw recruitment ids, asked for (``raw_ids``) or by the table's nature
+      (``RAW_ID_TABLES``), need the ``roles.RAW_IDS_IN_EXPORTS`` role (``Forbidden``
+      otherwise), and the grant's ``record`` audits them.
+
+    ``role`` is the caller's in the study (the command line, which holds the database's
+    credentials, acts as an owner).
+    """
+    if table not in ROWS:
+        raise Invalid(f"table must be one of {table_names()}")
+    if table == "bonus" and study_config(study).bonus is None:
+        raise Invalid(
+            f"study {study.name!r} has no bonus rate: set bonus.per_point in its configuration"
+        )
+    raw = raw_ids or table in RAW_ID_TABLES
+    if raw and not roles.at_least(role, roles.RAW_IDS_IN_EXPORTS):
+        why = "the bonus table is Prolific's own ids" if table in RAW_ID_TABLES else "raw ids"
+        raise Forbidden(
+            f"{why}: recruitment ids need the {roles.RAW_IDS_IN_EXPORTS} role; you are {role}"
+        )
+    return Grant(study.id, table, raw)
+
+
+def everything(study: Study, raw_ids: bool = False) -> tuple[list[str], dict[str, str]]:
+    """The tables an export of everything writes, and the ones it leaves out with why: the
+    bonus table without a bonus rate, and the raw-id tables unless raw ids were asked for
+    (an export of everything is as pseudonymous as its caller asked it to be)."""
+    tables, left_out = [], {}
+    for table in table_names():
+        if table == "bonus" and study_config(study).bonus is None:
+            left_out[table] = "the study has no bonus rate"
+        elif table in RAW_ID_TABLES and not raw_ids:
+            left_out[table] = "it holds raw recruitment ids: ask for them (--raw-ids) or for it"
+        else:
+            tables.append(table)
+    return tables, left_out
 
 
 def stream(

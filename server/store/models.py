@@ -23,7 +23,8 @@ from sqlalchemy import (
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
 
 TRIAL_KINDS = ("online", "live", "simulated")
-STUDY_STATES = ("open", "paused", "closed")
+# A study is created as a draft (previews only) and opened explicitly; it never goes back.
+STUDY_STATES = ("draft", "open", "paused", "closed")
 ROLES = ("viewer", "editor", "owner")  # each may do what the ones before it may
 PARTICIPANT_STATUSES = (
     "started", "consented", "screened-out", "in-progress", "completed", "withdrawn", "timed-out",
@@ -62,7 +63,7 @@ class Study(Base):
     # The current configuration's number; the configurations themselves (the one place
     # they are stored) are the study's versions.
     version: Mapped[int] = mapped_column(Integer, default=1)
-    state: Mapped[str] = mapped_column(String(16), default="open")
+    state: Mapped[str] = mapped_column(String(16), default="draft")
     # Lets an experimenter run the study without counting as a participant.
     preview_key: Mapped[str] = mapped_column(String(64))
     # Bumped by every arrival: the row lock it takes serialises condition assignment.
@@ -292,6 +293,11 @@ class Experimenter(Base):
     password_hash: Mapped[str] = mapped_column(String(200))
     # Admins create accounts and studies, and act as the owner of every study.
     is_admin: Mapped[bool] = mapped_column(default=False)
+    # Set by an admin's reset (a temporary password): until the account has chosen its own,
+    # it may do nothing but change it.
+    must_change_password: Mapped[bool] = mapped_column(default=False, server_default=false())
+    # A disabled account signs in nowhere; disabling it revoked every token it had.
+    disabled_at: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
     created_at: Mapped[datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
 
 
@@ -334,6 +340,7 @@ class StudyRole(Base):
 class AuditEntry(Base):
     """Who changed what in a study, and when: configuration, state, exclusions,
     collaborators, deletions, raw-id exports. Written in the change's own transaction.
+    Changes to accounts (passwords, resets, disabling) have no study (``study_id`` empty).
 
     ``actor`` is the account's name at the time (or ``cli:<user>`` for the command
     line), kept when the account is gone.

@@ -1,4 +1,9 @@
-"""What experimenters watch: counts, per-participant progress, exclusions."""
+"""What experimenters watch: counts, per-participant progress and quality flags, exclusions.
+
+Recruitment ids are shown as the study's pseudonyms (the exports' own) to a viewer, and as
+recorded to editors and owners (``roles.RAW_IDS_ON_MONITOR``): the participant number on
+the page is in every export, so a raw id beside it would undo the exports' pseudonyms.
+"""
 
 from __future__ import annotations
 
@@ -9,10 +14,11 @@ import pandas as pd
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from server.store import audit
+from server.store import audit, quality, roles
 from server.store.errors import Invalid, NotFound
+from server.store.exports import pseudonym
 from server.store.models import PARTICIPANT_STATUSES, Condition, Event, Participant, Trial
-from server.store.studies import get_study
+from server.store.studies import get_study, study_config
 from server.store.trials import passed
 
 # Arrivals get a condition once they pass the questions; until then they are counted here.
@@ -21,12 +27,16 @@ PAGE = 100  # participants a monitor page lists
 MAX_PAGE = 500
 
 
-def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> dict[str, Any]:
+def monitor(
+    session: Session, name: str, offset: int = 0, limit: int = PAGE, role: str = "viewer"
+) -> dict[str, Any]:
     """Counts by status and condition over everyone, and one page of (non-preview) participants.
 
     The page polls this every few seconds, so its size is bounded whatever the study's.
+    ``role``: the caller's in the study, which decides whether ids are raw or pseudonyms.
     """
     study = get_study(session, name)
+    raw = roles.at_least(role, roles.RAW_IDS_ON_MONITOR)
     counted = (Participant.study_id == study.id, ~Participant.preview)
     by_status = dict.fromkeys(PARTICIPANT_STATUSES, 0)
     by_condition: dict[str, dict[str, int]] = {}
@@ -51,32 +61,12 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
         .offset(offset)
         .limit(min(limit, MAX_PAGE))
     ).all()
-    ids = [p.id for p, _ in rows]
-    done_by = {
-        pid: (n, rt)
-        for pid, n, rt in session.execute(
-            select(Trial.participant_id, func.count(), func.avg(Trial.reaction_ms))
-            .where(Trial.participant_id.in_(ids))
-            .group_by(Trial.participant_id)
-        )
-    }
-    seen_by = {
-        row[0]: row[1:]
-        for row in session.execute(
-            select(
-                Trial.participant_id,
-                func.count(Trial.frame_p95_ms),
-                func.max(Trial.hidden_ms),
-                func.sum(Trial.blur_events),
-                func.max(Trial.frame_p95_ms),
-            )
-            .where(Trial.participant_id.in_(ids))
-            .group_by(Trial.participant_id)
-        )
-    }
+    seen = quality.evidence(session, [p for p, _ in rows])
+    floor = study_config(study).min_median_reaction_ms
     people = []
     for p, condition in rows:
-        done, mean_rt = done_by.get(p.id, (0, None))
+        e = seen[p.id]
+        done = e.trials
         elapsed = (
             p.last_seen.replace(tzinfo=UTC) - p.created_at.replace(tzinfo=UTC)
         ).total_seconds()
@@ -84,7 +74,9 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
             {
                 "id": p.id,
                 "arrival": p.arrival,
-                "external_id": p.external_id,
+                "external_id": p.external_id
+                if raw
+                else pseudonym(study.pseudonym_key, p.external_id),
                 "condition": condition,
                 "latin_row": p.latin_row,
                 "status": p.status,
@@ -95,8 +87,9 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
                 "score": p.score,
                 "last_seen": p.last_seen.isoformat(),
                 "seconds_per_trial": round(elapsed / done, 1) if done else None,
-                "mean_reaction_ms": None if mean_rt is None else round(float(mean_rt), 1),
-                "quality": quality_flag(*seen_by.get(p.id, (0, None, None, None))),
+                "mean_reaction_ms": e.mean_reaction_ms,
+                "median_reaction_ms": e.median_reaction_ms,
+                "quality": e.flag(floor),
             }
         )
     total = sum(by_status.values())
@@ -110,30 +103,10 @@ def monitor(session: Session, name: str, offset: int = 0, limit: int = PAGE) -> 
         "screened_out": by_status["screened-out"],
         "timed_out": by_status["timed-out"],
         "excluded": excluded,
+        "ids": "raw" if raw else "pseudonyms",
         "people": people,
         "page": {"offset": offset, "limit": min(limit, MAX_PAGE), "total": total},
     }
-
-
-# A clip played with a 95th-percentile frame interval above this looked choppy (20 fps).
-CHOPPY_P95_MS = 50.0
-
-
-def quality_flag(
-    measured: int, hidden_ms: float | None, blurs: int | None, p95_ms: float | None
-) -> dict[str, Any]:
-    """Whether the participant's clips were seen as shown: "ok", "check" (with the reasons)
-    or None when their page measured nothing (no trial yet, or a bot)."""
-    if not measured:
-        return {"flag": None, "reasons": []}
-    reasons = []
-    if hidden_ms:
-        reasons.append(f"tab hidden during a clip (up to {hidden_ms / 1000:.1f} s)")
-    if blurs:
-        reasons.append(f"window lost focus {blurs} time{'s' if blurs > 1 else ''} during clips")
-    if p95_ms is not None and p95_ms > CHOPPY_P95_MS:
-        reasons.append(f"choppy playback (95th-percentile frame {p95_ms:.0f} ms)")
-    return {"flag": "check" if reasons else "ok", "reasons": reasons}
 
 
 def choices(session: Session, name: str) -> pd.DataFrame:
@@ -141,12 +114,12 @@ def choices(session: Session, name: str) -> pd.DataFrame:
     attention checks left out).
 
     Columns: participant, setting, condition, interaction, passed (0/1: chose to pass
-    online, went first live or simulated): what ``analysis.curves`` draws the monitor's
-    pass % curves from.
+    online, went first live or simulated), status (the participant's): what
+    ``analysis.curves`` draws the monitor's pass % curves from (completers only, by default).
     """
     study_id = get_study(session, name).id
-    rows = session.scalars(
-        select(Trial)
+    rows = session.execute(
+        select(Trial, Participant.status)
         .join(Participant, Trial.participant_id == Participant.id)
         .where(
             Participant.study_id == study_id,
@@ -155,11 +128,12 @@ def choices(session: Session, name: str) -> pd.DataFrame:
             ~Trial.attention,
         )
     )
-    columns = ["participant", "setting", "condition", "interaction", "passed"]
+    columns = ["participant", "setting", "condition", "interaction", "passed", "status"]
     return pd.DataFrame(
-        [(t.participant_id, t.setting, t.condition, t.interaction, int(passed(t))) for t in rows],
+        [(t.participant_id, t.setting, t.condition, t.interaction, int(passed(t)), status)
+         for t, status in rows],
         columns=columns,
-    )
+    )  # fmt: skip
 
 
 def set_excluded(

@@ -43,7 +43,7 @@ from server.store.studies import (
     version_config,
 )
 from server.study.config import ConditionConfig, StudyConfig
-from server.study.schedule import balance_rows, build_schedule
+from server.study.schedule import build_schedule, next_slot
 from server.study.trial import CHOICES, TrialSpec
 
 # Prolific's link parameters. MTurk's are not taken (MTurk is not supported; see the README).
@@ -137,17 +137,19 @@ def release_timed_out(session: Session, study: Study, now: datetime) -> int:
 HOLDING = ("in-progress", "completed")
 
 
-def _holders(session: Session, study: Study) -> dict[tuple[str, int | None], int]:
+def _holders(
+    session: Session, study: Study, statuses: tuple[str, ...] = HOLDING
+) -> dict[tuple[str, int | None], int]:
     """Slots held per (condition name, Latin row), across every version of the study.
 
-    Counted: in progress or completed, neither a preview nor excluded.
+    Counted: in progress or completed (``statuses``), neither a preview nor excluded.
     """
     rows = session.execute(
         select(Condition.name, Participant.latin_row, func.count())
         .join(Participant, Participant.condition_id == Condition.id)
         .where(
             Participant.study_id == study.id,
-            Participant.status.in_(HOLDING),
+            Participant.status.in_(statuses),
             ~Participant.preview,
             ~Participant.excluded,
         )
@@ -163,12 +165,24 @@ def _per_condition(holders: dict[tuple[str, int | None], int]) -> dict[str, int]
     return totals
 
 
+def _quota_met(config: StudyConfig, holders: dict[tuple[str, int | None], int]) -> bool:
+    """Whether ``holders`` fill every condition's ``target_per_condition``.
+
+    In a within-subject design every participant meets every robot, so the
+    quota counts participants: each robot is then met by ``target`` of them.
+    """
+    target = config.target_per_condition
+    if target is None:
+        return False
+    if config.within:
+        return sum(holders.values()) >= target
+    totals = _per_condition(holders)
+    return all(totals.get(c.name, 0) >= target for c in config.conditions)
+
+
 def is_full(session: Session, study: Study, config: StudyConfig) -> bool:
     """Every condition's quota is held (by completers or participants in progress)."""
-    if config.target_per_condition is None:
-        return False
-    totals = _per_condition(_holders(session, study))
-    return all(totals.get(c.name, 0) >= config.target_per_condition for c in config.conditions)
+    return _quota_met(config, _holders(session, study))
 
 
 def unavailable_reason(session: Session, study: Study) -> str | None:
@@ -186,12 +200,15 @@ def _lock_study(session: Session, study: Study) -> None:
 def allocate(session: Session, p: Participant) -> bool:
     """Give a participant who passed the questions a condition slot and a Latin row.
 
-    The condition is the one whose slots are held fewest (ties: the first
-    listed) and has room under ``target_per_condition``; the row, within that
-    condition, the one held fewest (ties: the lowest). Declines and screen-outs
-    never reach here, and a time-out gives its slot and row back, so the
-    balance holds among the people who count. False (and the "full" exit) if
-    every condition is full. Previews get a condition but count for nothing.
+    Between subjects, the condition is the one whose slots are held fewest
+    (ties: the first listed) and has room under ``target_per_condition``; the
+    row, within that condition, the one held fewest (ties: the lowest). Within
+    subjects, one balance over the whole design: the robot order, then the
+    setting order, held fewest (``schedule.next_slot``), and the condition is
+    the robot met first. Declines and screen-outs never reach here, and a
+    time-out gives its slot and row back, so the balance holds among the
+    people who count. False (and the "full" exit) if every condition is full.
+    Previews get a condition but count for nothing.
     """
     if p.condition_id is not None:  # allocated already (or started before allocation moved)
         return True
@@ -200,19 +217,22 @@ def allocate(session: Session, p: Participant) -> bool:
     release_timed_out(session, study, clock_of(session).now())
     config = config_of(session, p)
     holders = _holders(session, study)
-    totals = _per_condition(holders)
     current = [c for c in study.conditions_of(p.study_version)]
     target = config.target_per_condition
-    room = [c for c in current if p.preview or target is None or totals.get(c.name, 0) < target]
+    if config.within:  # everyone meets every condition: the quota counts people
+        room = current if p.preview or not _quota_met(config, holders) else []
+    else:
+        totals = _per_condition(holders)
+        room = [c for c in current if p.preview or target is None or totals.get(c.name, 0) < target]
     if not room:
         p.step, p.status = {"kind": "done", "outcome": "full"}, "full"
         session.add(
             Event(study_id=p.study_id, participant_id=p.id, kind="full", data={"target": target})
         )
         return False
-    condition = min(room, key=lambda c: (totals.get(c.name, 0), c.id))
-    rows = balance_rows(config)
-    row = min(range(rows), key=lambda r: (holders.get((condition.name, r), 0), r))
+    room.sort(key=lambda c: c.id)
+    name, row = next_slot(config, [c.name for c in room], holders)
+    condition = next(c for c in room if c.name == name)
     p.condition_id, p.latin_row = condition.id, row
     p.schedule = build_schedule(config, p.arrival, condition.name, row)
     session.add(
@@ -437,40 +457,137 @@ def _begin_trials(session: Session, p: Participant, config: StudyConfig) -> None
         p.step, p.status = first_trial_step(config), "in-progress"
 
 
-def shortfalls(config: StudyConfig, measured: dict[str, Any]) -> list[str]:
-    """What the participant's browser lacks of the study's requirements (none: it passes)."""
+# The requirements a study can set, by the name a check's pass/fail is stored under.
+REQUIREMENT_KEYS = ("window", "pointer", "input", "fps")
+
+
+def unmet(config: StudyConfig, measured: dict[str, Any]) -> list[str]:
+    """The study's requirements that the measured browser falls short of (none: it
+    passes), as names from ``REQUIREMENT_KEYS``."""
     req = config.requirements
     if req is None:
         return []
-    short = []
+    out = []
     if measured["width"] < req.min_width or measured["height"] < req.min_height:
-        short.append(
-            f"viewport {measured['width']}x{measured['height']} is smaller than "
-            f"{req.min_width}x{req.min_height}"
-        )
+        out.append("window")
     if req.input == "fine-pointer" and measured["pointer"] != "fine":
-        short.append("no mouse or trackpad")
+        out.append("pointer")
     elif req.input == "keyboard-or-pointer":
         if measured["pointer"] == "none" and not measured["keyboard"]:
-            short.append("neither a keyboard nor a pointer")
+            out.append("input")
     if measured["fps"] < req.min_fps:
-        short.append(f"display frame rate {measured['fps']:.1f} fps is below {req.min_fps:g}")
-    return short
+        out.append("fps")
+    return out
+
+
+def shortfalls(
+    config: StudyConfig, measured: dict[str, Any], missing: list[str] | None = None
+) -> list[str]:
+    """What the participant should change for the browser to pass, in the study's words,
+    with the measured values (shown to them, never stored). Empty: it passes. ``missing``:
+    ``unmet(config, measured)`` when the caller has it already."""
+    req, texts = config.requirements, config.texts
+    if req is None:
+        return []
+    words = {
+        "window": lambda: texts.fill(
+            "fix_window",
+            min_width=req.min_width,
+            min_height=req.min_height,
+            width=measured["width"],
+            height=measured["height"],
+        ),
+        "pointer": lambda: texts.fix_pointer,
+        "input": lambda: texts.fix_input,
+        "fps": lambda: texts.fill(
+            "fix_fps", fps=f"{measured['fps']:.1f}", min_fps=f"{req.min_fps:g}"
+        ),
+    }
+    keys = unmet(config, measured) if missing is None else missing
+    return [words[key]() for key in keys]
+
+
+def needs(config: StudyConfig, keys: list[str]) -> list[str]:
+    """What the study needs of a browser, for the ``unsupported`` exit: the requirements
+    ``keys`` (all the study sets, when none is given), worded without measured values."""
+    req, texts = config.requirements, config.texts
+    if req is None:
+        return []
+    if not keys:
+        keys = [
+            *(["window"] if req.min_width or req.min_height else []),
+            "pointer" if req.input == "fine-pointer" else "input",
+            *(["fps"] if req.min_fps else []),
+        ]
+    words = {
+        "window": texts.fill("need_window", min_width=req.min_width, min_height=req.min_height),
+        "pointer": texts.need_pointer,
+        "input": texts.need_input,
+        "fps": texts.fill("need_fps", min_fps=f"{req.min_fps:g}"),
+    }
+    return [words[k] for k in keys if k in words]
 
 
 def check_requirements(
     factory: sessionmaker[Session], token: str, measured: dict[str, Any], request_id: str
-) -> Participant:
-    """The browser check before consent: on to consent, or the ``unsupported`` exit."""
+) -> tuple[Participant, list[str], list[str]]:
+    """The browser check before consent: on to consent if it passes; otherwise the
+    participant stays at the check. Returns the participant, the unmet requirements'
+    names and what to change, in the study's words (both empty when it passed).
+
+    Nothing of the measurements is stored: the person has not consented yet (and the
+    consent text speaks only of choices, response times and the recruitment id). The
+    event log keeps whether the check passed and, if not, which requirements were unmet
+    (their names, no values). Leaving is the participant's choice (``leave_at_check``).
+    A repeated request id returns the participant as they are (and, still at the check,
+    what to change again: the measurements are in the request).
+    """
+    found: list[list[str]] = []
 
     def act(session: Session, p: Participant) -> None:
-        short = shortfalls(config_of(session, p), measured)
-        _log(session, p, "requirements", {**measured, "shortfalls": short}, request_id)
-        if short:
-            p.status = "unsupported"
-            p.step = {"kind": "done", "outcome": "unsupported", "shortfalls": short}
-        else:
+        config = config_of(session, p)
+        missing = unmet(config, measured)
+        found.extend([missing, shortfalls(config, measured, missing)])
+        data: dict[str, Any] = {"passed": not missing}
+        if missing:
+            data["unmet"] = missing
+        _log(session, p, "requirements", data, request_id)
+        if not missing:
             p.step = {"kind": "consent"}
+
+    p = _take_step(factory, token, request_id, act, "check")
+    if not found:  # a repeated request: nothing was done now
+        if not at_step(p, "check"):
+            return p, [], []
+        with factory() as session:
+            config = config_of(session, p)
+        missing = unmet(config, measured)
+        found.extend([missing, shortfalls(config, measured, missing)])
+    return p, found[0], found[1]
+
+
+def leave_at_check(factory: sessionmaker[Session], token: str, request_id: str) -> Participant:
+    """The participant cannot meet the requirements and chooses to leave: the
+    ``unsupported`` exit. The step keeps the names of the requirements their last check
+    found unmet (none if they left without a failed check) and what the study needs, in
+    its words, for the page to say (the study's own values, none measured)."""
+
+    def act(session: Session, p: Participant) -> None:
+        last = session.scalar(
+            select(Event.data)
+            .where(Event.participant_id == p.id, Event.kind == "requirements")
+            .order_by(Event.id.desc())
+            .limit(1)
+        )
+        missing = [k for k in (last or {}).get("unmet", []) if k in REQUIREMENT_KEYS]
+        _log(session, p, "unsupported", {"unmet": missing}, request_id)
+        p.status = "unsupported"
+        p.step = {
+            "kind": "done",
+            "outcome": "unsupported",
+            "unmet": missing,
+            "shortfalls": needs(config_of(session, p), missing),
+        }
 
     return _take_step(factory, token, request_id, act, "check")
 
@@ -598,6 +715,48 @@ def current_trial_spec(
         return p, config, spec_in(config, p, p.step["index"])
 
 
+CLIP_SHOWN = "clip-shown"
+
+
+def _view_id(index: int, view: str) -> str:
+    return f"view:{index}:{view}"
+
+
+def clip_shown(factory: sessionmaker[Session], token: str, index: int, view: str) -> None:
+    """Log that trial ``index``'s clip was sent to a page, once per ``view`` (an id each
+    page load makes afresh, so a retried request is not a second viewing but a reload
+    is). Each showing after the first counts as a replay of the trial (``record_choice``):
+    a reload mid-clip plays the clip again, whatever the page reports.
+
+    Logged only while the trial is unanswered; a participant elsewhere logs nothing.
+    """
+    try:
+        with transaction(factory) as session:
+            p = load(session, token)
+            if not at_step(p, "trial", index=index, phase="clip"):
+                return
+            rid = _view_id(index, view)
+            if _seen(session, p, rid):
+                return
+            _log(session, p, CLIP_SHOWN, {"trial": index}, rid)
+    except IntegrityError:  # the same view's request at once in two threads: logged once
+        pass
+
+
+def reloads(session: Session, p: Participant, index: int) -> int:
+    """How many more times than once trial ``index``'s clip was sent to a page."""
+    shown = session.scalar(
+        select(func.count())
+        .select_from(Event)
+        .where(
+            Event.participant_id == p.id,
+            Event.kind == CLIP_SHOWN,
+            Event.request_id.like(_view_id(index, "%")),
+        )
+    )
+    return max((shown or 0) - 1, 0)
+
+
 def choice_spec(
     factory: sessionmaker[Session], token: str, index: int, choice: str, request_id: str
 ) -> tuple[int, str, TrialSpec]:
@@ -658,6 +817,12 @@ def record_choice(
                 memory = dict(p.memory)
                 memory[memory_key(planned)] = result.robot_memory_after
                 p.memory = memory
+            seen = {k: (quality or {}).get(k) for k in QUALITY_COLUMNS}
+            # A clip sent again (a reload mid-clip, a second tab) was a replay the page
+            # could not count: its counter started afresh.
+            again = reloads(session, p, index)
+            if again:
+                seen["replays"] = (seen["replays"] or 0) + again
             trial = trials.save(
                 session, p, planned, result, kind="online", index=index, seed=spec.seed,
                 scored=not attention, request_id=request_id, choice=choice,
@@ -666,7 +831,7 @@ def record_choice(
                 extra={
                     "attention": attention,
                     "attention_correct": (choice == planned["answer"]) if attention else None,
-                    **{k: (quality or {}).get(k) for k in QUALITY_COLUMNS},
+                    **seen,
                 },
             )  # fmt: skip
             p.step = {"kind": "trial", "index": index, "phase": "outcome"}
@@ -769,20 +934,7 @@ def finish(session: Session, p: Participant) -> None:
         return
     session.flush()
     _lock_study(session, study)
-    done = dict(
-        session.execute(
-            select(Condition.name, func.count())
-            .join(Participant, Participant.condition_id == Condition.id)
-            .where(
-                Participant.study_id == study.id,
-                Participant.status == "completed",
-                ~Participant.preview,
-                ~Participant.excluded,
-            )
-            .group_by(Condition.name)
-        ).all()
-    )
-    if all(done.get(c.name, 0) >= config.target_per_condition for c in config.conditions):
+    if _quota_met(config, _holders(session, study, ("completed",))):
         session.add(
             Event(
                 study_id=study.id,

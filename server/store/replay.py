@@ -32,8 +32,8 @@ from server.store.participants import trial_spec_before
 from server.store.studies import get_study, study_config
 from server.study.trial import frames, run_clip, run_outcome, trial_hashes
 
-# (robots, humans, interactions, seed, setting) -> the run's interaction records
-Simulate = Callable[[list[str], list[str], int, int, str], list[Any]]
+# (robots, humans, interactions, seed, setting, people) -> the run's interaction records
+Simulate = Callable[[list[str], list[str], int, int, str, dict[str, Any] | None], list[Any]]
 FIELDS = ("clip_hash", "outcome_hash", "outcome", "points", "memory_after")
 
 
@@ -93,7 +93,8 @@ def _simulated_runs(
         return {}
     run = event.data
     sc = scenarios.get(study_config(study).settings[0])
-    records = simulate(run["robots"], run["humans"], run["interactions"], run["seed"], sc.name)
+    records = simulate(run["robots"], run["humans"], run["interactions"], run["seed"], sc.name,
+                       run.get("people"))  # fmt: skip
     return {
         (human, k): _fields(sc, x.episode(sc))
         for human in run["humans"]
@@ -106,7 +107,7 @@ def replay(
 ) -> dict[str, Any]:
     """Every (or one participant's) stored trial of ``study`` simulated again.
 
-    ``simulate(robots, humans, interactions, seed, setting)`` runs a simulation again
+    ``simulate(robots, humans, interactions, seed, setting, people)`` runs a simulation again
     (``server.humans.experiment.run_all``; the store runs no simulated human itself): without
     it, simulated trials are reported as not replayed.
     """

@@ -1,8 +1,10 @@
 """Who may do what in which study: viewer < editor < owner; admins act as owners everywhere.
 
-- viewer: monitor and export (pseudonymous ids);
-- editor: and configure, open / pause / close, exclude, read a drive's tracker secret;
-- owner: and collaborators, the audit log, deletion on request, raw-id exports.
+- viewer: monitor and export, with recruitment ids as the study's pseudonyms;
+- editor: and configure, open / pause / close, exclude, read a drive's tracker secret, see
+  the raw recruitment ids on the monitor (to find the person a recruiter's message is about);
+- owner: and collaborators, the audit log, deletion on request, raw-id exports (the
+  export rule itself is ``server.store.exports.authorize``).
 """
 
 from __future__ import annotations
@@ -16,9 +18,18 @@ from server.store.errors import Conflict, Forbidden, Invalid
 from server.store.models import ROLES, Experimenter, Study, StudyRole
 from server.store.studies import get_study
 
+# The least role that sees raw recruitment ids on the monitor (a viewer sees pseudonyms).
+RAW_IDS_ON_MONITOR = "editor"
+# The least role that exports raw recruitment ids (and the tables made of them, the bonus).
+RAW_IDS_IN_EXPORTS = "owner"
+
 
 def rank(role: str | None) -> int:
     return -1 if role is None else ROLES.index(role)
+
+
+def at_least(role: str | None, minimum: str) -> bool:
+    return rank(role) >= rank(minimum)
 
 
 def role_of(session: Session, caller: Caller, study: Study) -> str | None:

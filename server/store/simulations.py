@@ -46,8 +46,10 @@ def store_run(
     interactions: int,
     seed: int,
     records: Sequence[Interaction],
+    people: dict[str, dict[str, float]] | None = None,
 ) -> Study:
-    """Write the run into a new, closed study named ``name``; returns it."""
+    """Write the run into a new, closed study named ``name``; returns it. ``people``: the
+    parameters of its humans drawn from a population, kept for the replay."""
     setting = records[0].setting if records else "highway"
     study = create_study(session, run_config(name, robots, interactions, seed, setting))
     study.state = "closed"
@@ -65,7 +67,8 @@ def store_run(
             external_id=f"sim:{human}",
             external={"simulated": human},
             arrival=arrival,
-            condition_id=conditions[robots[0]].id,
+            # As for a participant: the condition of the first trial (the robot met first).
+            condition_id=conditions[own[0].robot if own else robots[0]].id,
             study_version=1,
             status="completed",
             step={"kind": "done", "outcome": "completed"},
@@ -91,6 +94,7 @@ def store_run(
                 "humans": list(human_types),
                 "interactions": interactions,
                 "seed": seed,
+                "people": dict(people or {}),
             },
         )
     )

@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session
 from server.sim import scenarios
 from server.sim.episode import Episode
 from server.sim.outcome import choice_from_first
+from server.store.db import clock_of
 from server.store.models import Participant, Trajectory, Trial
 from server.study.trial import frames, trial_hashes
 
@@ -63,6 +64,9 @@ def save(
         points=points,
         running_score=p.score,
         request_id=request_id,
+        # The app's clock, as every other stored time: the quality flags compare it with
+        # the participant's arrival and their previous answer.
+        answered_at=clock_of(session).now(),
         **(extra or {}),
     )
     session.add(trial)

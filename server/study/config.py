@@ -281,6 +281,12 @@ class StudyConfig(Strict):
     # Post-study questions, after the last trial (before the debrief).
     survey: list[SurveyItem] = Field(default_factory=list, max_length=100)
     attention_checks: AttentionChecks | None = None
+    # The monitor and the wide export flag a participant whose median reaction time (clip's
+    # end to choice) is under this, in ms; None: no floor. 200 ms is about the fastest a
+    # person *detects* that something appeared (simple visual reaction times average
+    # 200-250 ms; RT research drops answers under 100-200 ms as anticipations), before any
+    # choice: a median under it means most answers did not wait for the buttons.
+    min_median_reaction_ms: float | None = Field(default=200.0, gt=0, le=60_000)
     # Every participant-facing string of the pages (English by default).
     texts: Texts = Field(default_factory=Texts)
     # Only Prolific and plain links: MTurk's external question must frame the study and

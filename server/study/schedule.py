@@ -4,20 +4,37 @@ Method. A participant's trials come in blocks: each block presents every
 road setting once (and, in a within-subject design, every condition's blocks
 come together, conditions in a balanced order). Each participant who passes
 the qualifying questions is given a balance row ``k`` in ``0..rows-1``
-(``server/store/participants.py`` gives the row its condition's completers
-and active participants hold fewest). The order of settings inside block
+(``next_slot``; ``server/store/participants.py`` gives it the rows that
+completers and active participants hold). The order of settings inside block
 ``b`` is row ``(k + b) mod R`` of a balanced Latin square (Williams design)
 over the settings, which has ``R = n`` rows for an even number ``n`` of
-settings and ``2n`` rows for an odd one. Within a condition whose rows are
-held equally often, every setting then stands at every trial position
-equally often, and every setting follows every other one equally often. In a
-within-subject design the condition order is row ``k // R`` of a Williams
-square over the conditions (``rows = R * Rc``). Each trial's seed is drawn
-from ``SeedSequence([study seed, arrival, trial index])`` and stored.
+settings and ``2n`` rows for an odd one. Where the rows are held equally
+often, every setting then stands at every trial position equally often, and
+every setting follows every other one equally often.
+
+Between-subject designs: a participant's condition is the one whose places
+are held fewest, and ``k`` the row held fewest within that condition, so the
+rows balance inside each condition.
+
+Within-subject designs (``within``): every participant meets every listed
+condition, in the order of row ``k // R`` of a Williams square over them
+(``Rc`` rows), and ``k mod R`` is the setting row: ``rows = R * Rc``, one
+balance over the whole design. ``k`` is chosen in three steps: the robot
+order held fewest, then the setting row held fewest over every robot order,
+then (ties) the setting row held fewest within the chosen robot order. Each
+choice adds to a least-held order of its own factor, whatever the other
+factor, so while places are only taken the robot orders held are within one
+of each other after every arrival, and so are the setting rows; a place
+given back (a time-out) is among the first filled again. The participant's
+condition is the robot met first (the condition of their first trial).
+
+Each trial's seed is drawn from ``SeedSequence([study seed, arrival, trial
+index])`` and stored.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -54,6 +71,48 @@ def balance_rows(config: StudyConfig) -> int:
     if config.within:
         rows *= len(williams_square(len(config.within)))
     return rows
+
+
+def next_slot(
+    config: StudyConfig,
+    conditions: Sequence[str],
+    holders: Mapping[tuple[str, int | None], int],
+) -> tuple[str, int]:
+    """The condition and balance row the next participant gets (see the module's method).
+
+    ``conditions``: those with room, in the study's order; ``holders[(condition, row)]``:
+    the places held. Between subjects: the condition held fewest (ties: the first listed),
+    and in it the row held fewest (ties: the lowest). Within subjects the rows are counted
+    whatever the condition, and the condition returned is the robot the row meets first.
+    """
+    if config.within:
+        return _within_slot(config, holders)
+    rows = balance_rows(config)
+    totals = {c: sum(n for (name, _), n in holders.items() if name == c) for c in conditions}
+    condition = min(conditions, key=lambda c: (totals[c], conditions.index(c)))
+    return condition, min(range(rows), key=lambda r: (holders.get((condition, r), 0), r))
+
+
+def _within_slot(
+    config: StudyConfig, holders: Mapping[tuple[str, int | None], int]
+) -> tuple[str, int]:
+    """A within-subject design's next row ``o * R + s``: the robot order ``o`` held fewest
+    (ties: the lowest), then the setting row ``s`` held fewest over all robot orders, then
+    within ``o``; ties the first at or after row ``o mod R``, cyclically, so that the
+    robot orders take the setting rows in turn, as the cells of a Latin square do, rather
+    than all from row 0 (which leaves some robot orders with few setting orders). Rows
+    beyond the design (an older version's larger one) are not counted."""
+    assert config.within is not None
+    orders = williams_square(len(config.within))
+    r = len(williams_square(len(config.settings)))
+    held = np.zeros((len(orders), r), dtype=np.int64)  # (robot orders, setting rows)
+    for (_, row), n in holders.items():
+        if row is not None and 0 <= row < held.size:
+            held.flat[row] += n
+    per_order, per_setting = held.sum(axis=1), held.sum(axis=0)
+    o = min(range(len(orders)), key=lambda i: (per_order[i], i))
+    s = min(range(r), key=lambda j: (per_setting[j], held[o, j], (j - o) % r))
+    return config.within[orders[o][0]], o * r + s
 
 
 def build_schedule(

@@ -8,11 +8,13 @@ and debrief). ``{name}`` marks a value filled in where the text is shown.
 
 from __future__ import annotations
 
+import re
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 Line = Annotated[str, StringConstraints(max_length=1000)]
+_PLACE = re.compile(r"\{(\w+)\}")  # a {name} place in a text, as texts.js reads it
 
 
 # The two choices of a setting, as its buttons and the outcome say them.
@@ -42,6 +44,11 @@ class Texts(BaseModel):
     start_failed_text: Line = "The connection failed. Check it, then try again."
     try_again: Line = "Try again"
     # A study that takes no one.
+    draft_heading: Line = "This study is not open yet"
+    draft_text: Line = (
+        "This study has not opened yet and is not taking participants. Please try again "
+        "later, or ask the researchers through the platform that sent you here."
+    )
     paused_heading: Line = "This study is paused"
     paused_text: Line = (
         "This study is paused for now and is not taking participants. Please try again "
@@ -59,6 +66,29 @@ class Texts(BaseModel):
     # The requirements check.
     check_heading: Line = "Checking your browser"
     check_status: Line = "Checking that your browser can show the study…"
+    # A check that failed: what to change (each fix from the study's requirements; the
+    # measured values are shown, never stored), then check again or leave.
+    check_failed_heading: Line = "Your browser needs a change before you start"
+    check_failed_text: Line = "To take part, please:"
+    fix_window: Line = (
+        "Make the window at least {min_width}\u00d7{min_height} pixels (it is "
+        "{width}\u00d7{height} now): enlarge or maximise it, or zoom out with Ctrl and "
+        "\u2212 (⌘ and \u2212 on a Mac)."
+    )
+    fix_pointer: Line = "Use a mouse or trackpad (this browser reports none)."
+    fix_input: Line = "Use a keyboard, a mouse or a touch screen (this browser reports none)."
+    fix_fps: Line = (
+        "Use a smoother display: it showed {fps} frames a second and the study needs "
+        "{min_fps}. Close other tabs and programs, or plug in a laptop, then check again."
+    )
+    window_now: Line = "Your window is now {width}\u00d7{height} pixels."
+    check_again: Line = "Check again"
+    check_leave: Line = "I can't, leave the study"
+    # What the study needs, as the unsupported exit says it (no measured values).
+    need_window: Line = "a window at least {min_width}\u00d7{min_height} pixels"
+    need_pointer: Line = "a mouse or trackpad"
+    need_input: Line = "a keyboard, a mouse or a touch screen"
+    need_fps: Line = "a display that shows at least {min_fps} frames a second"
     # Consent, instructions, questions.
     consent_heading: Line = "Consent"
     agree: Line = "I agree to take part"
@@ -125,8 +155,8 @@ class Texts(BaseModel):
     )
     unsupported_heading: Line = "Your browser cannot show this study"
     unsupported_text: Line = (
-        "This study needs a larger window, a keyboard or pointer, or a smoother display "
-        "than this browser offers: {shortfalls}. Thank you for your interest."
+        "This study needs {shortfalls}, which this browser could not offer. Thank you for "
+        "your interest."
     )
     redirecting: Line = "Taking you back in a moment…"
     continue_now: Line = "Continue now"
@@ -188,6 +218,14 @@ class Texts(BaseModel):
     choices: dict[Annotated[str, StringConstraints(max_length=50)], ChoiceWords] = Field(
         default_factory=dict, max_length=20
     )
+
+    def fill(self, key: str, **values: object) -> str:
+        """Text ``key`` with its ``{name}`` places filled from ``values``, as the page's
+        ``format`` does: a place with no value, or a stray brace, is left as written (a
+        study's translation must not turn a page into a server error)."""
+        return _PLACE.sub(
+            lambda m: str(values[m[1]]) if m[1] in values else m[0], getattr(self, key)
+        )
 
     def title(self, setting: str, default: str) -> str:
         return self.setting_titles.get(setting, default)

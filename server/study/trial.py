@@ -80,12 +80,12 @@ def trial_hashes(sc: Scenario, shown: list[Any]) -> tuple[str, str]:
     return digest(shown[: sc.clip_steps + 1]), digest(shown)
 
 
-def run_clip(spec: TrialSpec) -> Clip:
+def run_clip(spec: TrialSpec, planner: planners.StackelbergPlanner | None = None) -> Clip:
     """The start of the interaction: the robot plans, the human car keeps to its nominal
-    route and speed (what it would do on its own)."""
+    route and speed (what it would do on its own). ``planner``: the spec's, already made."""
     sc = scenarios.get(spec.setting)
     start = sc.sample_initial(np.random.default_rng(spec.seed))
-    planner = spec.planner_for(sc)
+    planner = planner or spec.planner_for(sc)
     memory = planner.begin_interaction(spec.memory)
     robot = Replanning(planner, [memory], [planners.restore_rng(memory, spec.seed)])
     states, controls = closed_loop(sc, start[None], robot, Nominal(sc, start), 0, sc.clip_steps)
@@ -93,12 +93,14 @@ def run_clip(spec: TrialSpec) -> Clip:
     return Clip(start, states[0], controls[0], robot.memories[0], robot.held[0])
 
 
-def run_outcome(spec: TrialSpec, clip: Clip, choice: str) -> Outcome:
+def run_outcome(
+    spec: TrialSpec, clip: Clip, choice: str, planner: planners.StackelbergPlanner | None = None
+) -> Outcome:
     """The rest of the interaction, closed loop, with the human carrying out ``choice``."""
     if choice not in CHOICES:
         raise ValueError(f"choice must be one of {CHOICES}")
     sc = scenarios.get(spec.setting)
-    planner = spec.planner_for(sc)
+    planner = planner or spec.planner_for(sc)
     memory = dict(clip.memory)
     rng = planners.restore_rng(memory, spec.seed)
     robot = Replanning(planner, [memory], [rng], held=np.asarray(clip.robot_action)[None])

@@ -1,8 +1,11 @@
 // The experimenter's pages: sign in, studies, creating one, its links, live
 // progress, exclusions, downloads and the pass % chart; for owners the
 // collaborators, deleting a participant's data and the audit log. Hash routes:
-// #/ lists the studies, #/study/<name> shows one. What the page offers follows
-// the caller's role in the study; the server checks the role on every request.
+// #/ lists the studies, #/study/<name> shows one, #/account changes one's own
+// password, #/accounts (admins) resets, disables and creates accounts. A new
+// study is a draft: its page sets the exit codes and opens (launches) it. What
+// the page offers follows the caller's role in the study; the server checks the
+// role on every request.
 
 import { Api, ApiError } from "./api.js";
 import { passCharts } from "./chart.js";
@@ -13,12 +16,12 @@ const api = new Api({
   onConnection: (offline) => offline && showError("Connection lost. Retrying…"),
   headers: () => (sessionStorage.getItem(TOKEN) ? { authorization: `Bearer ${sessionStorage.getItem(TOKEN)}` } : {}),
 });
-const STATUSES = ["started", "consented", "in-progress", "completed", "screened-out", "withdrawn", "timed-out"];
+// Statuses, roles and export tables come from the server (/api/admin/options), which has
+// each in one place: the page keeps no copy that could fall behind.
 let options = null;
 let me = null;
 let timer = null;
-const RANKS = { viewer: 0, editor: 1, owner: 2 };
-const may = (role, needed) => RANKS[role] >= RANKS[needed];
+const may = (role, needed) => options.roles.indexOf(role) >= options.roles.indexOf(needed); // viewer < editor < owner
 
 function showError(message) {
   $("error").hidden = !message;
@@ -26,8 +29,9 @@ function showError(message) {
 }
 
 function show(section) {
-  for (const id of ["sign-in", "studies", "study"]) $(id).hidden = id !== section;
+  for (const id of ["sign-in", "studies", "study", "account", "accounts"]) $(id).hidden = id !== section;
   $("sign-out").hidden = section === "sign-in";
+  $("account-nav").hidden = section === "sign-in";
 }
 
 async function call(method, path, body) {
@@ -38,6 +42,9 @@ async function call(method, path, body) {
   } catch (error) {
     if (error instanceof ApiError && error.status === 401) {
       sessionStorage.removeItem(TOKEN);
+      route();
+    } else if (error instanceof ApiError && error.body.reason === "password-change-required") {
+      me = null; // an admin reset the password meanwhile: the page asks for a new one
       route();
     }
     throw error;
@@ -65,11 +72,20 @@ async function route() {
     return;
   }
   try {
-    options ??= await call("GET", "/api/admin/options");
     me ??= await call("GET", "/api/admin/me");
     $("who").textContent = `${me.username}${me.admin ? " (admin)" : ""}`;
+    $("accounts-link").hidden = !me.admin;
+    // After an admin's reset the account may only choose a new password (the server
+    // answers everything else 403 until then).
+    if (me.must_change_password) {
+      showAccount(true);
+      return;
+    }
+    options ??= await call("GET", "/api/admin/options");
     const match = location.hash.match(/^#\/study\/(.+)$/);
-    if (match) await showStudy(decodeURIComponent(match[1]));
+    if (location.hash === "#/account") showAccount(false);
+    else if (location.hash === "#/accounts" && me.admin) await showAccounts();
+    else if (match) await showStudy(decodeURIComponent(match[1]));
     else await showStudies();
   } catch (error) {
     if (!(error instanceof ApiError && error.status === 401)) showError(error.message);
@@ -203,13 +219,7 @@ async function showStudy(name) {
   for (const el of document.querySelectorAll(".owner-only")) el.hidden = !owner;
   $("state-note").hidden = may(study.role, "editor");
   renderState(study);
-  const placeholders = study.placeholder_exits || [];
-  $("placeholder-warning").hidden = placeholders.length === 0;
-  $("placeholder-warning").textContent = placeholders.length
-    ? `Placeholder codes: the ${placeholders.map((e) => e.replace("_", " ")).join(", ")} exit` +
-      `${placeholders.length > 1 ? "s still use" : " still uses"} the code a new study starts with. ` +
-      "Set each exit's code (or redirect) to the study's own from Prolific before recruiting."
-    : "";
+  renderExits(study);
   $("links").replaceChildren(
     ...Object.entries(links).map(([kind, url]) => {
       const line = document.createElement("div");
@@ -223,8 +233,10 @@ async function showStudy(name) {
       return line;
     }),
   );
+  // A table of raw ids by nature (the bonus) is an owner's: others are not offered it.
+  const tables = options.exports.filter((t) => owner || !options.raw_id_exports.includes(t));
   $("downloads").replaceChildren(
-    ...options.exports.flatMap((table) =>
+    ...tables.flatMap((table) =>
       ["csv", "json"].map((format) => {
         const b = Object.assign(document.createElement("button"), { type: "button", className: "secondary", textContent: `${table} (${format.toUpperCase()})` });
         b.setAttribute("aria-label", `Download the ${table} table as ${format.toUpperCase()}`);
@@ -245,7 +257,200 @@ function renderState(study) {
   state.className = `badge ${study.state}`;
   $("study-version").textContent = study.version;
   const editor = may(study.role ?? $("study").dataset.role, "editor");
-  for (const b of document.querySelectorAll("[data-state]")) b.disabled = !editor || b.dataset.state === study.state;
+  // A draft is opened (launched) or given up (closed); there is nothing to pause yet.
+  const draft = study.state === "draft";
+  for (const b of document.querySelectorAll("[data-state]")) {
+    b.disabled = !editor || b.dataset.state === study.state || (draft && b.dataset.state === "paused");
+  }
+  $("draft-note").hidden = !draft;
+  $("state-error").hidden = true;
+}
+
+// ---- a study's exits: the codes it opens with ----
+
+const EXIT_NAMES = { completed: "Completed", screened_out: "Screened out", declined: "Declined",
+  full: "Full or closed", unsupported: "Unsupported browser" };
+
+function exitsUsed(config) {
+  // The unsupported exit only exists with a requirements check.
+  return Object.keys(EXIT_NAMES).filter((e) => e !== "unsupported" || config.requirements);
+}
+
+function renderExits(study) {
+  const placeholders = study.placeholder_exits || [];
+  $("placeholder-warning").hidden = placeholders.length === 0;
+  $("placeholder-warning").textContent = placeholders.length
+    ? `Placeholder codes: the ${placeholders.map((e) => e.replace("_", " ")).join(", ")} exit` +
+      `${placeholders.length > 1 ? "s still use" : " still uses"} the code a new study starts with. ` +
+      "Set each exit's code (or redirect) to the study's own from Prolific before recruiting" +
+      (study.state === "draft" ? ": the study opens only then." : ".")
+    : "";
+  const editor = may(study.role, "editor");
+  $("exits-box").hidden = !editor;
+  if (!editor) return;
+  $("exits-form").config = study.config;
+  $("exits-errors").replaceChildren();
+  $("exits-fields").replaceChildren(
+    ...exitsUsed(study.config).map((exit) => {
+      const line = document.createElement("div");
+      line.className = "exit-row";
+      line.dataset.exit = exit;
+      const field = (label, key, type) => {
+        const wrap = Object.assign(document.createElement("label"), { className: "field" });
+        const span = Object.assign(document.createElement("span"), { textContent: `${EXIT_NAMES[exit]}: ${label}` });
+        const input = Object.assign(document.createElement("input"), { type, name: `${exit}.${key}`, value: study.config[exit]?.[key] ?? "" });
+        input.dataset.key = key;
+        wrap.append(span, input);
+        return wrap;
+      };
+      line.append(field("code", "code", "text"), field("redirect URL", "redirect_url", "url"));
+      return line;
+    }),
+  );
+}
+
+async function saveExits(event) {
+  event.preventDefault();
+  const name = $("study").dataset.study;
+  const config = structuredClone(event.target.config);
+  for (const line of $("exits-fields").children) {
+    const value = (key) => line.querySelector(`[data-key="${key}"]`).value.trim() || null;
+    config[line.dataset.exit] = { code: value("code"), redirect_url: value("redirect_url") };
+  }
+  $("exits-status").textContent = "";
+  try {
+    const study = await call("PUT", studyPath(name), config);
+    renderState(study);
+    renderExits(study);
+    $("exits-status").textContent = `Saved (version ${study.version}).`;
+    if (may(study.role, "owner")) refreshAudit(name).catch((e) => showError(e.message));
+  } catch (error) {
+    if (!(error instanceof ApiError) || error.status >= 500) throw error;
+    const errors = error.errors.length ? error.errors : [{ field: "", message: error.message }];
+    $("exits-errors").replaceChildren(...errors.map((e) =>
+      Object.assign(document.createElement("li"), { textContent: e.field ? `${e.field}: ${e.message}` : e.message })));
+  }
+}
+
+// ---- accounts: one's own password; an admin's resets, disabling, new accounts ----
+
+function showAccount(forced) {
+  $("must-change").hidden = !forced;
+  $("password-error").hidden = true;
+  $("password-status").textContent = "";
+  $("account-link").hidden = forced;
+  show("account");
+  $("password-form").elements.current_password.focus();
+}
+
+async function changePassword(event) {
+  event.preventDefault();
+  const f = event.target.elements;
+  const fail = (message) => {
+    $("password-error").hidden = false;
+    $("password-error").textContent = message;
+  };
+  if (f.new_password.value !== f.repeat.value) return fail("The two new passwords are not the same.");
+  try {
+    const done = await call("POST", "/api/admin/password", { current_password: f.current_password.value, new_password: f.new_password.value });
+    event.target.reset();
+    $("password-error").hidden = true;
+    const forced = me?.must_change_password;
+    me = null;
+    $("account-link").hidden = false;
+    $("password-status").textContent = `Password changed; ${done.other_tokens_revoked} other session(s) signed out.`;
+    if (forced) {
+      location.hash = "#/";
+      await route();
+    }
+  } catch (error) {
+    if (error instanceof ApiError && error.status < 500) fail(error.message);
+    else throw error;
+  }
+}
+
+function confirmAccount(heading, text, action) {
+  const dialog = $("account-dialog");
+  $("account-confirm-heading").textContent = heading;
+  $("account-confirm-text").textContent = text;
+  $("account-confirm").textContent = heading.split(" ")[0];
+  $("account-confirm-form").onsubmit = async (event) => {
+    event.preventDefault();
+    dialog.close();
+    try {
+      await action();
+      $("accounts-error").hidden = true;
+    } catch (error) {
+      $("accounts-error").hidden = false;
+      $("accounts-error").textContent = error.message;
+    }
+    await refreshAccounts();
+  };
+  dialog.showModal();
+}
+
+async function showAccounts() {
+  $("reset-result").hidden = true;
+  $("accounts-error").hidden = true;
+  await refreshAccounts();
+  show("accounts");
+}
+
+async function refreshAccounts() {
+  const [people, log] = await Promise.all([call("GET", "/api/admin/accounts"), call("GET", "/api/admin/audit")]);
+  const path = (u) => `/api/admin/accounts/${encodeURIComponent(u)}`;
+  $("accounts-body").replaceChildren(
+    ...people.map((a) => {
+      const actions = document.createElement("td");
+      if (a.username !== me.username) { // one's own: the password page; never disabled from here
+        const reset = Object.assign(document.createElement("button"), { type: "button", className: "secondary", textContent: "Reset password" });
+        reset.setAttribute("aria-label", `Reset the password of ${a.username}`);
+        reset.addEventListener("click", () => confirmAccount(`Reset ${a.username}'s password?`,
+          "They get a temporary password to choose their own with, and every session of theirs is signed out.",
+          async () => {
+            const done = await call("POST", `${path(a.username)}/reset`, { confirm: true });
+            $("reset-user").textContent = done.username;
+            $("reset-password").textContent = done.temporary_password;
+            $("reset-result").hidden = false;
+          }));
+        const toggle = Object.assign(document.createElement("button"), { type: "button",
+          className: a.disabled ? "secondary" : "danger", textContent: a.disabled ? "Enable" : "Disable" });
+        toggle.setAttribute("aria-label", `${a.disabled ? "Enable" : "Disable"} ${a.username}`);
+        toggle.addEventListener("click", () => {
+          if (a.disabled) {
+            call("PUT", `${path(a.username)}/disabled`, { disabled: false }).then(refreshAccounts).catch((e) => showError(e.message));
+          } else {
+            confirmAccount(`Disable ${a.username}?`,
+              "They cannot sign in, and every session of theirs stops working at once. You can enable the account again.",
+              () => call("PUT", `${path(a.username)}/disabled`, { disabled: true }));
+          }
+        });
+        actions.append(reset, " ", toggle);
+      }
+      const state = [a.disabled ? "disabled" : "active", a.must_change_password ? "must change password" : ""].filter(Boolean).join(", ");
+      const tr = row(cell(a.username), cell(a.admin ? "admin" : "experimenter"), cell(state), actions);
+      tr.dataset.account = a.username;
+      return tr;
+    }),
+  );
+  $("accounts-audit").replaceChildren(
+    ...log.slice(0, 200).map((e) =>
+      row(cell(e.at.replace("T", " ").slice(0, 19)), cell(e.actor), cell(e.action), cell(JSON.stringify(e.data)))),
+  );
+}
+
+async function createAccount(event) {
+  event.preventDefault();
+  const f = event.target.elements;
+  try {
+    await call("POST", "/api/admin/accounts", { username: f.username.value.trim(), password: f.password.value, admin: f.admin.checked });
+    event.target.reset();
+    $("accounts-error").hidden = true;
+    await refreshAccounts();
+  } catch (error) {
+    $("accounts-error").hidden = false;
+    $("accounts-error").textContent = error.message;
+  }
 }
 
 const studyPath = (name) => `/api/admin/studies/${encodeURIComponent(name)}`;
@@ -312,7 +517,7 @@ async function copyText(input, kind) {
 async function download(name, table, format) {
   const ids = $("raw-ids").checked && may($("study").dataset.role, "owner") ? "&ids=raw" : "";
   const response = await api.request("GET", `${studyPath(name)}/export/${table}?format=${format}${ids}`, undefined, { raw: true });
-  if (ids) refreshAudit(name).catch((e) => showError(e.message));
+  if (ids || options.raw_id_exports.includes(table)) refreshAudit(name).catch((e) => showError(e.message));
   const blob = await response.blob();
   const url = URL.createObjectURL(blob);
   const a = Object.assign(document.createElement("a"), { href: url, download: `${name}-${table}.${format}` });
@@ -328,7 +533,9 @@ const pages = new Map(); // study name -> offset of the participants shown
 async function refreshMonitor(name) {
   if ($("study").dataset.study !== name || $("study").hidden) return;
   const offset = pages.get(name) || 0;
-  const m = await call("GET", `/api/admin/studies/${encodeURIComponent(name)}/monitor?offset=${offset}&limit=${PAGE}`);
+  const incomplete = $("curves-incomplete").checked ? "&include_incomplete=true" : "";
+  const m = await call("GET", `/api/admin/studies/${encodeURIComponent(name)}/monitor?offset=${offset}&limit=${PAGE}${incomplete}`);
+  const STATUSES = options.statuses;
   const head = row(...["Condition", ...STATUSES, "excluded"].map((t) => {
     const th = document.createElement("th");
     th.textContent = t;
@@ -345,6 +552,8 @@ async function refreshMonitor(name) {
   $("counts").replaceChildren(thead, tbody);
   for (const s of STATUSES) total.children[1 + STATUSES.indexOf(s)].dataset.status = s;
 
+  // Viewers are shown the study's pseudonyms (those of the exports), not recruitment ids.
+  $("people-id-heading").textContent = m.ids === "raw" ? "Recruitment id" : "Pseudonym";
   $("people").replaceChildren(...m.people.map(personRow(name)));
   const everyone = m.page.total;
   $("people-range").textContent = m.people.length
@@ -354,8 +563,17 @@ async function refreshMonitor(name) {
   $("people-next").disabled = offset + PAGE >= everyone;
   const titles = Object.fromEntries(options.settings.map((s) => [s.name, s.title]));
   const charts = passCharts(m.curves, titles);
-  $("charts").replaceChildren(...(charts.length ? charts : [Object.assign(document.createElement("p"), { className: "muted", textContent: "No trials yet." })]));
+  $("curves-sample").textContent = curvesSample(m.curves_sample);
+  const none = m.curves_sample.completers_only ? "No completers yet." : "No trials yet.";
+  $("charts").replaceChildren(...(charts.length ? charts : [Object.assign(document.createElement("p"), { className: "muted", textContent: none })]));
   $("updated").textContent = new Date().toLocaleTimeString();
+}
+
+// Who the curves leave out, as influence analyze's report says it.
+function curvesSample(sample) {
+  const why = Object.entries(sample.left_out_by_reason).map(([r, n]) => `${n} ${r}`).join(", ");
+  const who = sample.completers_only ? "Completers only" : "Everyone, completed or not";
+  return `${who} (${sample.participants} participant${sample.participants === 1 ? "" : "s"})${why ? `; left out: ${why}` : ""}.`;
 }
 
 function personRow(study) {
@@ -378,7 +596,7 @@ function personRow(study) {
     const quality = cell(p.quality.flag === null ? "–" : p.quality.flag === "ok" ? "ok" : `check: ${p.quality.reasons.join("; ")}`);
     quality.className = `quality ${p.quality.flag ?? "none"}`;
     const tr = row(cell(String(p.id), "num"), cell(p.external_id || "–"), cell(p.condition ?? "–"), cell(p.status), progress,
-      cell(p.score.toFixed(1), "num"), cell(p.seconds_per_trial ?? "–", "num"), quality, action);
+      cell(p.score.toFixed(1), "num"), cell(p.seconds_per_trial ?? "–", "num"), cell(p.median_reaction_ms ?? "–", "num"), quality, action);
     tr.dataset.participant = p.id;
     return tr;
   };
@@ -411,6 +629,7 @@ function turnPage(step) {
 function bind() {
   $("people-prev").addEventListener("click", () => turnPage(-1));
   $("people-next").addEventListener("click", () => turnPage(1));
+  $("curves-incomplete").addEventListener("change", () => refreshMonitor($("study").dataset.study).catch((e) => showError(e.message)));
   $("sign-in-form").addEventListener("submit", async (event) => {
     event.preventDefault();
     const f = event.target.elements;
@@ -479,12 +698,21 @@ function bind() {
     b.addEventListener("click", async () => {
       const name = $("study").dataset.study;
       try {
-        renderState(await call("POST", `/api/admin/studies/${encodeURIComponent(name)}/state`, { state: b.dataset.state }));
+        const study = await call("POST", `/api/admin/studies/${encodeURIComponent(name)}/state`, { state: b.dataset.state });
+        renderState(study);
+        renderExits(study);
+        if (may(study.role, "owner")) refreshAudit(name).catch((e) => showError(e.message));
       } catch (error) {
-        showError(error.message);
+        // Why the server said no (opening with placeholder codes, say), beside the buttons.
+        $("state-error").hidden = false;
+        $("state-error").textContent = error.message;
       }
     });
   }
+  $("exits-form").addEventListener("submit", (event) => saveExits(event).catch((e) => showError(e.message)));
+  $("password-form").addEventListener("submit", (event) => changePassword(event).catch((e) => showError(e.message)));
+  $("new-account-form").addEventListener("submit", (event) => createAccount(event).catch((e) => showError(e.message)));
+  $("account-cancel").addEventListener("click", () => $("account-dialog").close());
   $("exclude-cancel").addEventListener("click", () => $("exclude-dialog").close());
   window.addEventListener("hashchange", route);
 }

@@ -12,7 +12,8 @@ export class ApiError extends Error {
   }
 }
 
-function randomId() {
+/** A random id (hex), for request ids and the like. */
+export function randomId() {
   // crypto.randomUUID needs a secure context; getRandomValues works everywhere.
   const bytes = crypto.getRandomValues(new Uint8Array(16));
   return Array.from(bytes, (b) => b.toString(16).padStart(2, "0")).join("");

@@ -2,7 +2,7 @@
 // trials and the debrief. The server owns the state; this page renders the
 // current step, so a reload or a second device resumes where the person was.
 
-import { Api, ApiError, forgetRequestId, requestId } from "./api.js";
+import { Api, ApiError, forgetRequestId, randomId, requestId } from "./api.js";
 import { Drive } from "./drive.js";
 import { Scene, Watch, measureFps, play, setCarLabel } from "./scene.js";
 import { format } from "./texts.js";
@@ -90,8 +90,10 @@ function render(next) {
   $("study-title").textContent = state.title;
   $("error").hidden = true;
   const { kind } = state.step;
-  if (["trial", "drive", "practice", "done"].includes(kind)) setScore(state.score);
-  if (kind === "check") runCheck().catch(fail);
+  // A score only once there are trials (an ending before them has none to show).
+  if (["trial", "drive", "practice"].includes(kind) || state.step.outcome === "completed") setScore(state.score);
+  if (kind === "check" && state.content.unmet?.length) renderCheckFailed();
+  else if (kind === "check") runCheck().catch(fail);
   else if (kind === "consent") renderConsent();
   else if (kind === "instructions") renderInstructions();
   else if (kind === "question") renderQuestion();
@@ -156,6 +158,8 @@ function submitSurvey(event) {
 async function runCheck() {
   show("check");
   const { requirements } = state.content;
+  $("check-heading").textContent = T("check_heading");
+  $("check-failed").hidden = true;
   $("check-status").textContent = T("check_status");
   const fps = await measureFps(requirements.probe_ms || 1000);
   const pointer = matchMedia("(any-pointer: fine)").matches
@@ -171,6 +175,39 @@ async function runCheck() {
     fps: Math.round(fps * 10) / 10,
   });
   if (answer) render(answer);
+}
+
+/** A failed check: what to change, then check again or leave (the only way to the exit). */
+function renderCheckFailed() {
+  show("check");
+  $("check-heading").textContent = T("check_failed_heading");
+  $("check-status").textContent = "";
+  $("check-fixes").replaceChildren(
+    ...state.content.shortfalls.map((text) => Object.assign(document.createElement("li"), { textContent: text })),
+  );
+  $("check-failed").hidden = false;
+  showWindowSize();
+  $("check-heading").focus();
+}
+
+/** The window's size now, while the participant resizes it to pass. */
+function showWindowSize() {
+  if (!state.content.unmet?.includes("window")) return void ($("check-window").textContent = "");
+  $("check-window").textContent = T("window_now", {
+    width: Math.round(window.innerWidth),
+    height: Math.round(window.innerHeight),
+  });
+}
+
+function recheck() {
+  if (busy || $("check-failed").hidden) return;
+  state.content = { requirements: state.content.requirements };
+  runCheck().catch(fail);
+}
+
+function leave() {
+  if ($("check-failed").hidden) return;
+  write("leave", "leave").then((s) => s && render(s)).catch(fail);
 }
 
 function renderConsent() {
@@ -233,7 +270,9 @@ async function startTrial() {
   const index = state.step.index;
   show("trial");
   resetTrial(index);
-  const clip = await api.get(`${base}/trial`);
+  // A fresh view id per showing: the server counts each showing after the first (a reload
+  // mid-clip) as a replay, and a retry of this request, with the same id, once.
+  const clip = await api.get(`${base}/trial?view=${randomId()}`);
   const scene = new Scene($("clip"), clip.scenario);
   const watch = new Watch();
   current = { index, clip, scenario: clip.scenario, scene, chosen: false, shownAt: null, watch };
@@ -371,7 +410,7 @@ const ENDINGS = {
   },
   unsupported: {
     heading: "unsupported_heading",
-    text: (content, step) => T("unsupported_text", { shortfalls: step.shortfalls.join("; ") }),
+    text: (content, step) => T("unsupported_text", { shortfalls: list(step.shortfalls || []) }),
   },
   withdrawn: {
     heading: "declined_heading",
@@ -382,6 +421,15 @@ const ENDINGS = {
     text: () => T("full_after_questions"),
   },
 };
+
+/** "a, b and c" in the study's language. */
+function list(items) {
+  try {
+    return new Intl.ListFormat(state.texts.lang || "en", { type: "conjunction" }).format(items);
+  } catch {
+    return items.join("; ");
+  }
+}
 
 function renderDone() {
   const { content, step } = state;
@@ -400,6 +448,8 @@ function renderDone() {
 }
 
 function bind() {
+  $("check-again").addEventListener("click", recheck);
+  $("check-leave").addEventListener("click", leave);
   $("agree").addEventListener("click", () =>
     write("consent", "consent", { agree: true }).then((s) => s && render(s)).catch(fail),
   );
@@ -437,6 +487,7 @@ function bind() {
     event.preventDefault();
   });
   window.addEventListener("resize", () => {
+    if (!$("check-failed").hidden) showWindowSize();
     for (const s of stills) s.draw(s.frame);
     if (current?.scene.frame && !current.scene.playing) current.scene.draw(current.scene.frame);
   });
