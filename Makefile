@@ -58,7 +58,7 @@ test: $(TEST_STAMP) lint chromium postgresql
 # The lowest versions pyproject.toml declares, in a venv of their own: the unit tests
 # show the lower bounds are real (uv resolves each direct dependency to its lowest).
 LOWEST := .venv-lowest
-UNIT_TESTS := $(addprefix tests/test_,$(addsuffix .py,belief dynamics geometry humans layers \
+UNIT_TESTS := $(addprefix tests/test_,$(addsuffix .py,belief belief_entropy dynamics geometry humans learners layers \
   outcome_and_rollout planners reward_sets rewards scripted_human stats study_config \
   study_versions openapi scenarios))
 
@@ -75,6 +75,7 @@ bench: $(TEST_STAMP)
 	$(BIN)/influence bench simulate --json
 	$(BIN)/influence bench server --json
 	$(BIN)/influence bench realtime --json
+	$(BIN)/influence bench power --json
 
 clean:
 	rm -rf $(VENV) $(LOWEST) .pytest_cache .hypothesis build *.egg-info test-output

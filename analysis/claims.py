@@ -23,7 +23,7 @@ from typing import Any
 
 import pandas as pd
 
-from analysis import paper, simulation
+from analysis import paper, power, simulation
 from analysis.curves import POOLED, by_interaction, pass_by_interaction, records
 from analysis.figures import _size, bars, colors, composed, legend, line_panel
 from analysis.paper_claims import CLAIMS, Claim
@@ -84,6 +84,11 @@ def _first_vs_last(
             "rank_sum": row.get("statistic") if test == "wilcoxon" else None,
             "df": row.get("df"),
             "pvalue": row.get("pvalue") if statistic is not None else None,
+            # The Wilcoxon's p is exact up to 50 non-zero pairs (``paper.WILCOXON_METHOD``);
+            # the paper's SPSS p is the asymptotic one beside it.
+            "pvalue_asymptotic": row.get("pvalue_asymptotic") if statistic is not None else None,
+            "p_method": row.get("method"),
+            "warning": row.get("warning"),
             "n": row.get("pairs"),
             "n_nonzero": row.get("n") if test == "wilcoxon" else None,
             "first_mean": row.get("first_mean"),
@@ -143,21 +148,30 @@ def _grid(claim: Claim, summary: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
+DRONE_VARIANTS = {"belief-entropy": "", "belief-entropy-authors": " (authors' drone)"}
+
+
 def _drone(claim: Claim, data: pd.DataFrame, crossings: int) -> list[dict[str, Any]]:
+    """Per population and Belief Entropy drone (the text's eq. M4, the authors' switch): the
+    same people met the Stackelberg drone and that one (``variant``)."""
     out = []
     k = min(8, crossings // 2)
-    for population, own in data.groupby("human", sort=True):
+    if "variant" not in data:
+        data = data.assign(variant="belief-entropy")
+    for (human, variant), own in data.groupby(["human", "variant"], sort=True):
+        population = f"{human}{DRONE_VARIANTS.get(str(variant), f' ({variant})')}"
         frame = own.rename(columns={"person": "participant"}).assign(
             condition=own["robot"], setting="drone"
         )
         result = paper.drone(frame, first=k)
-        base = {"csv": CSV["drone"], "population": population, "measure": claim.measure}
+        base = {"csv": CSV["drone"], "population": population, "measure": claim.measure,
+                "belief_entropy_drone": str(variant)}  # fmt: skip
         if claim.id == "drone-reverse":
             row = next(r for r in result["robots_by_interaction"]
-                       if {r["a"], r["b"]} == {"stackelberg", "belief-entropy"})  # fmt: skip
+                       if {r["a"], r["b"]} == {"stackelberg", variant})  # fmt: skip
             sign = 1.0 if row["a"] == "stackelberg" else -1.0
             means = {row["a"]: row["a_mean"], row["b"]: row["b_mean"]}
-            s, b = means["stackelberg"], means["belief-entropy"]
+            s, b = means["stackelberg"], means[variant]
             statistic = row.get("statistic")
             ours = {
                 "statistic": None if statistic is None else sign * statistic,
@@ -167,7 +181,7 @@ def _drone(claim: Claim, data: pd.DataFrame, crossings: int) -> list[dict[str, A
                 else "higher:belief-entropy" if b > s else "none",
                 "note": row.get("note"),
                 "inputs": base | {"pairing": "participant x interaction number",
-                                  "x": "stackelberg", "y": "belief-entropy"},
+                                  "x": "stackelberg", "y": str(variant)},
             }  # fmt: skip
         else:
             row = next(r for r in result["first_last"] if r["condition"] == "stackelberg")
@@ -198,7 +212,10 @@ def evaluate(
     out = []
     for claim in CLAIMS:
         if claim.experiment == "online":
-            ours = _first_vs_last(claim, frames["online"], "wilcoxon", CSV["online"], False)
+            # The paper's pooled Z counts participant x setting pairs: -5.798 is exactly 49 of
+            # its 135 pairs rising and 6 falling (analysis.calibration.PAPER).
+            stacked = claim.setting == POOLED
+            ours = _first_vs_last(claim, frames["online"], "wilcoxon", CSV["online"], stacked)
         elif claim.experiment == "inperson":
             stacked = claim.setting == POOLED
             ours = _first_vs_last(claim, frames["inperson"], "t", CSV["inperson"], stacked)
@@ -206,7 +223,8 @@ def evaluate(
             ours = _grid(claim, summary)
         else:
             ours = _drone(claim, frames["drone"], crossings)
-        out.append({**asdict(claim), "paper": _paper(claim), "ours": ours})
+        seen = power.at_paper(claim)
+        out.append({**asdict(claim), "paper": _paper(claim), "power": seen, "ours": ours})
     return out
 
 
@@ -249,19 +267,22 @@ def figures(frames: dict[str, pd.DataFrame], summary: dict[str, Any]) -> dict[st
              for c in summary["posthoc"]]  # fmt: skip
     fig4 = bars(bar_rows, marks, robots)
     drone = frames["drone"]
+    if "variant" not in drone:
+        drone = drone.assign(variant="belief-entropy")
+    panel = drone["human"] + drone["variant"].map(lambda v: DRONE_VARIANTS.get(v, f" ({v})"))
     reverse = records(
         by_interaction(
             drone.rename(columns={"person": "participant"}).assign(
-                setting=drone["human"], condition=drone["robot"]
+                setting=panel, condition=drone["robot"]
             ),
             "robot_reversed_s",
         )
     )
-    two = colors(["stackelberg", "belief-entropy"])
+    two = colors(["stackelberg", *sorted(set(drone["robot"]) - {"stackelberg"})])
     fig5_panels = [
-        line_panel([r for r in reverse if r["setting"] == h], "mean", "se", f"{h} humans",
+        line_panel([r for r in reverse if r["setting"] == h], "mean", "se", h,
                    "time reversed (s)", two, key=f"reverse-{h}")
-        for h in sorted(drone["human"].unique())
+        for h in sorted(panel.unique())
     ]  # fmt: skip
     fig5 = composed(fig5_panels, (), two, "Figure 5 layout: time the drone reversed (±1 SE)")
     out = {
@@ -319,6 +340,14 @@ def paper_text(c: dict[str, Any]) -> str:
     return f"{stat}, p {p['p']}, n = {p['n']}"
 
 
+def seen_text(c: dict[str, Any]) -> str:
+    """The "would we have seen it?" cell: the power at the paper's n and what sized it."""
+    seen = c.get("power") or {}
+    if seen.get("rate") is None:
+        return f"n/a: {seen.get('how', 'not computed')}"
+    return f"power {seen['rate']:.2f} at n = {seen['n']} ({seen['method']}; {seen['how']})"
+
+
 def ours_text(o: dict[str, Any]) -> str:
     if o.get("statistic") is None:
         return f"{o.get('note') or 'undefined'} (n = {o.get('n')})"
@@ -326,6 +355,7 @@ def ours_text(o: dict[str, Any]) -> str:
     df = f"({o['df']}, {o['df2']})" if o.get("df2") is not None else (
         f"({o['df']})" if o.get("df") is not None else "")  # fmt: skip
     adj = " (Holm)" if "pvalue_unadjusted" in o else ""
+    adj += " (exact)" if o.get("p_method") == "exact" else ""
     return f"{name}{df} = {o['statistic']:.2f}, {_p(o['pvalue'])}{adj}, n = {o['n']}"
 
 
@@ -363,7 +393,9 @@ def html(claims: list[dict[str, Any]], run: dict[str, Any], svgs: dict[str, str]
         rows.append(
             f"<tr data-claim='{escape(c['id'])}'><td class='sec'>§{escape(c['section'])}<br>"
             f"<code>{escape(c['id'])}</code></td><td>{escape(c['statement'])}"
-            f"<div class='stat'>{escape(paper_text(c))}</div></td><td>{ours}</td>"
+            f"<div class='stat'>{escape(paper_text(c))}</div>"
+            f"<div class='seen'>would we have seen it? {escape(seen_text(c))}</div></td>"
+            f"<td>{ours}</td>"
             f"<td class='fig'>{svgs[c['id']]}</td></tr>"
         )
     sizes = run["sizes"]
@@ -386,6 +418,7 @@ def html(claims: list[dict[str, Any]], run: dict[str, Any], svgs: dict[str, str]
 body {{ max-width: 1500px; }} td {{ vertical-align: top; }} td.sec {{ white-space: nowrap; }}
 td.fig {{ width: 340px; }} td.fig svg {{ width: 100%; height: auto; }}
 .stat {{ margin-top: .4rem; font-weight: 600; }} .pop {{ margin-bottom: .5rem; }}
+.seen {{ margin-top: .3rem; color: #5a6472; }}
 .yes {{ color: #1a7f37; font-weight: 600; }} .no {{ color: #b42318; font-weight: 600; }}
 .na {{ color: #5a6472; }} .n {{ color: #9a6700; }}
 figure {{ margin: 1rem 0; }} figure svg {{ max-width: 100%; height: auto; }}
@@ -408,12 +441,15 @@ td.fig .legend {{ font-size: .8rem; gap: .6rem; margin: 0 0 .2rem; }}
 
 
 PATHS = (
-    "§4 online: bots of each adaptive type took two demo-configured studies over HTTP "
+    "§4 online: bots of each adaptive type (memory, belief, and outcome learners drawn from "
+    "the population) took a demo-configured study each over HTTP "
     "(<code>influence serve</code>, <code>influence bots</code>), read back through the long "
     "export; §4 in person: simulated drivers through the simulation runner's closed loop "
     "(<code>sim/episode.py</code>, the replanning robot of the live drives); §5: "
-    "<code>influence simulate</code>'s 4 x 5 grid; §6: each simulated person meets both "
-    "drones in a balanced order (<code>humans/within.py</code>)."
+    "<code>influence simulate</code>'s grid of the 4 robots with the paper's 5 humans and 10 "
+    "outcome learners; §6: each simulated person meets the Stackelberg drone and a Belief "
+    "Entropy drone in a balanced order (<code>humans/within.py</code>), the text's (eq. M4) "
+    "and, with the same people, the authors' (their random radius switch)."
 )
 
 
@@ -440,16 +476,17 @@ def markdown(claims: list[dict[str, Any]]) -> str:
         return "n/a" if v is None else "yes" if v else "**no**"
 
     lines = [
-        "| § | claim | the paper | ours | direction agrees | significance agrees |",
-        "|---|---|---|---|---|---|",
+        "| § | claim | the paper | would we have seen it? | ours | direction agrees "
+        "| significance agrees |",
+        "|---|---|---|---|---|---|---|",
     ]
     for c in claims:
         ours = "<br>".join(f"{o['population']}: {ours_text(o)}" for o in c["ours"])
         direction = "<br>".join(word(o["agree"]["direction"]) for o in c["ours"])
         significance = "<br>".join(word(o["agree"]["significance"]) for o in c["ours"])
         lines.append(
-            f"| {c['section']} | `{c['id']}` | {paper_text(c)} | {ours} | {direction} | "
-            f"{significance} |"
+            f"| {c['section']} | `{c['id']}` | {paper_text(c)} | {seen_text(c)} | {ours} | "
+            f"{direction} | {significance} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -488,6 +525,7 @@ def render(out: Path) -> dict[str, Any]:
     frames = {name: pd.read_csv(out / path) for name, path in CSV.items()}
     grid = frames["grid"]
     robots = list(dict.fromkeys(grid["robot"]))
-    humans = list(dict.fromkeys(grid["human"]))
+    # A population type's people (``<type>#<i>``) are one human type of the grid.
+    humans = list(dict.fromkeys(grid["human"].str.partition("#")[0]))
     summary = simulation.summarize(grid, robots, humans, run["seed"], run["sizes"]["grid"], 0.0)
     return write(out, run, frames, summary, [])

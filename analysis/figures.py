@@ -216,8 +216,10 @@ def bars(
     posthoc: Sequence[dict[str, Any]],
     palette: dict[str, str],
     ylabel: str = "average lane progress (m)",
+    measure: str = "lane progress",
 ) -> str:
-    """Grouped bars of mean ± SE per group and condition; * over Holm-significant pairs."""
+    """Grouped bars of mean ± SE per group and condition; * over pairs whose ``pvalue_adj``
+    (Holm-corrected) is below .05. ``measure`` names what the bars average, in the label."""
     groups = list(dict.fromkeys(r["group"] for r in rows))
     conditions = [c for c in palette if any(r["condition"] == c for r in rows)]
     bw, gap = 22, 26
@@ -292,7 +294,7 @@ def bars(
                 )
             )
             parts.append(_text((xa + xb) / 2, y - 1, "*", 13, "middle"))
-    label = f"Average lane progress per {('group and ' if len(groups) > 1 else '')}robot"
+    label = f"Average {measure} per {('group and ' if len(groups) > 1 else '')}robot"
     return _figure(label, parts, width, height, class_="bars")
 
 
@@ -482,3 +484,64 @@ def _blend(v: float) -> str:
     lo, hi = (255, 255, 255), (0x8E, 0x44, 0xAD)
     r, g, b = (round(a + (b_ - a) * min(max(v, 0.0), 1.0)) for a, b_ in zip(lo, hi, strict=True))
     return f"#{r:02x}{g:02x}{b:02x}"
+
+
+def power_curve(
+    points: Sequence[dict[str, Any]],
+    title: str,
+    paper_n: int | None = None,
+    width: int = 420,
+    height: int = 280,
+) -> str:
+    """Detection rate by n with its 95% interval as a band, the analytic power dashed where
+    there is one, 0.8 and alpha as reference lines and the paper's n marked. ``points``:
+    rows of ``analysis.power.rates`` (``n``, ``rate``, ``ci``, ``analytic``)."""
+    m = {"l": 46, "r": 14, "t": 28, "b": 40}
+    rows = sorted(points, key=lambda r: r["n"])
+    ns = [r["n"] for r in rows] + ([paper_n] if paper_n else [])
+    x0, x1 = min(ns), max(max(ns), min(ns) + 1)
+
+    def X(n: float) -> float:
+        return m["l"] + (n - x0) / (x1 - x0) * (width - m["l"] - m["r"])
+
+    def Y(v: float) -> float:
+        return m["t"] + (1 - v) * (height - m["t"] - m["b"])
+
+    parts = [_text(m["l"], 17, title, 13, font_weight=600)]
+    parts += _y_axis((0.0, 1.0), Y, m, width, height, "detection rate")
+    for n in sorted({r["n"] for r in rows}):
+        parts.append(_text(X(n), height - m["b"] + 14, str(n), 10, "middle", fill=MUTED))
+    parts.append(_text((m["l"] + width - m["r"]) / 2, height - 8, "n per condition", 11, "middle"))
+    for level, label in ((0.8, "0.8"), (0.05, "\N{GREEK SMALL LETTER ALPHA}")):
+        y = f"{Y(level):.1f}"
+        parts.append(_tag("line", x1=m["l"], x2=width - m["r"], y1=y, y2=y, stroke=MUTED,
+                          stroke_dasharray="2 3"))  # fmt: skip
+        parts.append(_text(width - m["r"] - 2, Y(level) - 3, label, 9, "end", fill=MUTED))
+    if paper_n:
+        x = f"{X(paper_n):.1f}"
+        parts.append(_tag("line", x1=x, x2=x, y1=m["t"], y2=height - m["b"], stroke="#b3261e"))
+        parts.append(_text(X(paper_n) + 3, height - m["b"] - 22, f"paper's n = {paper_n}", 10,
+                           fill="#b3261e"))  # fmt: skip
+    up = [f"{X(r['n']):.1f},{Y(r['ci'][1]):.1f}" for r in rows]
+    down = [f"{X(r['n']):.1f},{Y(r['ci'][0]):.1f}" for r in rows][::-1]
+    color = PALETTE[0]
+    parts.append(_tag("polygon", points=" ".join(up + down), fill=color, fill_opacity=0.18,
+                      class_="band"))  # fmt: skip
+    line = " ".join(f"{X(r['n']):.1f},{Y(r['rate']):.1f}" for r in rows)
+    parts.append(_tag("polyline", points=line, fill="none", stroke=color, stroke_width=2,
+                      class_="curve"))  # fmt: skip
+    for r in rows:
+        parts.append(_tag("circle", cx=f"{X(r['n']):.1f}", cy=f"{Y(r['rate']):.1f}", r=3,
+                          fill=color))  # fmt: skip
+    exact = [r for r in rows if r.get("analytic") is not None]
+    if exact:
+        line = " ".join(f"{X(r['n']):.1f},{Y(r['analytic']):.1f}" for r in exact)
+        parts.append(_tag("polyline", points=line, fill="none", stroke=INK, stroke_width=1.5,
+                          stroke_dasharray="5 4", class_="analytic"))  # fmt: skip
+        parts.append(_text(width - m["r"] - 2, Y(0.3) + 12, "dashed: analytic power", 10, "end",
+                           fill=MUTED))  # fmt: skip
+    # Bottom right: a power curve rises, so that corner is the one it leaves empty.
+    parts.append(_text(width - m["r"] - 2, Y(0.3), "simulated, 95% interval shaded", 10, "end",
+                       fill=MUTED))  # fmt: skip
+    return _figure(f"{title}: detection rate by n", parts, width, height, class_="power",
+                   font_family="system-ui, sans-serif")  # fmt: skip

@@ -37,8 +37,11 @@ class Claim:
 
 
 def _online(setting: str, statement: str, z: float | None, p: str, sig: bool, d: str | None):
+    # The pooled test has a pair per participant and setting: its Z = -5.798 is exactly 49
+    # rising and 6 falling of 3 x 45 = 135 pairs (each change +-1, ties dropped).
+    n = 135 if setting == "all" else 45
     return Claim(f"online-{setting}", "4", "online", statement, "wilcoxon", "passed", z, None,
-                 p, sig, 45, d, setting)  # fmt: skip
+                 p, sig, n, d, setting)  # fmt: skip
 
 
 def _inperson(setting: str, statement: str, t: float, df: int, p: str) -> Claim:

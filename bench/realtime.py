@@ -36,7 +36,7 @@ from server.bots import free_port, spawn_server, wait_until_up
 from server.sim import scenarios
 from server.store.db import make_engine, migrate, reader_factory, session_factory, transaction
 from server.store.models import Participant, Trajectory, Trial
-from server.store.studies import create_study
+from server.store.studies import create_study, open_study
 from server.study.config import InPersonConfig, StudyConfig
 
 PG_SERVER = "postgresql://postgres@127.0.0.1:5432/postgres"
@@ -82,6 +82,7 @@ def _measure(db: str, workers: int, levels: tuple[int, ...], kind: str) -> list[
                 in_person=InPersonConfig(practice_points=None),
             ),
         )
+        open_study(s, study, placeholders_ok=True)  # driven by the benchmark, paid by no code
     period = 1e3 * scenarios.get("highway").dt
     port = free_port()
     url = f"http://127.0.0.1:{port}"

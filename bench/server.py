@@ -32,7 +32,7 @@ from bench.cpu import ServerCpu, postgresql_cpu_s
 from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.store.db import make_engine, migrate, session_factory, transaction
 from server.store.models import Event, Participant, Study, Trial
-from server.store.studies import create_study
+from server.store.studies import create_study, open_study
 from server.study.config import StudyConfig
 
 LEVELS = (1, 10, 50, 200)
@@ -157,6 +157,7 @@ def _level(
     study = f"bench-{concurrency}-{uuid.uuid4().hex[:8]}"
     with transaction(factory) as s:
         create_study(s, StudyConfig(name=study, trials_per_setting=1))
+        open_study(s, study, placeholders_ok=True)  # bots take it, paid by no code
     before = _cpu(cpu, kind)
     r = run_bots(url, study, n=concurrency, concurrency=concurrency, watch=watch, acks=True)
     after = _cpu(cpu, kind)
@@ -217,6 +218,7 @@ def bench_database(db: str, levels: Sequence[int], watch: float) -> dict[str, An
                     study = f"bench-insert-{uuid.uuid4().hex[:8]}"
                     with transaction(factory) as s:
                         create_study(s, StudyConfig(name=study, trials_per_setting=1))
+                        open_study(s, study, placeholders_ok=True)
                     baseline, acked = _baseline(url, study, BASELINE_CONCURRENCY, 1000)
             finally:
                 server.terminate()

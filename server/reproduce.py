@@ -14,7 +14,13 @@ From one seed, each through the code path a real study of its kind takes:
   are those of the live drives. Driver ``d`` has its own seed.
 - **Section 5**: the 4 x 5 grid of ``influence simulate`` on the highway.
 - **Section 6**: the drone crossing, each simulated person meeting both
-  robots in a balanced order and keeping what it learned (``humans.within``).
+  robots in a balanced order and keeping what it learned (``humans.within``);
+  twice, with the text's Belief Entropy drone (eq. M4) and with the authors'
+  (``belief-entropy-authors``), the same people in both.
+
+Beside the paper's two adaptive humans, the people who learn from outcomes
+take part everywhere, each one drawn from the population (``--population``,
+by default the shipped, calibrated one).
 
 Every simulated interaction runs through ``experiment.run_jobs``: in local
 processes, or on a Dask cluster with ``scheduler``. Then ``analysis.claims``
@@ -34,12 +40,26 @@ from typing import Any
 import httpx
 import pandas as pd
 
-from server.humans.experiment import Job, by_pair, default_participants, groups, run_jobs
+from server.humans.experiment import (
+    PEOPLE,
+    Job,
+    by_pair,
+    default_participants,
+    frozen_people,
+    groups,
+    human_type,
+    people_of,
+    run_jobs,
+)
+from server.humans.population import Population
 from server.humans.within import Within, balanced, person_seed
 
-ADAPTIVE = ("memory", "belief")  # the simulated humans who learn: the paper's participants
+# The simulated humans who learn, as the paper's participants: its two and ours, who learn
+# from outcomes; the threshold learner only walks (``learners.has_radius``).
+ADAPTIVE = ("memory", "belief", "outcome-learner")
+WALKING = (*ADAPTIVE, "threshold-learner")
 DRIVING = ("highway", "intersection", "roundabout")
-DRONE_ROBOTS = ("stackelberg", "belief-entropy")
+DRONES = ("belief-entropy", "belief-entropy-authors")  # each met beside the Stackelberg drone
 
 
 @dataclass(frozen=True)
@@ -60,19 +80,38 @@ FULL = Sizes(bots=45, online_trials=12, drivers=10, drives=12, grid=100, walkers
 QUICK = Sizes(bots=3, online_trials=2, drivers=3, drives=2, grid=3, walkers=4, crossings=2)
 
 
-def _jobs(sizes: Sizes, seed: int) -> dict[str, list[Any]]:
-    robots, people = default_participants("highway")
+def grid_humans(population: Population, seed: int) -> tuple[list[str], dict[str, Any]]:
+    """Section 5's humans, each population type as ``PEOPLE`` people, and their parameters."""
+    return people_of(default_participants("highway")[1], population, PEOPLE, seed)
+
+
+def _drivers(sizes: Sizes, seed: int, population: Population) -> list[Job]:
+    """In person: driver ``d`` of each adaptive type, one job per setting and driver (the
+    population type's driver ``d`` the same person in every setting)."""
+    names, people = people_of(ADAPTIVE, population, sizes.drivers, seed)
+    jobs = []
+    for setting in DRIVING:
+        for d in range(sizes.drivers):
+            own = tuple(n for n in names if "#" not in n or n.endswith(f"#{d}"))
+            mine = {n: people[n] for n in own if n in people}
+            jobs.append(Job("stackelberg", own, sizes.drives, person_seed(seed, d), setting,
+                            people=frozen_people(mine)))  # fmt: skip
+    return jobs
+
+
+def _jobs(sizes: Sizes, seed: int, population: Population) -> dict[str, list[Any]]:
+    robots = default_participants("highway")[0]
+    names, people = grid_humans(population, seed)
     return {
-        "grid": groups(robots, people, sizes.grid, seed, "highway"),
-        "inperson": [
-            Job("stackelberg", ADAPTIVE, sizes.drives, person_seed(seed, d), setting)
-            for setting in DRIVING
-            for d in range(sizes.drivers)
-        ],
+        "grid": groups(robots, names, sizes.grid, seed, "highway", people=people),
+        "inperson": _drivers(sizes, seed, population),
         "drone": [
             job
-            for h in ADAPTIVE
-            for job in balanced(h, sizes.walkers, DRONE_ROBOTS, sizes.crossings, seed, "drone")
+            for robot in DRONES
+            for h in WALKING
+            for job in balanced(
+                h, sizes.walkers, ("stackelberg", robot), sizes.crossings, seed, "drone", population
+            )
         ],
     }
 
@@ -81,7 +120,8 @@ def _inperson_frame(jobs: list[Job], results: list[Any], drivers: int) -> pd.Dat
     rows = []
     for k, (job, result) in enumerate(zip(jobs, results, strict=True)):
         driver = k % drivers
-        for human, interactions in zip(job.humans, result, strict=True):
+        for name, interactions in zip(job.humans, result, strict=True):
+            human = human_type(name)
             rows += [
                 {
                     "participant": f"{human}-{driver}", "population": human,
@@ -95,14 +135,18 @@ def _inperson_frame(jobs: list[Job], results: list[Any], drivers: int) -> pd.Dat
 
 
 def run_online(
-    sizes: Sizes, seed: int, workdir: Path, tick: Callable[[], None] | None = None
+    sizes: Sizes,
+    seed: int,
+    workdir: Path,
+    tick: Callable[[], None] | None = None,
+    population: str | None = None,
 ) -> pd.DataFrame:
     """The online study, served and taken over HTTP; its long export, with ``population``."""
     from analysis import load
     from server.bots import free_port, run_bots, spawn_server, wait_until_up
     from server.store.auth import create_experimenter
     from server.store.db import make_engine, migrate, session_factory, transaction
-    from server.store.studies import create_study
+    from server.store.studies import create_study, open_study
     from server.study.config import StudyConfig
     from server.study.presets import ONLINE
 
@@ -115,6 +159,8 @@ def run_online(
             config = {**ONLINE.model_dump(mode="json"), "name": f"online-{h}",
                       "trials_per_setting": sizes.online_trials, "seed": seed}  # fmt: skip
             create_study(session, StudyConfig.model_validate(config))
+            # Bots take it, paid by no code: the placeholders may stay.
+            open_study(session, f"online-{h}", placeholders_ok=True)
         create_experimenter(session, "reproduce", password, admin=True)
     engine.dispose()
     port = free_port()
@@ -127,14 +173,14 @@ def run_online(
         token = token.raise_for_status().json()
         for h in ADAPTIVE:
             tally = run_bots(url, f"online-{h}", sizes.bots, 4, h, seed, token["token"],
-                             on_trial=tick, in_order=True)  # fmt: skip
+                             on_trial=tick, in_order=True, population=population)  # fmt: skip
             if tally["errors"] or tally["completed"] != sizes.bots:
                 raise RuntimeError(f"the {h} bots did not all complete: {tally}")
     finally:
         server.terminate()
         server.wait(timeout=60)
     frames = []
-    for h in ADAPTIVE:  # the two studies number their participants apart: name them by type
+    for h in ADAPTIVE:  # the studies number their participants apart: name them by type
         own = load.trials(db, f"online-{h}")
         frames.append(
             own.assign(population=h, participant=h + "-" + own["participant"].astype(str))
@@ -149,14 +195,18 @@ def run(
     scheduler: str | None = None,
     processes: int | None = None,
     progress: bool = True,
+    population: str | None = None,
 ) -> dict[str, Any]:
-    """Every experiment, then claims.json, claims.html, a CSV per experiment, the figures."""
+    """Every experiment, then claims.json, claims.html, a CSV per experiment, the figures.
+    ``population``: the file the learners are drawn from (None: the shipped one)."""
     from tqdm import tqdm
 
     from analysis import claims, simulation
+    from server.humans import population as populations
 
     sizes = QUICK if quick else FULL
-    jobs = _jobs(sizes, seed)
+    pop = populations.load(population)
+    jobs = _jobs(sizes, seed, pop)
     flat = [j for kind in ("grid", "inperson", "drone") for j in jobs[kind]]
     online_trials = len(ADAPTIVE) * sizes.bots * len(DRIVING) * sizes.online_trials
     total = sum(j.size for j in flat) + online_trials
@@ -167,19 +217,26 @@ def run(
         walls["simulations_s"] = time.perf_counter() - t0
         t1 = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="influence-reproduce-") as tmp:
-            online = run_online(sizes, seed, Path(tmp), lambda: bar.update(1))
+            online = run_online(sizes, seed, Path(tmp), lambda: bar.update(1), population)
         walls["online_s"] = time.perf_counter() - t1
     n_grid, n_inperson = len(jobs["grid"]), len(jobs["inperson"])
-    robots, people = default_participants("highway")
+    robots, types = default_participants("highway")
+    names, _ = grid_humans(pop, seed)
     pairs = by_pair(jobs["grid"], results[:n_grid])
-    records = [x for h in people for r in robots for x in pairs[(r, h)]]
+    records = [x for h in names for r in robots for x in pairs[(r, h)]]
     inperson = _inperson_frame(
         jobs["inperson"], results[n_grid : n_grid + n_inperson], sizes.drivers
     )
     drone_jobs: list[Within] = jobs["drone"]
-    drone = pd.DataFrame([row for result in results[n_grid + n_inperson :] for row in result])
+    drone = pd.DataFrame(
+        [
+            {**row, "variant": next(r for r in job.order if r != "stackelberg")}
+            for job, result in zip(drone_jobs, results[n_grid + n_inperson :], strict=True)
+            for row in result
+        ]
+    )
     grid = simulation.frame(records)
-    summary = simulation.summarize(grid, list(robots), list(people), seed, sizes.grid, 0.0)
+    summary = simulation.summarize(grid, list(robots), list(types), seed, sizes.grid, 0.0)
     walls["total_s"] = time.perf_counter() - t0
     run_info = {
         "seed": seed,
@@ -189,6 +246,7 @@ def run(
         "scheduler": scheduler,
         "wall": {k: round(v, 1) for k, v in walls.items()},
         "drone_orders": [list(j.order) for j in drone_jobs],
+        "population": str(population or populations.DEFAULT_FILE),
     }
     return claims.write(
         out,

@@ -41,6 +41,7 @@ def __getattr__(name: str) -> str:
 # starting a minute-long test while the others sit idle. Order only; nothing is skipped.
 LONGEST_FIRST = (
     "tests/test_balance.py::test_conditions_and_latin_rows_balance_among_completers",
+    "tests/test_balance.py::test_within_subject_robot_and_setting_orders_balance",
     "tests/test_analysis_report.py",
     "tests/test_crash.py",
     "tests/test_web_participant.py::test_a_participant_completes_the_whole_demo_study",
@@ -48,6 +49,8 @@ LONGEST_FIRST = (
     "tests/test_shared_trials.py",
     "tests/test_study_api.py::test_a_participant_completes_all_36_trials_of_the_demo",
     "tests/test_reproduce.py",
+    "tests/test_calibration.py::test_a_study_filled_by_bots",
+    "tests/test_calibration.py::test_calibration_recovers_known_parameters",
     "tests/test_realtime_workers.py",
     "tests/test_simulate.py",
     "tests/test_fuzz.py",

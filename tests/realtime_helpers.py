@@ -16,9 +16,9 @@ from server.realtime.drives import Running
 from server.store.auth import create_experimenter
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Event, Participant, Trajectory, Trial
-from server.store.studies import create_study
 from server.study.config import StudyConfig
 from tests.conftest import LiveServer
+from tests.studies import create_open_study
 
 PASSWORD = "correct horse battery"
 
@@ -26,7 +26,7 @@ PASSWORD = "correct horse battery"
 def make_study(url: str, **fields: Any) -> None:
     engine = make_engine(url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, StudyConfig(mode="in-person", questions=[], **fields))
+        create_open_study(s, StudyConfig(mode="in-person", questions=[], **fields))
     engine.dispose()
 
 

@@ -19,6 +19,7 @@ from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Base
 from tests.conftest import LiveServer
 from tests.participant_client import Walker
+from tests.studies import OWN_CODES
 
 PASSWORD = "correct horse battery"
 PEOPLE = {"root": True, "olive": False, "ed": False, "vi": False, "nob": False}
@@ -32,7 +33,12 @@ NEEDS = {
     ("get", "/api/admin/me"): "anyone-signed-in",
     ("get", "/api/admin/options"): "anyone-signed-in",
     ("get", "/api/admin/studies"): "anyone-signed-in",
+    ("post", "/api/admin/password"): "anyone-signed-in",
+    ("get", "/api/admin/accounts"): "admin",
     ("post", "/api/admin/accounts"): "admin",
+    ("post", "/api/admin/accounts/{username}/reset"): "admin",
+    ("put", "/api/admin/accounts/{username}/disabled"): "admin",
+    ("get", "/api/admin/audit"): "admin",
     ("post", "/api/admin/studies"): "admin",
     ("get", "/api/admin/studies/{name}"): "viewer",
     ("get", "/api/admin/studies/{name}/links"): "viewer",
@@ -220,7 +226,7 @@ def _audit(http: httpx.Client, token: str, study: str) -> list[dict]:
 def test_collaborators_and_the_audit_log_from_the_api_and_the_command_line(live, http):
     _accounts(live.db_url)
     root = _sign_in(http, "root").json()["token"]
-    small = {"name": "small", "trials_per_setting": 1, "conditions": [{"name": "a"}]}
+    small = {"name": "small", "trials_per_setting": 1, "conditions": [{"name": "a"}], **OWN_CODES}
     assert http.post("/api/admin/studies", json=small, headers=_bearer(root)).status_code == 201
     # The admin who created it owns it; they make olive an owner too.
     owners = http.get("/api/admin/studies/small/collaborators", headers=_bearer(root)).json()
@@ -238,6 +244,8 @@ def test_collaborators_and_the_audit_log_from_the_api_and_the_command_line(live,
                       headers=_bearer(olive))  # fmt: skip
     assert nobody.status_code == 404 and "no experimenter named 'zed'" in nobody.json()["detail"]
     ed = _sign_in(http, "ed").json()["token"]
+    # A new study is a draft: the editor opens it, then pauses it.
+    http.post("/api/admin/studies/small/state", json={"state": "open"}, headers=_bearer(ed))
     http.post("/api/admin/studies/small/state", json={"state": "paused"}, headers=_bearer(ed))
     config = {**small, "trials_per_setting": 2}
     assert http.put("/api/admin/studies/small", json=config, headers=_bearer(ed)).status_code == 200
@@ -255,7 +263,7 @@ def test_collaborators_and_the_audit_log_from_the_api_and_the_command_line(live,
     assert last.status_code == 409 and "only owner" in last.json()["detail"]
 
     entries = _audit(http, olive, "small")[::-1]  # oldest first
-    cli_user = entries[6]["actor"]
+    cli_user = entries[7]["actor"]
     assert cli_user.startswith("cli:")
     assert [(e["actor"], e["action"], e["data"].get("username")) for e in entries] == [
         ("root", "study-created", None),
@@ -263,12 +271,14 @@ def test_collaborators_and_the_audit_log_from_the_api_and_the_command_line(live,
         ("root", "collaborator-set", "olive"),
         ("olive", "collaborator-set", "ed"),
         ("ed", "state", None),
+        ("ed", "state", None),
         ("ed", "config-updated", None),
         (cli_user, "collaborator-set", "vi"),
         (cli_user, "collaborator-removed", "ed"),
         ("olive", "collaborator-removed", "root"),
     ]
-    assert entries[4]["data"] == {"before": "open", "after": "paused"}
+    assert entries[4]["data"] == {"before": "draft", "after": "open"}
+    assert entries[5]["data"] == {"before": "open", "after": "paused"}
     assert entries[3]["data"] == {"username": "ed", "role": "editor", "before": None}
     # Only owners read it.
     vi = _sign_in(http, "vi").json()["token"]

@@ -20,8 +20,8 @@ from analysis.curves import pass_by_interaction
 from server.bots import run_bots
 from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
-from server.store.studies import create_study
 from server.study.config import ConditionConfig, StudyConfig
+from tests.studies import create_open_study
 
 
 def synthetic(seed: int, people: int = 12, interactions: int = 6) -> pd.DataFrame:
@@ -75,7 +75,12 @@ def test_the_paper_analyses_match_scipy_and_statsmodels(seed):
         own = kept[(kept["condition"] == row["condition"]) & (kept["setting"] == row["setting"])]
         x, y = firstlast(own, "passed")
         oracle = sps.wilcoxon(x, y, zero_method="wilcox", correction=False, method="approx")
-        assert row["pvalue"] == pytest.approx(oracle.pvalue)
+        assert row["pvalue_asymptotic"] == pytest.approx(oracle.pvalue)
+        # The p the analysis stands by is exact at 11 pairs: every change is +-1, so the
+        # signed-rank test given its tied ranks is the two-sided sign test.
+        d = x - y
+        sign = sps.binomtest(int((d > 0).sum()), int((d != 0).sum()), 0.5)
+        assert row["method"] == "exact" and row["pvalue"] == pytest.approx(sign.pvalue)
     # The ANOVA across the robots, per setting: statsmodels on each participant's mean.
     for row in results["anova"]:
         own = kept if row["group"] == "all" else kept[kept["setting"] == row["group"]]
@@ -122,7 +127,7 @@ def bot_study(site):
     engine = make_engine(site.db_url)
     with transaction(session_factory(engine)) as s:
         create_experimenter(s, "ada", "correct horse battery", admin=True)
-        create_study(s, StudyConfig(
+        create_open_study(s, StudyConfig(
             name="analysed", settings=["highway", "intersection"], trials_per_setting=3,
             conditions=[ConditionConfig(name="stackelberg"),
                         ConditionConfig(name="noise", planner="noise")],

@@ -16,17 +16,17 @@ from server.clock import ManualClock
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Event, Participant, Trial
 from server.store.participants import CONSENT_MINUTES
-from server.store.studies import create_study
 from server.study.config import ConditionConfig, StudyConfig
 from server.study.precompute import TrialCache
 from tests.conftest import LiveServer
 from tests.participant_client import Walker
+from tests.studies import create_open_study
 
 
 def _make(url: str, config: StudyConfig) -> None:
     engine = make_engine(url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, config)
+        create_open_study(s, config)
     engine.dispose()
 
 

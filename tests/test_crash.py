@@ -30,6 +30,7 @@ from server.store.db import make_engine, reader_factory
 from server.store.models import Participant, Study, Trial
 from tests.conftest import _throwaway_postgresql
 from tests.realtime_helpers import participant, rows, until, ws
+from tests.studies import open_now
 
 PASSWORD = "correct horse battery"
 STUDY = {
@@ -151,6 +152,7 @@ def test_bots_finish_through_server_kills_and_the_database_holds_exactly_what_wa
         ).status_code
         == 201
     )
+    open_now(served.db, STUDY["name"])
     engine = make_engine(served.db)
     readers = reader_factory(engine)
     tally: dict[str, Any] = {}
@@ -221,6 +223,7 @@ def test_a_live_drive_cut_by_a_server_kill_is_stored_incomplete_and_the_next_dri
     auth = {"authorization": f"Bearer {token}"}
     r = httpx.post(f"{served.url}/api/admin/studies", json=LIVE, headers=auth, timeout=60)
     assert r.status_code == 201, r.text
+    open_now(served.db, LIVE["name"])
     who = participant(served.url, LIVE["name"])
     with ws(served.url, who) as page:
         page.send(json.dumps({"type": "begin"}))

@@ -24,6 +24,7 @@ from server.store.models import (
     Trial,
 )
 from tests.participant_client import Walker
+from tests.studies import open_now
 
 PASSWORD = "correct horse battery"
 # With a bonus rate, so the bonus export (Prolific ids by nature) is checked too.
@@ -62,6 +63,7 @@ def test_deleting_a_participant_removes_their_rows_from_the_database_exports_and
 ):
     _owner(http, live.db_url)
     assert http.post("/api/admin/studies", json=STUDY).status_code == 201
+    open_now(live.db_url, "wd")
     people = {}
     for name in ("alice", "bob", "carol", "dan"):
         w = Walker(http, "wd", PROLIFIC_PID=name, SESSION_ID=f"s-{name}")

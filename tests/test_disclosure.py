@@ -12,6 +12,7 @@ from analysis.load import from_csv, trials
 from server.store.exports import COLUMNS, FORMULA_STARTS
 from tests.conftest import ADMIN_PASSWORD
 from tests.participant_client import Walker
+from tests.studies import open_now
 
 PASSWORD = ADMIN_PASSWORD  # the admin fixture's (conftest)
 
@@ -44,6 +45,7 @@ def test_csv_cells_a_spreadsheet_would_run_are_guarded_and_read_back_exactly(adm
                        "answer": "+1 point"}],
     }  # fmt: skip
     assert admin.post("/api/admin/studies", json=study).status_code == 201
+    open_now(live.db_url, "sheet")
     for pid in ("-5", "\tTab"):
         w = Walker(admin, "sheet", PROLIFIC_PID=pid)
         w.qualify()

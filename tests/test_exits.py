@@ -12,13 +12,15 @@ import pytest
 from pydantic import ValidationError
 from sqlalchemy import func, select
 
+from server.store.auth import create_experimenter
 from server.store.db import make_engine, session_factory, transaction
 from server.store.exports import stream
 from server.store.models import Participant, SurveyResponse
-from server.store.studies import create_study, set_state
+from server.store.studies import set_state
 from server.study.config import StudyConfig
 from tests.conftest import ADMIN_PASSWORD
 from tests.participant_client import Walker
+from tests.studies import create_open_study
 
 PASSWORD = ADMIN_PASSWORD  # the admin fixture's (conftest)
 COMPLETE = "https://app.prolific.com/submissions/complete?cc=C0FFEE"
@@ -30,7 +32,7 @@ def _sessions(url: str):
 
 def _make(url: str, **kw) -> None:
     with transaction(_sessions(url)) as s:
-        create_study(s, StudyConfig(**kw))
+        create_open_study(s, StudyConfig(**kw))
 
 
 def _state(url: str, name: str, state: str) -> None:
@@ -168,17 +170,35 @@ QUALITY = {
 
 
 def _choose(w: Walker, quality: dict | None) -> httpx.Response:
-    k = w.http.get(f"/api/p/{w.token}/trial").json()["trial"]
+    # One page load (one view): fetching the clip again is then not a second viewing.
+    k = w.http.get(f"/api/p/{w.token}/trial", params={"view": f"view-{w.token[:8]}"}).json()[
+        "trial"
+    ]
     body = {"request_id": f"choice-{k}-{w.token[:8]}", "trial": k, "choice": "pass",
             "reaction_ms": 500, "quality": quality}  # fmt: skip
     return w.post("choice", body)
 
 
-def test_stimulus_quality_reaches_the_long_export_and_flags_the_monitor(admin, live):
+@pytest.fixture
+def clocked_admin(clocked):  # type: ignore[no-untyped-def]
+    """``admin`` on the ``clocked`` server: (signed-in client, server, clock)."""
+    live, clock = clocked
+    with transaction(_sessions(live.db_url)) as s:
+        create_experimenter(s, "ada", PASSWORD, admin=True)
+    with httpx.Client(base_url=live.url, timeout=60) as http:
+        r = http.post("/api/admin/token", json={"username": "ada", "password": PASSWORD})
+        http.headers["authorization"] = f"Bearer {r.json()['token']}"
+        yield http, live, clock
+
+
+def test_stimulus_quality_reaches_the_long_export_and_flags_the_monitor(clocked_admin):
+    admin, live, clock = clocked_admin
     _make(live.db_url, name="seen", settings=["highway"], trials_per_setting=2)
     clean, hidden = Walker(admin, "seen", PROLIFIC_PID="clean"), Walker(admin, "seen")
     for w in (clean, hidden):
         w.qualify()
+    # At a person's pace (the clip plays before the choice): a script's would be flagged.
+    clock.advance(30)
     bad = _choose(clean, {**QUALITY, "device_pixel_ratio": 0})
     assert bad.status_code == 422 and "device_pixel_ratio" in bad.json()["detail"]
     assert _choose(clean, QUALITY).status_code == 200

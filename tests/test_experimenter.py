@@ -18,6 +18,7 @@ from server.store.exports import pseudonym, unguard
 from server.store.models import Condition, Participant, QuestionResponse, Study, Trial
 from tests.conftest import ADMIN_PASSWORD, LiveServer
 from tests.participant_client import Walker
+from tests.studies import OWN_CODES
 
 PASSWORD = ADMIN_PASSWORD  # the admin fixture's (conftest)
 
@@ -26,7 +27,16 @@ def _sessions(url):
     return session_factory(make_engine(url))
 
 
-SMALL = {"name": "small", "trials_per_setting": 1, "conditions": [{"name": "a"}, {"name": "b"}]}
+SMALL = {
+    "name": "small", "trials_per_setting": 1, "conditions": [{"name": "a"}, {"name": "b"}],
+    **OWN_CODES,
+}  # fmt: skip
+
+
+def _create_and_open(admin: httpx.Client) -> None:
+    assert admin.post("/api/admin/studies", json=SMALL).status_code == 201
+    opened = admin.post("/api/admin/studies/small/state", json={"state": "open"})
+    assert opened.status_code == 200, opened.text
 
 
 def test_every_experimenter_route_refuses_anonymous_wrong_and_participant_tokens(http, live):
@@ -67,6 +77,7 @@ def test_study_crud_versioning_and_states(admin, live):
     # Before anyone starts, an update replaces version 1.
     r = admin.put("/api/admin/studies/small", json={**SMALL, "trials_per_setting": 2})
     assert r.json()["version"] == 1 and r.json()["config"]["trials_per_setting"] == 2
+    assert admin.post("/api/admin/studies/small/state", json={"state": "open"}).status_code == 200
     w = Walker(admin, "small", PROLIFIC_PID="first")
     # Afterwards it becomes version 2; the first participant keeps version 1's schedule.
     r = admin.put("/api/admin/studies/small", json={**SMALL, "trials_per_setting": 3})
@@ -109,7 +120,7 @@ def test_a_configuration_with_errors_is_refused_with_every_error_named(admin):
 
 
 def test_monitoring_matches_the_database_and_exclusions_reach_the_exports(admin, live):
-    admin.post("/api/admin/studies", json=SMALL)
+    _create_and_open(admin)
     result = run_bots(
         live.url,
         "small",
@@ -188,7 +199,7 @@ def _at(ts) -> pd.Timestamp:  # type: ignore[no-untyped-def]
 def test_every_exported_value_is_the_database_rows_read_with_the_codebooks_types(
     admin, live, tmp_path
 ):
-    admin.post("/api/admin/studies", json=SMALL)
+    _create_and_open(admin)
     result = run_bots(live.url, "small", n=4, concurrency=2, policy="random", seed=3)
     assert result["errors"] == 0 and result["completed"] == 4
     out = tmp_path / "exports"
@@ -263,10 +274,10 @@ def test_every_exported_value_is_the_database_rows_read_with_the_codebooks_types
 
 def test_influence_bots_cli_completes_participants_on_a_live_server(live):
     with transaction(_sessions(live.db_url)) as s:
-        from server.store.studies import create_study
         from server.study.config import StudyConfig
+        from tests.studies import create_open_study
 
-        create_study(s, StudyConfig(name="bots", trials_per_setting=1))
+        create_open_study(s, StudyConfig(name="bots", trials_per_setting=1))
     r = subprocess.run(
         [
             sys.executable,
@@ -297,10 +308,10 @@ def test_influence_bots_cli_completes_participants_on_a_live_server(live):
 
 def test_replay_reports_no_difference_after_a_bot_run_and_catches_an_altered_outcome(live):
     with transaction(_sessions(live.db_url)) as s:
-        from server.store.studies import create_study
         from server.study.config import StudyConfig
+        from tests.studies import create_open_study
 
-        create_study(s, StudyConfig(name="rep", trials_per_setting=1))
+        create_open_study(s, StudyConfig(name="rep", trials_per_setting=1))
     assert run_bots(live.url, "rep", n=2, concurrency=2)["errors"] == 0
 
     def replay():
@@ -349,11 +360,11 @@ def test_two_workers_on_postgresql_serve_one_participant_identically(db_url):
         url = f"http://127.0.0.1:{port}"
         wait_until_up(url)
         with transaction(_sessions(db_url)) as s:
-            from server.store.studies import create_study
             from server.study.config import StudyConfig
+            from tests.studies import create_open_study
 
-            create_study(s, StudyConfig(name="multi", trials_per_setting=1, seed=3))
-            create_study(s, StudyConfig(name="single", trials_per_setting=1, seed=3))
+            create_open_study(s, StudyConfig(name="multi", trials_per_setting=1, seed=3))
+            create_open_study(s, StudyConfig(name="single", trials_per_setting=1, seed=3))
         workers = set()
         # A fresh connection per request, so the kernel spreads them over both processes.
         transport = httpx.HTTPTransport(limits=httpx.Limits(max_keepalive_connections=0))
@@ -405,7 +416,8 @@ def test_study_management_from_the_command_line(tmp_path):
     assert refused.returncode == 2
     assert "error: settings: unknown setting(s) moon" in refused.stderr
     assert "error: trials_per_setting:" in refused.stderr
-    assert json.loads(cli("study", "create", "--config", str(good)).stdout)["state"] == "open"
+    assert json.loads(cli("study", "create", "--config", str(good)).stdout)["state"] == "draft"
+    assert json.loads(cli("study", "open", "small").stdout)["state"] == "open"
     assert json.loads(cli("study", "pause", "small").stdout)["state"] == "paused"
     assert "small" in cli("study", "list").stdout
     missing = cli("study", "show", "nope")
@@ -433,7 +445,7 @@ def test_study_management_from_the_command_line(tmp_path):
 def test_analysis_loads_the_same_tidy_frame_from_the_database_and_from_a_csv(admin, live, tmp_path):
     from analysis.load import from_csv, trials
 
-    admin.post("/api/admin/studies", json=SMALL)
+    _create_and_open(admin)
     assert run_bots(live.url, "small", n=2, concurrency=2, policy="random")["errors"] == 0
     path = tmp_path / "long.csv"
     path.write_text(admin.get("/api/admin/studies/small/export/long").text)

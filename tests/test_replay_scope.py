@@ -19,11 +19,11 @@ from server.clock import ManualClock
 from server.sim import scenarios
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Event, Participant, QuestionResponse, Trial
-from server.store.studies import create_study
 from server.study.config import ConditionConfig, InPersonConfig, StudyConfig
 from tests.conftest import LiveServer
 from tests.participant_client import Walker, rid
 from tests.realtime_helpers import participant, running, steps, stored_drives, until, ws
+from tests.studies import create_open_study
 
 HIGHWAY = scenarios.get("highway")
 
@@ -65,7 +65,7 @@ def _trial_rows(url: str, token: str) -> list[tuple]:
 def _make(url: str, config: StudyConfig) -> None:
     engine = make_engine(url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, config)
+        create_open_study(s, config)
     engine.dispose()
 
 

@@ -17,8 +17,10 @@ from scipy import stats
 from analysis.paper_claims import CLAIMS
 
 SETTINGS = ("highway", "intersection", "roundabout")
-ADAPTIVE = ["belief", "memory"]
-HUMANS = ["bc-first4", "bc-last4", "stackelberg", "memory", "belief"]
+ADAPTIVE = ["belief", "memory", "outcome-learner"]
+WALKING = [*ADAPTIVE, "threshold-learner"]
+DRONES = {"belief-entropy": "", "belief-entropy-authors": " (authors' drone)"}
+HUMANS = ["bc-first4", "bc-last4", "stackelberg", "memory", "belief", "outcome-learner"]
 ROBOTS = ["stackelberg", "noise", "state-entropy", "belief-entropy"]
 
 # One worker runs this module under pytest-xdist (`make test`, --dist loadgroup), so the
@@ -52,9 +54,8 @@ def _pairs(data: pd.DataFrame, claim: dict, ours: dict) -> pd.DataFrame:
     if setting != "all":
         return _first_last(own[own["setting"] == setting], measure)
     per = [_first_last(own[own["setting"] == s], measure) for s in SETTINGS]
-    if claim["experiment"] == "inperson":  # the paper's t(29): every driver x setting pair
-        return pd.concat(per, ignore_index=True)
-    return pd.concat(per).groupby(level=0).mean()  # online: each participant's average
+    # The paper pools participant x setting pairs: its t(29) in person, its Z online.
+    return pd.concat(per, ignore_index=True)
 
 
 def _holm(p: list[float]) -> np.ndarray:
@@ -77,14 +78,21 @@ def _expected(out: Path, claim: dict, ours: dict) -> dict:
                 return base | {"statistic": None}
             r = stats.wilcoxon(pairs["first"], pairs["last"], zero_method="wilcox",
                                correction=False, method="approx")  # fmt: skip
+            # The p is exact up to 50 non-zero pairs. Every change of a 0/1 choice is +-1,
+            # so the exact signed-rank test (given its tied ranks) is the sign test.
+            changed = d[d != 0]
+            assert set(changed.abs()) == {1}
+            exact = stats.binomtest(int((changed > 0).sum()), len(changed), 0.5).pvalue
             return base | {"statistic": -abs(r.zstatistic), "rank_sum": r.statistic,
-                           "pvalue": r.pvalue}  # fmt: skip
+                           "pvalue": exact if len(changed) <= 50 else r.pvalue,
+                           "pvalue_asymptotic": r.pvalue}  # fmt: skip
         if d.std(ddof=1) == 0:
             return base | {"statistic": None}
         r = stats.ttest_rel(pairs["first"], pairs["last"])
         return base | {"statistic": r.statistic, "pvalue": r.pvalue, "df": r.df}
     if claim["experiment"] == "grid":
-        own = data[data["human"] == ours["population"]]
+        # A population type's people (``<type>#<i>``) are averaged per interaction.
+        own = data[data["human"].str.partition("#")[0] == ours["population"]]
         wide = own.pivot_table(index="interaction", columns="robot", values="lane_progress_m")
         n, k = wide.shape
         if claim["test"] == "rm_anova":
@@ -105,11 +113,13 @@ def _expected(out: Path, claim: dict, ours: dict) -> dict:
         key, sign = ((x, y), 1.0) if (x, y) in tests else ((y, x), -1.0)
         return {"statistic": sign * tests[key].statistic, "pvalue": adjusted[key],
                 "df": n - 1, "n": n}  # fmt: skip
-    own = data[data["human"] == ours["population"]]
+    drone = ours["inputs"]["belief_entropy_drone"]
+    human = ours["population"].removesuffix(DRONES[drone])
+    own = data[(data["human"] == human) & (data["variant"] == drone)]
     if claim["id"] == "drone-reverse":
         wide = own.pivot_table(index=["person", "interaction"], columns="robot",
                                values="robot_reversed_s")  # fmt: skip
-        first, last = wide["stackelberg"], wide["belief-entropy"]
+        first, last = wide["stackelberg"], wide[drone]
     else:
         k = ours["inputs"]["k"]
         s = own[own["robot"] == "stackelberg"]
@@ -131,7 +141,13 @@ def test_every_paper_claim_is_reported_with_the_paper_values_and_each_population
         assert row["statement"] == claim.statement and row["section"] == claim.section
         assert row["paper"]["statistic"] == claim.statistic and row["paper"]["n"] == claim.n
         populations = sorted(o["population"] for o in row["ours"])
-        assert populations == sorted(HUMANS if claim.experiment == "grid" else ADAPTIVE)
+        if claim.experiment == "grid":
+            expected = HUMANS
+        elif claim.experiment == "drone":
+            expected = [f"{h}{label}" for h in WALKING for label in DRONES.values()]
+        else:
+            expected = ADAPTIVE
+        assert populations == sorted(expected)
         for ours in row["ours"]:
             assert set(ours["agree"]) == {"direction", "significance"}
             # A quick run's n is never the paper's, and every row says so.
@@ -151,7 +167,7 @@ def test_each_reported_statistic_equals_scipys_from_the_experiments_csv(run):
                 assert ours["statistic"] is None and ours["note"], where
                 continue
             checked += 1
-            for key in ("statistic", "pvalue", "df", "df2", "rank_sum"):
+            for key in ("statistic", "pvalue", "pvalue_asymptotic", "df", "df2", "rank_sum"):
                 if key in want:
                     assert ours[key] == pytest.approx(want[key], rel=1e-9, abs=1e-12), (where, key)
             assert ours["significant"] == (ours["pvalue"] < 0.05), where

@@ -24,10 +24,10 @@ from server.store.db import (
     session_factory,
     transaction,
 )
-from server.store.studies import create_study
 from server.study.config import StudyConfig
 from server.study.precompute import TrialCache, shared_directory, simulate_shared, sweep
 from server.study.trial import TrialSpec
+from tests.studies import create_open_study
 
 
 def _spec(seed: int = 3) -> TrialSpec:
@@ -150,7 +150,7 @@ def test_two_workers_of_one_server_leave_every_trial_in_its_trial_dir(pg_url, tm
     engine = make_engine(pg_url)
     migrate(pg_url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, StudyConfig(name="shared", trials_per_setting=1))
+        create_open_study(s, StudyConfig(name="shared", trials_per_setting=1))
     engine.dispose()
     port = free_port()
     shared = tmp_path / "trials"
@@ -175,7 +175,7 @@ def test_the_servers_sqlite_commits_leave_the_checkpoints_to_its_thread(tmp_path
         assert conn.exec_driver_sql("PRAGMA wal_autocheckpoint").scalar() == 0
     for i in range(50):
         with transaction(session_factory(engine)) as s:
-            create_study(s, StudyConfig(name=f"s{i}"))
+            create_open_study(s, StudyConfig(name=f"s{i}"))
     busy, in_wal, copied = Checkpointer(engine).checkpoint()
     assert busy == 0 and in_wal > 0 and copied == in_wal  # what the commits left, copied
     engine.dispose()

@@ -17,6 +17,7 @@ from server.store.db import make_engine, reader_factory
 from server.store.models import Event, Participant, QuestionResponse, Study, Trial
 from tests.conftest import ADMIN_PASSWORD
 from tests.participant_client import Walker, rid
+from tests.studies import open_now
 
 PASSWORD = ADMIN_PASSWORD  # the admin fixture's (conftest)
 
@@ -135,6 +136,7 @@ def test_a_studys_texts_have_a_maximum_and_its_redirect_is_a_web_address(admin, 
 
 def test_the_monitor_lists_a_page_of_participants_and_counts_everyone(admin, live):
     admin.post("/api/admin/studies", json={"name": "paged", "trials_per_setting": 1})
+    open_now(live.db_url, "paged")
     walkers = [Walker(admin, "paged", PROLIFIC_PID=f"w{i}") for i in range(7)]
     walkers[0].consent()
 

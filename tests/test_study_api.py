@@ -13,11 +13,11 @@ from server.clock import ManualClock
 from server.sim import scenarios
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Event, Participant, QuestionResponse, Study, Trial
-from server.store.studies import create_study
 from server.study.config import ConditionConfig, StudyConfig
 from server.study.trial import TrialSpec, digest, frames, run_clip, run_outcome
 from tests.conftest import LiveServer
 from tests.participant_client import Walker, rid
+from tests.studies import create_open_study
 
 
 def _sessions(url: str):
@@ -27,7 +27,7 @@ def _sessions(url: str):
 def _make_study(url: str, **kw) -> None:
     config = StudyConfig(**kw)
     with transaction(_sessions(url)) as s:
-        create_study(s, config)
+        create_open_study(s, config)
 
 
 def _count(url: str, model, *where) -> int:

@@ -10,8 +10,9 @@ from sqlalchemy import inspect, update
 from server.store.db import make_engine, migrate, session_factory, transaction
 from server.store.models import Participant
 from server.store.participants import release_timed_out, start
-from server.store.studies import create_study, get_study, study_config, update_study
+from server.store.studies import get_study, study_config, update_study
 from server.study.config import StudyConfig
+from tests.studies import create_open_study
 
 
 def test_the_configuration_lives_only_in_the_versions(db_url):
@@ -29,7 +30,7 @@ def test_a_participant_times_out_by_the_version_they_started_on(db_url):
     migrate(db_url)
     sessions = session_factory(make_engine(db_url))
     with transaction(sessions) as s:
-        create_study(s, StudyConfig(name="v", timeout_minutes=30))
+        create_open_study(s, StudyConfig(name="v", timeout_minutes=30))
     early, _ = start(sessions, "v", {"PROLIFIC_PID": "early"})
     with transaction(sessions) as s:  # someone has started: the change is version 2
         update_study(s, "v", StudyConfig(name="v", timeout_minutes=5))

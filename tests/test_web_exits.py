@@ -8,9 +8,10 @@ from sqlalchemy import func, select
 
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Participant
-from server.store.studies import create_study, set_state
+from server.store.studies import set_state
 from server.study.config import StudyConfig
 from tests.participant_page import WAIT, ParticipantPage
+from tests.studies import create_open_study
 
 EXITS = {
     "completed": {"code": "C0FFEE"},
@@ -23,7 +24,7 @@ EXITS = {
 def _make(url: str, state: str | None = None, **kw) -> None:
     engine = make_engine(url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, StudyConfig(**{**EXITS, **kw}))
+        create_open_study(s, StudyConfig(**{**EXITS, **kw}))
         if state:
             set_state(s, kw["name"], state)
     engine.dispose()

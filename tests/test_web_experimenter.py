@@ -1,7 +1,9 @@
-"""The experimenter's pages in Chromium: sign in, create, open, watch bots, exclude, download."""
+"""The experimenter's pages in Chromium: sign in, create a draft, set its codes and launch it,
+watch bots, exclude, download; accounts: resets, disabling, one's own password."""
 
 from __future__ import annotations
 
+import re
 import threading
 
 import httpx
@@ -27,11 +29,11 @@ def test_an_experimenter_runs_a_study_from_the_browser(site, new_page, shots):
 
     # Sign in, after a wrong password.
     page.get_by_label("Username").fill("ada")
-    page.get_by_label("Password").fill("wrong password")
+    page.get_by_label("Password", exact=True).fill("wrong password")
     page.get_by_role("button", name="Sign in").click()
     expect(page.locator("#sign-in-error")).to_contain_text("username or password")
     page.get_by_label("Username").fill("ada")
-    page.get_by_label("Password").fill(PASSWORD)
+    page.get_by_label("Password", exact=True).fill(PASSWORD)
     page.get_by_role("button", name="Sign in").click()
     expect(page.get_by_role("link", name="demo", exact=True)).to_be_visible()
 
@@ -64,6 +66,34 @@ def test_an_experimenter_runs_a_study_from_the_browser(site, new_page, shots):
     expect(page.get_by_role("alert").filter(has_text="Placeholder codes")).to_contain_text(
         "completed, screened out, declined, full exits still use the code"
     )
+
+    # It is a draft: participants are told it is not open yet, its preview runs, there is
+    # nothing to pause, and the launch is refused, with the reason, until the codes are set.
+    expect(page.locator("#study-state")).to_have_text("draft")
+    expect(page.locator("#draft-note")).to_be_visible()
+    expect(page.get_by_role("button", name="Pause")).to_be_disabled()
+    visitor = new_page()
+    visitor.goto(f"{site.url}/s/web-study?PROLIFIC_PID=early")
+    expect(visitor.get_by_role("heading", name="This study is not open yet")).to_be_visible()
+    visitor.goto(page.locator("#link-preview").input_value())
+    expect(visitor).to_have_url(re.compile(r"/p/[\w-]+$"))
+    expect(visitor.get_by_role("heading", name="Consent")).to_be_visible()
+    page.get_by_role("button", name="Open").click()
+    expect(page.locator("#state-error")).to_contain_text("cannot open")
+    expect(page.locator("#state-error")).to_contain_text("placeholder code")
+    expect(page.locator("#study-state")).to_have_text("draft")
+    page.screenshot(path=str(shots / "1b-draft-refused.png"), full_page=True)
+    for exit in ("Completed", "Screened out", "Declined"):
+        page.get_by_label(f"{exit}: code").fill(f"C0DE-{exit[:4].upper()}")
+    page.get_by_label("Full or closed: redirect URL").fill("https://app.prolific.com/x?cc=FULL1")
+    page.get_by_label("Full or closed: code").fill("")
+    page.get_by_role("button", name="Save exit codes").click()
+    expect(page.locator("#exits-status")).to_contain_text("Saved")
+    expect(page.locator("#placeholder-warning")).to_be_hidden()
+    page.get_by_role("button", name="Open").click()
+    expect(page.locator("#study-state")).to_have_text("open")
+    expect(page.locator("#draft-note")).to_be_hidden()
+    expect(page.locator("#audit")).to_contain_text("state")
 
     # Pause, then open: the buttons reach the server, which refuses newcomers while paused.
     page.get_by_role("button", name="Pause").click()
@@ -122,15 +152,16 @@ def test_an_experimenter_runs_a_study_from_the_browser(site, new_page, shots):
 def test_an_owner_adds_a_viewer_who_sees_the_monitor_but_cannot_pause_the_study(
     site, new_page, shots
 ):
-    from server.store import roles, studies
+    from server.store import roles
     from server.study.config import StudyConfig
     from tests.participant_client import Walker
+    from tests.studies import create_open_study
 
     engine = make_engine(site.db_url)
     with transaction(session_factory(engine)) as s:
         olive = create_experimenter(s, "olive", PASSWORD)
         create_experimenter(s, "vi", PASSWORD)
-        study = studies.create_study(s, StudyConfig(name="shared", trials_per_setting=1))
+        study = create_open_study(s, StudyConfig(name="shared", trials_per_setting=1))
         roles.set_role(s, study, "olive", "owner", roles.audit.SYSTEM)
         assert olive.is_admin is False
     engine.dispose()
@@ -143,7 +174,7 @@ def test_an_owner_adds_a_viewer_who_sees_the_monitor_but_cannot_pause_the_study(
     def sign_in(page, username):  # type: ignore[no-untyped-def]
         page.goto(f"{site.url}/admin")
         page.get_by_label("Username").fill(username)
-        page.get_by_label("Password").fill(PASSWORD)
+        page.get_by_label("Password", exact=True).fill(PASSWORD)
         page.get_by_role("button", name="Sign in").click()
         expect(page.locator("#who")).to_have_text(username)
 
@@ -208,3 +239,88 @@ def test_an_owner_adds_a_viewer_who_sees_the_monitor_but_cannot_pause_the_study(
     me = httpx.get(f"{site.url}/api/admin/me", headers={"authorization": f"Bearer {token}"})
     assert me.status_code == 401
     assert not viewer.errors  # type: ignore[attr-defined]
+
+
+def test_an_admin_resets_and_disables_accounts_and_a_reset_account_must_choose_a_password(
+    site, new_page, shots
+):
+    engine = make_engine(site.db_url)
+    with transaction(session_factory(engine)) as s:
+        create_experimenter(s, "ada", PASSWORD, admin=True)
+        create_experimenter(s, "olive", PASSWORD)
+    engine.dispose()
+    new = "olive's own passphrase"
+
+    def sign_in(page, username, password):  # type: ignore[no-untyped-def]
+        page.get_by_label("Username").fill(username)
+        page.get_by_label("Password", exact=True).fill(password)
+        page.get_by_role("button", name="Sign in").click()
+
+    admin = new_page(width=1280, height=1000)
+    admin.goto(f"{site.url}/admin")
+    sign_in(admin, "ada", PASSWORD)
+    admin.get_by_role("link", name="Accounts").click()
+    expect(admin.locator('#accounts-body tr[data-account="olive"]')).to_contain_text("active")
+    # One's own row offers nothing: the server refuses resetting or disabling oneself.
+    expect(admin.locator('#accounts-body tr[data-account="ada"] button')).to_have_count(0)
+    admin.get_by_role("button", name="Reset the password of olive").click()
+    expect(admin.locator("#account-confirm-text")).to_contain_text("signed out")
+    admin.get_by_role("button", name="Reset", exact=True).click()
+    expect(admin.locator("#reset-result")).to_be_visible()
+    temporary = admin.locator("#reset-password").inner_text()
+    assert len(temporary) >= 16
+    expect(admin.locator('#accounts-body tr[data-account="olive"]')).to_contain_text(
+        "must change password"
+    )
+    admin.screenshot(path=str(shots / "1-reset.png"), full_page=True)
+
+    # Olive signs in with it: the page asks only for her own password, wherever she goes.
+    olive = new_page(width=390, height=800)  # a phone's width
+    olive.goto(f"{site.url}/admin")
+    sign_in(olive, "olive", temporary)
+    expect(olive.locator("#must-change")).to_be_visible()
+    olive.goto(f"{site.url}/admin#/")
+    expect(olive.locator("#must-change")).to_be_visible()
+    expect(olive.locator("#studies")).to_be_hidden()
+    olive.screenshot(path=str(shots / "2-must-change.png"), full_page=True)
+    olive.get_by_label("Current password").fill(temporary)
+    olive.get_by_label("New password (10").fill(new)
+    olive.get_by_label("New password again").fill(new + "!")
+    olive.get_by_role("button", name="Change password").click()
+    expect(olive.locator("#password-error")).to_have_text("The two new passwords are not the same.")
+    olive.get_by_label("New password again").fill(new)
+    olive.get_by_role("button", name="Change password").click()
+    expect(olive.get_by_role("heading", name="Studies")).to_be_visible()
+    expect(olive.locator("#who")).to_have_text("olive")
+
+    # Disabled, her open page stops working at once and she cannot sign in again.
+    admin.get_by_role("link", name="Accounts").click()
+    admin.get_by_role("button", name="Disable olive").click()
+    admin.get_by_role("button", name="Disable", exact=True).click()
+    expect(admin.locator('#accounts-body tr[data-account="olive"]')).to_contain_text("disabled")
+    olive.reload()
+    expect(olive.get_by_role("button", name="Sign in")).to_be_visible()
+    sign_in(olive, "olive", new)
+    expect(olive.locator("#sign-in-error")).to_contain_text("disabled")
+    admin.get_by_role("button", name="Enable olive").click()
+    expect(admin.locator('#accounts-body tr[data-account="olive"]')).to_contain_text("active")
+    sign_in(olive, "olive", new)
+    expect(olive.locator("#who")).to_have_text("olive")
+    for action in ("password-reset", "password-changed", "account-disabled", "account-enabled"):
+        expect(admin.locator("#accounts-audit")).to_contain_text(action)
+    admin.screenshot(path=str(shots / "3-accounts-audit.png"), full_page=True)
+
+    # Her own password, from the page: the current one is checked.
+    admin.get_by_role("link", name="Your password").click()
+    admin.get_by_label("Current password").fill("not the password")
+    admin.get_by_label("New password (10").fill("ada's next passphrase")
+    admin.get_by_label("New password again").fill("ada's next passphrase")
+    admin.get_by_role("button", name="Change password").click()
+    expect(admin.locator("#password-error")).to_contain_text("current password is not right")
+    admin.get_by_label("Current password").fill(PASSWORD)
+    admin.get_by_role("button", name="Change password").click()
+    expect(admin.locator("#password-status")).to_contain_text("Password changed")
+    signed = httpx.post(f"{site.url}/api/admin/token",
+                        json={"username": "ada", "password": "ada's next passphrase"})  # fmt: skip
+    assert signed.status_code == 200
+    assert not admin.errors and not olive.errors  # type: ignore[attr-defined]

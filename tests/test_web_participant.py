@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from playwright.sync_api import Route, expect
 from sqlalchemy import func, select
 
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Event, Participant, Trial
-from server.store.studies import create_study
 from server.study.config import OutcomeLink, StudyConfig
 from tests.participant_page import DEMO, FRAME_MS, WAIT, ParticipantPage
+from tests.studies import create_open_study
 
 
 def _stored(db_url: str, token: str) -> tuple[Participant, list[Trial]]:
@@ -220,7 +222,7 @@ def test_the_debrief_redirects_to_the_recruiter_after_the_last_save(site, new_pa
     back = f"{site.url}/healthz?completed=1"
     engine = make_engine(site.db_url)
     with transaction(session_factory(engine)) as s:
-        create_study(
+        create_open_study(
             s,
             StudyConfig(
                 name="redirected",
@@ -264,7 +266,7 @@ def test_a_busy_server_is_asked_again_after_its_retry_after_not_sooner(site, new
         else:
             route.continue_()
 
-    page.route("**/api/p/*/trial", busy_once)
+    page.route(re.compile(r"/api/p/[^/]+/trial(\?|$)"), busy_once)  # with its view id
     me.answer_questions()
     expect(page.locator("#notice")).to_be_visible(timeout=WAIT)
     assert len(asked) == 1

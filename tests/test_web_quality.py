@@ -9,9 +9,9 @@ from sqlalchemy import select
 
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Event, Trial
-from server.store.studies import create_study
 from server.study.config import StudyConfig
 from tests.participant_page import CLIP_MS, FRAME_MS, WAIT, ParticipantPage
+from tests.studies import create_open_study
 
 REQUIREMENTS = {"min_width": 800, "min_height": 600, "min_fps": 30, "probe_ms": 500}
 
@@ -19,7 +19,7 @@ REQUIREMENTS = {"min_width": 800, "min_height": 600, "min_fps": 30, "probe_ms": 
 def _make(url: str, **kw) -> None:
     engine = make_engine(url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, StudyConfig(**kw))
+        create_open_study(s, StudyConfig(**kw))
     engine.dispose()
 
 
@@ -40,18 +40,21 @@ def _open_checked(page, url: str) -> None:  # type: ignore[no-untyped-def]
     page.clock.run_for(REQUIREMENTS["probe_ms"] + 100)  # the frame-rate probe
 
 
-def test_the_requirements_check_refuses_a_small_viewport_with_its_own_exit(site, new_page, shots):
+def test_the_requirements_check_tells_a_small_viewport_what_to_change_and_passes_a_big_one(
+    site, new_page, shots
+):
     _make(site.db_url, name="req", requirements=REQUIREMENTS, unsupported={"code": "N0SUP"})
     page = new_page(width=390, height=700)  # a phone: narrower than the study needs
     _open_checked(page, f"{site.url}/s/req?PROLIFIC_PID=small")
-    expect(page.locator("#done-heading")).to_have_text("Your browser cannot show this study")
-    expect(page.locator("#done-text")).to_contain_text("viewport 390x700 is smaller than 800x600")
-    expect(page.locator("#done-code-value")).to_have_text("N0SUP")
-    page.screenshot(path=str(shots / "refused.png"), full_page=True)
+    expect(page.locator("#check-fixes")).to_contain_text(
+        "Make the window at least 800\u00d7600 pixels (it is 390\u00d7700 now)", timeout=WAIT
+    )
+    expect(page.locator("#done")).to_be_hidden()  # no exit: they may fix it, or choose to leave
+    assert "N0SUP" not in page.content()
+    page.screenshot(path=str(shots / "told.png"), full_page=True)
+    # Only whether it passed is stored before consent, none of the measurements.
     (event,) = _rows(site.db_url, Event, Event.kind == "requirements")
-    assert (event.data["width"], event.data["height"]) == (390, 700)
-    # Playwright's clock runs animation frames 16 ms apart: 62.5 per second.
-    assert event.data["fps"] == pytest.approx(1000 / FRAME_MS, rel=0.05)
+    assert event.data == {"passed": False, "unmet": ["window"]}
     big = new_page(width=1100, height=900)
     _open_checked(big, f"{site.url}/s/req?PROLIFIC_PID=big")
     expect(big.get_by_role("button", name="I agree to take part")).to_be_visible(timeout=WAIT)

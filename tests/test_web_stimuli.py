@@ -11,9 +11,9 @@ import pytest
 from playwright.sync_api import expect
 
 from server.store.db import make_engine, session_factory, transaction
-from server.store.studies import create_study
 from server.study.config import StudyConfig
 from tests.participant_page import ParticipantPage
+from tests.studies import create_open_study
 
 FIRST = {"yield": "The autonomous car went first.", "pass": "You went first."}
 
@@ -27,7 +27,7 @@ def _one_trial_studies(db_url: str, setting: str) -> None:
                     name=f"{setting}-{choice}", settings=[setting], trials_per_setting=1,
                     questions=[], seed=7,
                 )  # fmt: skip
-                create_study(session, config)
+                create_open_study(session, config)
     finally:
         engine.dispose()
 

@@ -14,9 +14,9 @@ from analysis.load import trials as load_trials
 from server.store.auth import create_experimenter
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import SurveyResponse, Trial
-from server.store.studies import create_study
 from server.study.config import StudyConfig
 from tests.participant_page import WAIT, ParticipantPage
+from tests.studies import create_open_study
 
 SURVEY = [
     {"id": "age", "kind": "number", "text": "How old are you?", "min": 18, "max": 100},
@@ -32,7 +32,7 @@ PASSWORD = "correct horse battery"
 def test_an_attention_check_and_the_questionnaire_in_chromium(site, new_page, shots):
     engine = make_engine(site.db_url)
     with transaction(session_factory(engine)) as s:
-        create_study(
+        create_open_study(
             s,
             StudyConfig(
                 name="ask",

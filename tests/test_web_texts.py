@@ -11,10 +11,10 @@ from sqlalchemy import select
 
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Trial
-from server.store.studies import create_study
 from server.study.config import StudyConfig
 from server.study.texts import Texts
 from tests.participant_page import CLIP_MS, FRAME_MS, OUTCOME_MS, WAIT
+from tests.studies import create_open_study
 
 GERMAN = {
     "lang": "de",
@@ -152,7 +152,7 @@ def _play_clip(page) -> None:  # type: ignore[no-untyped-def]
 def test_a_study_translated_into_german_shows_only_german_words(site, new_page, shots):
     engine = make_engine(site.db_url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, STUDY)
+        create_open_study(s, STUDY)
     page = new_page(width=1100, height=900)
     page.clock.install(time=0)
     page.goto(f"{site.url}/s/deutsch?PROLIFIC_PID=de1")
@@ -225,7 +225,7 @@ def test_a_study_translated_into_german_shows_only_german_words(site, new_page, 
 def test_a_full_german_study_says_so_in_german_at_its_link(site, new_page, shots):
     engine = make_engine(site.db_url)
     with transaction(session_factory(engine)) as s:
-        create_study(s, STUDY.model_copy(update={"name": "voll", "target_per_condition": 1}))
+        create_open_study(s, STUDY.model_copy(update={"name": "voll", "target_per_condition": 1}))
     engine.dispose()
     first = new_page()
     first.goto(f"{site.url}/s/voll")
