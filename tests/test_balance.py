@@ -25,9 +25,12 @@ from tests.participant_client import Walker, rid
 from tests.studies import create_open_study
 
 TIMEOUT_MIN = 30
+# Planning is kept cheap (two steps ahead, no refinement): these tests are about who is
+# allocated what, not about what the robot does.
+CHEAP = {"horizon": 2, "ce_iterations": 0}
 CONFIG = StudyConfig(
     name="balance",
-    conditions=[ConditionConfig(name=n) for n in ("c1", "c2", "c3")],
+    conditions=[ConditionConfig(name=n, params=CHEAP) for n in ("c1", "c2", "c3")],
     trials_per_setting=1,  # three settings: six Latin rows, three trials each
     timeout_minutes=TIMEOUT_MIN,
 )
@@ -174,10 +177,8 @@ def test_a_quota_place_held_by_a_dropout_is_given_back_after_the_timeout(db_url)
         assert taker.step == {"kind": "trial", "index": 0, "phase": "clip"}
 
 
-# Within-subject designs: every participant meets every robot. Planning is kept cheap (two
-# steps ahead, no refinement): these tests are about who meets what in which order.
+# Within-subject designs: every participant meets every robot (planned as cheaply).
 ROBOTS = {"stack": "stackelberg", "noise": "noise", "belief": "belief-entropy"}
-CHEAP = {"horizon": 2, "ce_iterations": 0}
 
 
 def within_config(robots: int, **overrides: Any) -> StudyConfig:

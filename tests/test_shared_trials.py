@@ -183,11 +183,16 @@ def test_the_servers_sqlite_commits_leave_the_checkpoints_to_its_thread(tmp_path
 
 def test_a_server_stopped_by_sigterm_leaves_no_simulation_process_behind(tmp_path):
     url = f"sqlite:///{tmp_path / 'stop.db'}"
+    migrate(url)  # a three-trial study: the pool needs to have run, not a whole demo
+    engine = make_engine(url)
+    with transaction(session_factory(engine)) as s:
+        create_open_study(s, StudyConfig(name="stop", trials_per_setting=1))
+    engine.dispose()
     port = free_port()
     server = spawn_server(url, port)
     try:
         wait_until_up(f"http://127.0.0.1:{port}")
-        result = run_bots(f"http://127.0.0.1:{port}", "demo", n=1, concurrency=1)
+        result = run_bots(f"http://127.0.0.1:{port}", "stop", n=1, concurrency=1)
         assert result["errors"] == 0 and result["trials"] > 0  # the pool has run
         # The simulation processes (not multiprocessing's resource tracker, which ends
         # on its own once every process that holds its pipe has).
