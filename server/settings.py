@@ -12,7 +12,7 @@ import argparse
 import json
 from typing import Annotated, Any
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 ENV_PREFIX = "INFLUENCE_"
@@ -48,6 +48,16 @@ class Settings(BaseSettings):
         description="directory the worker processes share simulated trials in (with "
         "--workers > 1; default: a private temporary one per server)",
     )
+    beat_s: float = Field(
+        5.0, gt=0, le=3600, description="seconds between a server process's heartbeats"
+    )
+    dead_after_s: float = Field(
+        30.0,
+        gt=0,
+        le=24 * 3600,
+        description="seconds without a heartbeat after which a server process is dead and "
+        "its live drives are stored as cut (several heartbeats: load delays one)",
+    )
     forwarded_allow_ips: str = Field(
         "127.0.0.1",
         description="proxies trusted to tell the client's address (X-Forwarded-For)",
@@ -70,6 +80,15 @@ class Settings(BaseSettings):
             if not origin.startswith(("http://", "https://")) or origin.count("/") != 2:
                 raise ValueError(f"{origin!r} is not an origin such as https://lab.example.org")
         return value
+
+    @model_validator(mode="after")
+    def _beats_before_death(self) -> Settings:
+        if self.dead_after_s < 2 * self.beat_s:
+            raise ValueError(
+                f"dead_after_s ({self.dead_after_s:g}) must be at least two heartbeats "
+                f"(beat_s {self.beat_s:g}): one late beat must not make a live server dead"
+            )
+        return self
 
     def environment(self) -> dict[str, str]:
         """These settings as the environment variables that give them back (for workers)."""

@@ -11,13 +11,8 @@ as it was confirmed, and every participant completed.
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import httpx
@@ -25,14 +20,14 @@ import pytest
 from sqlalchemy import func, select
 from websockets.exceptions import ConnectionClosed
 
-from server.bots import free_port, run_bots, wait_until_up
+from server.bots import run_bots
 from server.store.db import make_engine, reader_factory
 from server.store.models import Participant, Study, Trial
 from tests.conftest import _throwaway_postgresql
 from tests.realtime_helpers import participant, rows, until, ws
+from tests.served import DEADLINE_S, Served, admin_token, wait_for
 from tests.studies import open_now
 
-PASSWORD = "correct horse battery"
 STUDY = {
     "name": "crash",
     "trials_per_setting": 1,  # 3 settings: 3 trials a participant
@@ -40,76 +35,6 @@ STUDY = {
 }
 BOTS, AT_ONCE, TRIALS = 6, 3, 3
 KILL_AT = (3, 8, 13)  # stored trials (of 18) at which the server is killed
-DEADLINE_S = 180.0  # for everything one condition waits for; never reached on a working server
-
-
-def _until(what: str, done: Callable[[], bool], deadline_s: float = DEADLINE_S) -> None:
-    deadline = time.monotonic() + deadline_s
-    while not done():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"waited {deadline_s:.0f} s for {what}")
-        time.sleep(0.05)
-
-
-class Served:
-    """``influence serve`` in its own process group, killed and restarted on one port."""
-
-    def __init__(self, db: str, workers: int) -> None:
-        self.db, self.workers = db, workers
-        self.port = free_port()
-        self.proc: subprocess.Popen[bytes] | None = None
-        self.kills = 0
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.port}"
-
-    def start(self) -> None:
-        cmd = [
-            sys.executable, "-m", "server.cli", "serve", "--db", self.db,
-            "--port", str(self.port), "--workers", str(self.workers), "--log-level", "warning",
-        ]  # fmt: skip
-        self.proc = subprocess.Popen(
-            cmd, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-        )
-        wait_until_up(self.url, timeout=DEADLINE_S)
-
-    def kill(self) -> None:
-        """SIGKILL to every process of the server's group; returns once all are gone."""
-        assert self.proc is not None
-        group = self.proc.pid  # the group's leader: its id is the group's
-        os.killpg(group, signal.SIGKILL)
-        self.proc.wait()
-        _until("every process of the killed server to end", lambda: not _alive(group))
-        self.kills += 1
-
-    def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait()
-
-
-def _alive(group: int) -> bool:
-    try:
-        os.killpg(group, 0)
-    except ProcessLookupError:
-        return False
-    return True
-
-
-def _admin_token(db: str, url: str) -> str:
-    """An admin account made with ``influence admin create``, and its token."""
-    subprocess.run(
-        [sys.executable, "-m", "server.cli", "admin", "create", "--db", db,
-         "--username", "ada", "--password-stdin", "--admin"],
-        input=f"{PASSWORD}\n", text=True, check=True, capture_output=True,
-    )  # fmt: skip
-    # Signing in runs scrypt: on a loaded machine it takes longer than httpx's 5 s default.
-    r = httpx.post(
-        f"{url}/api/admin/token", json={"username": "ada", "password": PASSWORD}, timeout=60
-    )
-    r.raise_for_status()
-    return r.json()["token"]
 
 
 def _stored(readers: Any) -> int:
@@ -144,7 +69,7 @@ def test_bots_finish_through_server_kills_and_the_database_holds_exactly_what_wa
     served,
 ):
     served.start()
-    token = _admin_token(served.db, served.url)
+    token = admin_token(served.db, served.url)
     auth = {"authorization": f"Bearer {token}"}
     assert (
         httpx.post(
@@ -164,7 +89,7 @@ def test_bots_finish_through_server_kills_and_the_database_holds_exactly_what_wa
     running.start()
     try:
         for at in KILL_AT:
-            _until(f"{at} stored trials", lambda at=at: _stored(readers) >= at)
+            wait_for(f"{at} stored trials", lambda at=at: _stored(readers) >= at)
             served.kill()
             served.start()
     finally:
@@ -219,7 +144,7 @@ def test_a_live_drive_cut_by_a_server_kill_is_stored_incomplete_and_the_next_dri
     served,
 ):
     served.start()
-    token = _admin_token(served.db, served.url)
+    token = admin_token(served.db, served.url)
     auth = {"authorization": f"Bearer {token}"}
     r = httpx.post(f"{served.url}/api/admin/studies", json=LIVE, headers=auth, timeout=60)
     assert r.status_code == 201, r.text
@@ -236,7 +161,9 @@ def test_a_live_drive_cut_by_a_server_kill_is_stored_incomplete_and_the_next_dri
             while True:
                 page.recv(timeout=DEADLINE_S)
     served.start()
-    # The restarted server stored the cut drive as incomplete; the participant moved on.
+    # Once the killed server's heartbeat is old, the restarted one stores the cut drive as
+    # incomplete and the participant moves on.
+    wait_for("the cut drive to be stored", lambda: rows(served.db, who)[0].driving_until is None)
     p, found, events = rows(served.db, who)
     assert p.step == {"kind": "drive", "index": 1} and p.driving_until is None
     ((trial, traj),) = found

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import gc
 import os
 import secrets
@@ -19,6 +20,7 @@ from server import __version__
 from server.api import bench, experimenter, pages, participant, realtime, threads
 from server.api.cut_drives import store_cut_drives
 from server.api.headers import ResponseHeaders
+from server.api.heartbeat import Heartbeat
 from server.api.limits import BodyLimit
 from server.api.schemas import InvalidRequest
 from server.api.web import WEB
@@ -102,8 +104,12 @@ def create_app(
             with transaction(app.state.sessions) as session:
                 for config in presets.DEMOS:
                     ensure_study(session, config)
-        if run_migrations:  # the server's first process: no drive of its own runs yet
-            store_cut_drives(app.state.sessions, app.state.readers)
+        heartbeat = Heartbeat(
+            app.state.sessions, app.state.readers, settings.beat_s, settings.dead_after_s
+        )
+        app.state.instance = heartbeat.instance  # what this process's drives' holds name
+        await asyncio.to_thread(heartbeat.sweep)  # drives left by processes dead already
+        heartbeat.start()
         await app.state.relay.start()
         if trial_processes:
             app.state.planning.warm()
@@ -116,6 +122,7 @@ def create_app(
             gc.collect()
             gc.freeze()
         yield
+        await heartbeat.stop()
         checkpoints.stop()
         await app.state.relay.stop()
         app.state.planning.shutdown()

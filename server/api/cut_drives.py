@@ -1,12 +1,14 @@
-"""Live drives a killed server left behind, stored incomplete by the next one to start.
+"""Live drives a dead server process left behind, stored incomplete by a live one.
 
-A live drive is kept in memory until it ends (``server/api/realtime.py``); a server
-killed during one leaves only its hold on the participant (``driving_until``), so the
+A live drive is kept in the memory of the worker process running it until it ends
+(``server/api/realtime.py``); a process killed during one leaves only its hold on the
+participant (``driving_until``, and ``driving_on`` naming the process), so the
 participant could not drive again until the hold ran out, and the drive was never
-stored. One server (its workers started together) serves a database, and a server
-that is starting runs no drive yet: every hold it finds is a dead server's. Each such
-drive is stored as incomplete from the state it started in, as if the page had left
-at once, and the participant goes on with the next drive.
+stored. Several servers may serve one database, so a hold is cut only once the process
+it names has stopped beating (``server.store.instances``): at start-up, and on every
+heartbeat of every live process. Each such drive is stored as incomplete from the
+state it started in, as if the page had left at once, and the participant goes on with
+the next drive.
 """
 
 from __future__ import annotations
@@ -16,26 +18,45 @@ from sqlalchemy.orm import Session, sessionmaker
 from server.realtime import planning
 from server.realtime.live import LiveTrial
 from server.sim import scenarios
-from server.store import inperson
-from server.store.errors import StoreError
+from server.store import inperson, instances
+from server.store.db import clock_of_factory
+from server.store.errors import Conflict, StoreError
+
+SWEEPER = "start-up"  # the hold's process while a server that is starting cuts it
 
 
-def store_cut_drives(factory: sessionmaker[Session], readers: sessionmaker[Session]) -> int:
-    """Store every drive a dead server was running as incomplete; how many there were."""
+def store_cut_drives(
+    factory: sessionmaker[Session],
+    readers: sessionmaker[Session],
+    own: str | None = None,
+    dead_after_s: float = instances.DEAD_AFTER_S,
+) -> int:
+    """Store every drive a dead server process was running as incomplete; how many there
+    were. ``own``: the sweeping process, whose drives are never cut."""
+    now = clock_of_factory(factory).now()
     with readers() as session:
-        tokens = inperson.held(session)
-    for token in tokens:
+        holds = instances.orphaned(session, now, own, dead_after_s)
+    cut = 0
+    for token, dead, step in holds:
+        by = own or SWEEPER
+        # Ours for as long as storing it could take; a hold taken since by a live process
+        # (this one ran out, and the page started the drive anew) is left alone.
+        if not instances.take_over(factory, token, dead, by, dead_after_s):
+            continue
         try:
             with readers() as session:
                 p, setting, seed, spec, _ = inperson.next_drive(session, token)
-        except StoreError:  # no drive at this step any more: only the hold is left
-            inperson.let_go(factory, token)
+            if p.step != step:  # another sweeper stored it meanwhile
+                raise Conflict("the drive was stored meanwhile")
+            live = LiveTrial(scenarios.get(setting), seed, spec)
+            if spec is None:
+                inperson.record_practice(factory, token, step["run"], 0.0, False)
+            else:
+                memory = planning.memory_after(spec, seed, live.states)  # nothing planned yet
+                result = live.result(memory)
+                inperson.record_drive(factory, token, step["index"], spec, result, [], 0, False)
+        except StoreError:  # no drive at that step any more: only the hold is left
+            inperson.let_go(factory, token, by)
             continue
-        live = LiveTrial(scenarios.get(setting), seed, spec)
-        if spec is None:
-            inperson.record_practice(factory, token, p.step["run"], 0.0, False)
-        else:
-            index = p.step["index"]
-            memory = planning.memory_after(spec, seed, live.states)  # the robot planned nothing yet
-            inperson.record_drive(factory, token, index, spec, live.result(memory), [], 0, False)
-    return len(tokens)
+        cut += 1
+    return cut

@@ -116,7 +116,8 @@ async def _run(ws: WebSocket, token: str, pace: Pace, running: Running) -> bool:
     sc = scenarios.get(setting)
     factory = app.state.sessions
     # This process's registry refused a second page here; the row refuses one in another.
-    until = await asyncio.to_thread(inperson.hold, factory, token, sc.steps * sc.dt)
+    instance = app.state.instance
+    until = await asyncio.to_thread(inperson.hold, factory, token, sc.steps * sc.dt, instance)
     if until is None:
         raise AlreadyDriving(ALREADY_DRIVING)
     drive = inperson.drive_key(token, until)
@@ -124,7 +125,7 @@ async def _run(ws: WebSocket, token: str, pace: Pace, running: Running) -> bool:
         return await _step_and_store(ws, token, pace, running, p, sc, seed, spec, tracked, drive)
     finally:
         if not running.stored:  # storing frees the participant; else it is freed here
-            await asyncio.to_thread(inperson.let_go, factory, token)
+            await asyncio.to_thread(inperson.let_go, factory, token, instance)
         if tracked:  # once the row is free: a tracker that comes later is refused by it
             try:
                 await app.state.relay.publish(drive, "ended")

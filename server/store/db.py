@@ -155,6 +155,11 @@ def clock_of(session: Session) -> Clock:
     return session.info.get("clock", SYSTEM)
 
 
+def clock_of_factory(factory: sessionmaker[Session]) -> Clock:
+    """The clock the sessions of ``factory`` store their times by."""
+    return factory.kw.get("info", {}).get("clock", SYSTEM)
+
+
 def reader_factory(engine: Engine, per_statement: bool = False) -> sessionmaker[Session]:
     """Sessions that only read (on SQLite they take no write lock).
 

@@ -37,8 +37,11 @@ TRACKER_LABEL = b"\x00live-tracker-secrets"  # unlike any recruitment id a pseud
 HOLD_MARGIN_S = 30.0  # past a drive's own length: a worker that died mid-drive frees it then
 
 
-def hold(factory: sessionmaker[Session], token: str, seconds: float) -> datetime | None:
-    """Reserve the participant for a drive of ``seconds``; None if one is running already.
+def hold(
+    factory: sessionmaker[Session], token: str, seconds: float, instance: str
+) -> datetime | None:
+    """Reserve the participant for a drive of ``seconds`` run by the server process
+    ``instance`` (``store.instances``); None if one is running already.
 
     One UPDATE, so two workers (or pages) cannot both win; storing the drive, or
     ``let_go``, frees the participant again. Returns the time the hold runs out, which
@@ -53,7 +56,7 @@ def hold(factory: sessionmaker[Session], token: str, seconds: float) -> datetime
                 Participant.token == token,
                 or_(Participant.driving_until.is_(None), Participant.driving_until < now),
             )
-            .values(driving_until=until)
+            .values(driving_until=until, driving_on=instance)
         )
         return until if taken.rowcount == 1 else None
 
@@ -108,18 +111,14 @@ def feed(session: Session, token: str, now: datetime) -> Feed | None:
     return Feed(drive_key(token, until), secret, index, practice, setting)
 
 
-def held(session: Session) -> list[str]:
-    """The links of the participants held for a drive (running, or left by a dead server)."""
-    return list(
-        session.scalars(select(Participant.token).where(Participant.driving_until.is_not(None)))
-    )
-
-
-def let_go(factory: sessionmaker[Session], token: str) -> None:
-    """Free the participant of a drive that ends without being stored."""
+def let_go(factory: sessionmaker[Session], token: str, instance: str) -> None:
+    """Free the participant of a drive that ends without being stored, if the hold is
+    still ``instance``'s: one taken since by another process is left alone."""
     with transaction(factory) as session:
         session.execute(
-            update(Participant).where(Participant.token == token).values(driving_until=None)
+            update(Participant)
+            .where(Participant.token == token, Participant.driving_on == instance)
+            .values(driving_until=None, driving_on=None)
         )
 
 
@@ -155,7 +154,7 @@ def record_practice(
         expect_step(p, "practice", run=run)
         rules = config_of(session, p).in_person
         touch(session, p)
-        p.driving_until = None
+        p.driving_until, p.driving_on = None, None
         session.add(
             Event(
                 study_id=p.study_id,
@@ -186,7 +185,7 @@ def record_drive(
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
         expect_step(p, "drive", index=index)
-        p.driving_until = None
+        p.driving_until, p.driving_on = None, None
         planned = p.schedule[index]
         if result.robot_memory_after:
             p.memory = {**p.memory, memory_key(planned): result.robot_memory_after}

@@ -147,6 +147,9 @@ class Participant(Base):
     # A live drive running in some worker holds the participant until then (or until it is
     # stored): no other page, in any worker, may start one meanwhile.
     driving_until: Mapped[datetime | None] = mapped_column(DateTime(timezone=True))
+    # The server process running that drive (``ServerInstance.id``): once it stops beating,
+    # another process stores the drive as cut (``server.api.cut_drives``).
+    driving_on: Mapped[str | None] = mapped_column(String(16))
 
     condition: Mapped[Condition | None] = relationship()
 
@@ -377,3 +380,16 @@ class SignInAttempt(Base):
     username: Mapped[str] = mapped_column(String(100))
     address: Mapped[str] = mapped_column(String(100))
     at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+
+
+class ServerInstance(Base):
+    """A server process serving this database, alive while its heartbeat is recent
+    (``server.store.instances``). Several may serve one database, on several hosts."""
+
+    __tablename__ = "server_instances"
+
+    id: Mapped[str] = mapped_column(String(16), primary_key=True)
+    host: Mapped[str] = mapped_column(String(255))
+    pid: Mapped[int] = mapped_column(Integer)
+    started_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
+    beat_at: Mapped[datetime] = mapped_column(DateTime(timezone=True))
