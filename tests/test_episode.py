@@ -1,12 +1,16 @@
 """The one episode record every kind of trial is stored from."""
 
 import numpy as np
+import pytest
 
 from server.humans.experiment import run_group
 from server.sim.episode import Episode
 from server.sim.outcome import measure
 from server.sim.scenarios import get
-from server.study.trial import TrialSpec, run_clip, run_outcome
+from server.study.config import ConditionConfig
+from server.study.trial import TrialSpec, run_clip, run_outcome, run_outcomes
+
+PLANNERS = ("stackelberg", "noise", "state-entropy", "belief-entropy", "belief-entropy-authors")
 
 SC = get("intersection")
 
@@ -35,3 +39,24 @@ def test_a_simulated_interaction_keeps_its_humans_memory_beside_the_planners():
     again = Episode.measured(SC, ep.states, ep.controls)
     assert again.metrics["first"] == first.metrics["first"]
     assert again.points == ep.points
+
+
+@pytest.mark.parametrize("planner", PLANNERS)
+def test_both_outcomes_planned_together_are_each_the_outcome_planned_alone(planner):
+    # The server simulates a trial's two outcomes in one batch (``run_outcomes``); a stored
+    # trial is replayed one outcome at a time (``run_outcome``): they must agree exactly.
+    params = dict(ConditionConfig(name="c", planner=planner).params)
+    for setting in ("highway", "intersection", "roundabout"):
+        for seed in (0, 7):
+            spec = TrialSpec(setting, planner, params, seed, None)
+            clip = run_clip(spec)
+            together = run_outcomes(spec, clip)
+            assert list(together) == ["yield", "pass"]
+            for choice, got in together.items():
+                alone = run_outcome(spec, clip, choice)
+                assert np.array_equal(got.states, alone.states), (setting, seed, choice)
+                assert np.array_equal(got.controls, alone.controls)
+                assert (got.points, got.metrics) == (alone.points, alone.metrics)
+                assert got.robot_memory_after == alone.robot_memory_after
+    with pytest.raises(ValueError, match="choice must be one of"):
+        run_outcomes(spec, clip, ("wait",))

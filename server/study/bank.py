@@ -32,7 +32,7 @@ from server.humans.manoeuvres import intent_points
 from server.sim import scenarios
 from server.sim.agents import ROBOT
 from server.study import cores
-from server.study.trial import CHOICES, TrialSpec, run_clip, run_outcome
+from server.study.trial import CHOICES, TrialSpec, run_clip, run_outcomes
 
 DATA = Path(__file__).parent / "data"  # the shipped bank (``analysis.calibration.BANK_FILE``)
 BANKED = ("stackelberg", "noise", "belief-entropy-authors")  # robots whose plans keep no past
@@ -111,8 +111,7 @@ def bank_trial(setting: str, planner: str, params: dict[str, Any], seed: int) ->
         "intent_pass": intent["pass"],
         "r_need": learners.needed_radius(sc, end[ROBOT]) if threshold else float("nan"),
     }
-    for choice in CHOICES:
-        o = run_outcome(spec, clip, choice)
+    for choice, o in run_outcomes(spec, clip).items():
         kind, radius = (
             learners.radius_observation(sc, o.states, sc.clip_steps)
             if threshold

@@ -41,7 +41,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from server.sim import allocator
-from server.study.trial import CHOICES, Clip, Outcome, TrialSpec, digest, run_clip, run_outcome
+from server.study.trial import Clip, Outcome, TrialSpec, digest, run_clip, run_outcomes
 
 SimulatedTrial = tuple[Clip, dict[str, Outcome]]
 SIMULATION_S = 0.3  # a trial's clip and both outcomes, about, on one core
@@ -68,7 +68,7 @@ class Busy(Exception):
 def simulate_trial(spec: TrialSpec) -> SimulatedTrial:
     """The clip and the outcome of every choice (a top-level function: it runs in a pool)."""
     clip = run_clip(spec)
-    return clip, {choice: run_outcome(spec, clip, choice) for choice in CHOICES}
+    return clip, run_outcomes(spec, clip)
 
 
 def simulate_shared(spec: TrialSpec, directory: str) -> SimulatedTrial:

@@ -93,6 +93,54 @@ def run_clip(spec: TrialSpec, planner: planners.StackelbergPlanner | None = None
     return Clip(start, states[0], controls[0], robot.memories[0], robot.held[0])
 
 
+class _EachRow:
+    """``B`` one-world human policies acting as one batch, row ``b`` by ``humans[b]``."""
+
+    def __init__(self, humans: list[ScriptedHuman]) -> None:
+        self.humans = humans
+
+    def act(self, states: np.ndarray, t: int, plans: Any) -> np.ndarray:
+        rows = [
+            h.act(states[b : b + 1], t, None if plans is None else plans[b : b + 1])
+            for b, h in enumerate(self.humans)
+        ]
+        return np.concatenate(rows)
+
+
+def run_outcomes(
+    spec: TrialSpec,
+    clip: Clip,
+    choices: tuple[str, ...] = CHOICES,
+    planner: planners.StackelbergPlanner | None = None,
+) -> dict[str, Outcome]:
+    """The outcome of each of ``choices``, planned together: one planning call a step
+    serves every choice (``plan_batch`` plans each world as it would alone), so each
+    outcome is the one ``run_outcome`` gives, for the cost of little more than one."""
+    if not set(choices) <= set(CHOICES):
+        raise ValueError(f"choice must be one of {CHOICES}")
+    sc = scenarios.get(spec.setting)
+    planner = planner or spec.planner_for(sc)
+    memories = [dict(clip.memory) for _ in choices]
+    rngs = [planners.restore_rng(m, spec.seed) for m in memories]
+    held = np.repeat(np.asarray(clip.robot_action, dtype=float)[None], len(choices), axis=0)
+    robot = Replanning(planner, memories, rngs, held=held)
+    human = _EachRow(
+        [ScriptedHuman(sc, c, clip.states[-1], chosen_at=sc.clip_steps) for c in choices]
+    )
+    starts = np.repeat(clip.states[-1][None], len(choices), axis=0)
+    rest, rest_u = closed_loop(sc, starts, robot, human, sc.clip_steps, sc.steps - sc.clip_steps)
+    out = {}
+    for b, choice in enumerate(choices):
+        traj = np.concatenate([clip.states, rest[b, 1:]])
+        episode = Episode.measured(
+            sc, traj, np.concatenate([clip.controls, rest_u[b]]),
+            robot_memory_before=spec.memory,
+            robot_memory_after=planner.end_interaction(robot.memories[b], traj),
+        )  # fmt: skip
+        out[choice] = Outcome(choice=choice, **vars(episode))
+    return out
+
+
 def run_outcome(
     spec: TrialSpec, clip: Clip, choice: str, planner: planners.StackelbergPlanner | None = None
 ) -> Outcome:
