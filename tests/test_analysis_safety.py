@@ -29,7 +29,12 @@ from tests.conftest import ADMIN_PASSWORD, LiveServer
 from tests.participant_client import Walker
 from tests.studies import create_open_study
 
-TWO_ROBOTS = [ConditionConfig(name="stackelberg"), ConditionConfig(name="noise", planner="noise")]
+# Cheap planning: these tests are about the analyses of what was stored, not the robots.
+CHEAP = {"horizon": 2, "ce_iterations": 0}
+TWO_ROBOTS = [
+    ConditionConfig(name="stackelberg", params=CHEAP),
+    ConditionConfig(name="noise", planner="noise", params=CHEAP),
+]
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess:

@@ -31,7 +31,8 @@ from tests.studies import open_now
 STUDY = {
     "name": "crash",
     "trials_per_setting": 1,  # 3 settings: 3 trials a participant
-    "conditions": [{"name": "a"}, {"name": "b"}],
+    # Cheap planning: the test is about what was acknowledged, not what the robot does.
+    "conditions": [{"name": n, "params": {"horizon": 2, "ce_iterations": 0}} for n in "ab"],
 }
 BOTS, AT_ONCE, TRIALS = 6, 3, 3
 KILL_AT = (3, 8, 13)  # stored trials (of 18) at which the server is killed

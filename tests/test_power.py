@@ -136,13 +136,13 @@ def test_figure4_finds_a_planted_belief_entropy_offset_between_the_bonferroni_an
     assert _within(next(r for r in rows if r["test"] == "rm_anova"), 0.05)
 
 
+# Cheap planning: the planted bots' choices do not depend on the clip.
+CHEAP = {"horizon": 2, "ce_iterations": 0}
 SMALL = StudyConfig(
     name="planted", trials_per_setting=2, seed=9,
-    conditions=[ConditionConfig(name="a"), ConditionConfig(name="b")],
+    conditions=[ConditionConfig(name="a", params=CHEAP), ConditionConfig(name="b", params=CHEAP)],
 )  # fmt: skip
-# Everyone meets both robots, in the order (and setting order) the server balances; cheap
-# planning, since the planted bots' choices do not depend on the clip.
-CHEAP = {"horizon": 2, "ce_iterations": 0}
+# Everyone meets both robots, in the order (and setting order) the server balances.
 SMALL_WITHIN = StudyConfig(
     name="planted", trials_per_setting=2, seed=9, within=["a", "b"],
     conditions=[ConditionConfig(name="a", params=CHEAP), ConditionConfig(name="b", params=CHEAP)],
