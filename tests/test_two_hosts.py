@@ -118,9 +118,10 @@ def test_two_hosts_share_a_database_and_only_a_killed_hosts_drives_are_cut(hosts
     wait_for("the killed host's drive to be cut", lambda: _trials(b.db, cut) == [(0, False)])
     assert _trials(b.db, kept) == [(0, True)]
 
-    # Everyone finishes on the survivor.
-    for token in (early, cut, kept):
-        last = _drive(b.url, token)
+    # Everyone finishes on the survivor, at once.
+    with ThreadPoolExecutor(3) as pool:
+        lasts = list(pool.map(lambda token: _drive(b.url, token), (early, cut, kept)))
+    for last in lasts:
         assert last["state"]["step"] == {"kind": "done", "outcome": "completed"}
     assert _trials(b.db, early) == [(0, True), (1, True)]
     assert _trials(b.db, cut) == [(0, False), (1, True)]
