@@ -51,7 +51,8 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     except ValidationError as exc:
         for e in exc.errors():
             field = ".".join(str(p) for p in e["loc"])
-            print(f"error: {field}: {e['msg']}", file=sys.stderr)
+            message = e["msg"].removeprefix("Value error, ")
+            print(f"error: {field}: {message}" if field else f"error: {message}", file=sys.stderr)
         return 2
     if settings.workers > 1 and settings.db.startswith("sqlite"):
         print(
@@ -60,6 +61,13 @@ def _cmd_serve(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    if settings.scheduler:
+        from server.study.cluster import reachable
+
+        why = reachable(settings.scheduler)
+        if why is not None:
+            print(f"error: {why}", file=sys.stderr)
+            return 2
     base = f"http://{settings.host}:{settings.port}"
     print(
         f"influence-study {__version__} serving {_without_password(settings.db)} with "

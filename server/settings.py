@@ -48,6 +48,11 @@ class Settings(BaseSettings):
         description="directory the worker processes share simulated trials in (with "
         "--workers > 1; default: a private temporary one per server)",
     )
+    scheduler: str = Field(
+        "",
+        description="a Dask scheduler (tcp://HOST:PORT) the trial simulations run on "
+        "(default: processes of this server, one per core)",
+    )
     beat_s: float = Field(
         5.0, gt=0, le=3600, description="seconds between a server process's heartbeats"
     )

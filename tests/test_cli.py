@@ -7,6 +7,7 @@ import sys
 import pytest
 
 from server import __version__
+from server.bots import free_port
 
 
 def influence(*args: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -52,3 +53,21 @@ def test_bench_sim_reports_both_simulators_agreeing():
         assert result[key] > 0
     # The baseline does the same work: its final states agree with ours to rounding.
     assert result["max_abs_final_state_diff_vs_baseline"] < 1e-9
+
+
+def test_serve_refuses_a_scheduler_it_cannot_reach_before_serving_anything(tmp_path):
+    port = str(free_port())
+    done = subprocess.run(
+        [sys.executable, "-m", "server.cli", "serve", "--db", f"sqlite:///{tmp_path / 's.db'}",
+         "--port", port, "--scheduler", f"tcp://127.0.0.1:{free_port()}"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert "error: cannot reach the Dask scheduler at tcp://127.0.0.1:" in done.stderr
+    assert not (tmp_path / "s.db").exists()  # refused before migrating anything
+    bad = subprocess.run(
+        [sys.executable, "-m", "server.cli", "serve", "--beat-s", "5", "--dead-after-s", "6",
+         "--db", f"sqlite:///{tmp_path / 's.db'}", "--port", port],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "at least two heartbeats" in bad.stderr

@@ -1,5 +1,6 @@
 """Two hosts rehearsed: two ``influence serve`` processes on different ports, two workers
-each, sharing one PostgreSQL database, and one of them killed with SIGKILL.
+each, sharing one PostgreSQL database (and, in one variant, one Dask cluster that
+simulates every trial), and one of them killed with SIGKILL.
 
 A server that starts while another runs must leave the other's live drives alone (it
 used to store a running drive as cut, and the drive's real end was then lost); bots on
@@ -10,6 +11,7 @@ completes on the survivor.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -59,19 +61,30 @@ def _trials(db: str, token: str) -> list[tuple[int, bool]]:
     return sorted((t.index, bool(t.outcome["complete"])) for t, _ in found)
 
 
-@pytest.fixture
-def hosts():  # type: ignore[no-untyped-def]
-    with _throwaway_postgresql() as url:
-        first, second = Served(url, 2), Served(url, 2)
+@pytest.fixture(params=["own-processes", "dask"])
+def hosts(request):  # type: ignore[no-untyped-def]
+    """Two hosts on one throw-away database; with ``dask``, both send their trials to one
+    2-worker ``LocalCluster`` (``--scheduler``), which is yielded too (else None)."""
+    with contextlib.ExitStack() as stack:
+        url = stack.enter_context(_throwaway_postgresql())
+        env, cluster = {}, None
+        if request.param == "dask":
+            distributed = pytest.importorskip("distributed")
+            cluster = stack.enter_context(
+                distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                         dashboard_address=None)
+            )  # fmt: skip
+            env = {"INFLUENCE_SCHEDULER": cluster.scheduler_address}
+        first, second = Served(url, 2, env), Served(url, 2, env)
         try:
-            yield first, second
+            yield first, second, cluster
         finally:
             first.stop()
             second.stop()
 
 
 def test_two_hosts_share_a_database_and_only_a_killed_hosts_drives_are_cut(hosts):
-    a, b = hosts
+    a, b, cluster = hosts
     a.start()
     auth = {"authorization": f"Bearer {admin_token(a.db, a.url)}"}
     for study in (LIVE, ONLINE):
@@ -97,6 +110,9 @@ def test_two_hosts_share_a_database_and_only_a_killed_hosts_drives_are_cut(hosts
         )
     assert [r["errors"] for r in runs] == [0, 0]
     assert [r["completed"] for r in runs] == [3, 3]
+    if cluster is not None:  # the cluster simulated them: 6 people, 3 trials each
+        simulated = cluster.scheduler.task_prefixes["simulate_trial"]
+        assert simulated.state_counts["memory"] >= 6 * 3
 
     # A drive on each host; the first host is killed during both.
     cut, kept = participant(a.url, LIVE["name"]), participant(b.url, LIVE["name"])

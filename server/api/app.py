@@ -42,6 +42,7 @@ from server.store.db import (
 from server.store.errors import StoreError
 from server.store.studies import ensure_study
 from server.study import presets
+from server.study.cluster import DaskPool
 from server.study.precompute import Busy, TrialCache
 from server.study.trial import still
 
@@ -149,6 +150,9 @@ def create_app(
     # shared out among its workers: more processes than cores only add context switches
     # between them (two workers on two cores had four of each).
     per_core = max(1, (os.cpu_count() or 1) // settings.workers)
+    if trials is None and settings.scheduler:  # the cluster simulates, for every host
+        pool = DaskPool(settings.scheduler)
+        trials = TrialCache(workers=pool.threads, pool=pool)
     app.state.trials = trials or TrialCache(
         workers=per_core, processes=trial_processes, shared=settings.trial_dir or None
     )
