@@ -72,6 +72,7 @@ test-lowest: $(TEST_STAMP)
 bench: $(TEST_STAMP)
 	$(BIN)/influence bench sim --json
 	$(BIN)/influence bench planner --json
+	$(BIN)/influence bench trial --json
 	$(BIN)/influence bench simulate --json
 	$(BIN)/influence bench server --json
 	$(BIN)/influence bench realtime --json

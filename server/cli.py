@@ -802,6 +802,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from bench.planner import run as run_planner
 
         result = run_planner(states=args.states, progress=not args.json or sys.stderr.isatty())
+    elif args.target == "trial":
+        from bench.trial import run as run_trial
+
+        result = run_trial(progress=not args.json or sys.stderr.isatty())
     elif args.target == "power":
         from bench.power import run as run_power
 
@@ -1169,7 +1173,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "target",
-        choices=["sim", "planner", "simulate", "server", "realtime", "power"],
+        choices=["sim", "planner", "simulate", "server", "realtime", "power", "trial"],
         help="what to benchmark",
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")

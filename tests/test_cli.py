@@ -71,3 +71,13 @@ def test_serve_refuses_a_scheduler_it_cannot_reach_before_serving_anything(tmp_p
         capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert bad.returncode == 2 and "at least two heartbeats" in bad.stderr
+
+
+def test_bench_trial_runs_the_baseline_beside_todays_path_on_the_same_trials():
+    from bench.trial import PLANNERS, run
+
+    rows = run(seeds=1, progress=False)  # raises if any outcome differs between the two
+    assert [r["planner"] for r in rows] == list(PLANNERS)
+    for r in rows:
+        assert r["trials"] == 3 and r["outcomes_equal"] is True
+        assert r["ratio"] == pytest.approx(r["ms_per_trial"] / r["baseline_ms_per_trial"], 0.01)
