@@ -1,6 +1,7 @@
 """Exact contact tests against shapely's independent polygon clipping."""
 
 import numpy as np
+import pytest
 import shapely
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
@@ -111,3 +112,21 @@ def test_separation_within_reach_is_exact_for_every_radius_it_covers():
     for g in (0.0, 0.25, reach):
         np.testing.assert_array_equal(within < g, exact < g)
     np.testing.assert_array_equal(world.collide(sc, robot, human, inflate=reach), exact < reach)
+
+
+@pytest.mark.parametrize("human_shape", [(4,), (1, 4)])
+def test_separation_within_reach_takes_one_human_state_against_many_robot_states(human_shape):
+    # A one-step horizon plans many robot states against the human's one state; this
+    # raised an IndexError (a `noise` robot with horizon 1 crashed its outcome).
+    from server.sim import scenarios, world
+
+    sc = scenarios.get("highway")
+    rng = np.random.default_rng(3)
+    robot = rng.uniform([35, -10, 0, 0], [75, 20, 2 * np.pi, 8], (25, 4))
+    human = np.array([55.0, 5.0, 0.0, 4.0]).reshape(human_shape)
+    exact = world.separation(sc, robot, np.broadcast_to(human.reshape(4), (25, 4)))
+    within = world.separation(sc, robot, human, reach=1.0)
+    assert within.shape == (25,)
+    near = exact < 1.0
+    assert near.any() and (~near).any()
+    np.testing.assert_array_equal(within[near], exact[near])

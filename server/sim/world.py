@@ -183,4 +183,6 @@ def _gather(states: np.ndarray, idx: tuple[np.ndarray, ...]) -> np.ndarray:
     (a size-1 axis is index 0 throughout, as broadcasting reads it)."""
     own = states.shape[:-1]
     axes = idx[len(idx) - len(own) :]
-    return states[tuple(i if n > 1 else 0 for i, n in zip(axes, own, strict=True))]
+    picked = states[tuple(i if n > 1 else 0 for i, n in zip(axes, own, strict=True))]
+    # One state for every pair (no batch axis, or only size-1 ones): (4,) -> (N, 4).
+    return np.broadcast_to(picked, (len(idx[0]), states.shape[-1])) if picked.ndim == 1 else picked
