@@ -898,7 +898,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     study.add_argument("--remove", metavar="USER", help="collaborators: take USER's role away")
     study.add_argument("--external-id", help="delete-participant: prolific:ID, mturk:ID or the ID")
-    study.add_argument("--token", help="delete-participant: the participant's token instead")
+    study.add_argument(
+        "--token",
+        help="delete-participant: the participant's token instead (--token=T if T starts with -)",
+    )
     study.add_argument("--yes", action="store_true", help="delete-participant: confirm it")
     study.set_defaults(func=_cmd_study)
 
@@ -956,7 +959,8 @@ def build_parser() -> argparse.ArgumentParser:
     bots.add_argument(
         "--token",
         help="experimenter token with a role in the study, to read the right answers and "
-        "the preview link (or INFLUENCE_TOKEN); without one the bots answer as naive people",
+        "the preview link (or INFLUENCE_TOKEN; --token=T if T starts with -); without one "
+        "the bots answer as naive people",
     )
     bots.add_argument(
         "--watch", type=float, default=0.0, help="watch clips at this speed (1 = real time)"

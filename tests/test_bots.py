@@ -155,9 +155,10 @@ def test_a_dry_run_of_a_study_with_every_feature_reaches_completed_and_counts_no
     _open(admin, FULL)
     # Paused: the preview link works whatever state the study is in (draft, paused).
     admin.post("/api/admin/studies/full/state", json={"state": "paused"})
+    # --token=T, one argument: a token may begin with '-', which argparse takes for an option.
     run = subprocess.run(
         [sys.executable, "-m", "server.cli", "bots", "--url", live.url, "--dry-run", "full",
-         "--token", _token(admin)],
+         f"--token={_token(admin)}"],
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert run.returncode == 0, run.stderr

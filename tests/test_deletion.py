@@ -144,8 +144,9 @@ def test_deleting_a_participant_removes_their_rows_from_the_database_exports_and
 
     # After it closes, deleting (from the command line, by token) frees nothing.
     http.post("/api/admin/studies/wd/state", json={"state": "closed"})
+    # --token=T, one argument: a token may begin with '-', which argparse takes for an option.
     cli = [sys.executable, "-m", "server.cli", "study", "delete-participant", "wd",
-           "--db", live.db_url, "--token", people["bob"].token]  # fmt: skip
+           "--db", live.db_url, f"--token={people['bob'].token}"]  # fmt: skip
     unconfirmed = subprocess.run(cli, capture_output=True, text=True)
     assert unconfirmed.returncode == 2 and "--yes" in unconfirmed.stderr
     done = subprocess.run([*cli, "--yes"], capture_output=True, text=True, check=True)

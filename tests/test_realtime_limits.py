@@ -173,7 +173,8 @@ def test_forty_sockets_on_one_link_leave_another_participants_drive_on_time(live
     _warm_up(live)
     victim, attacker = participant(live.url, "crowd"), participant(live.url, "crowd")
     ws_url = f"ws://{live.url.removeprefix('http://')}"
-    cmd = [sys.executable, "-m", "tests.ws_flood", "--url", ws_url, "--token", attacker]
+    # One argument with '=': a token may begin with '-', which argparse would take for an option.
+    cmd = [sys.executable, "-m", "tests.ws_flood", "--url", ws_url, f"--token={attacker}"]
     with subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True) as flood:
         try:
             # Every socket is in, and flooding, before the victim's drive starts.
