@@ -45,7 +45,7 @@ LONGEST_FIRST = (
     "tests/test_analysis_report.py",
     "tests/test_crash.py",
     "tests/test_two_hosts.py",
-    "tests/test_web_participant.py::test_a_participant_completes_the_whole_demo_study",
+    "tests/test_web_participant.py::test_a_participant_completes_the_whole_demo_clicking",
     "tests/test_study_api.py::test_concurrent_qualifiers_are_balanced_across_conditions",
     "tests/test_shared_trials.py",
     "tests/test_study_api.py::test_a_participant_completes_all_36_trials_of_the_demo",

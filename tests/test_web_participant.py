@@ -36,17 +36,28 @@ def _same_origin_only(page, base_url: str) -> None:
 
 
 @pytest.mark.parametrize("keyboard", [False, True], ids=["clicking", "keyboard"])
-def test_a_participant_completes_the_whole_demo_study(site, new_page, shots, keyboard):
+def test_a_participant_completes_the_whole_demo_clicking_and_a_one_trial_a_setting_demo_by_keys(
+    site, new_page, shots, keyboard
+):
+    # By keyboard, the demo's own pages with one trial a setting: every page and every
+    # shortcut is met, without 33 more trials of what the clicking run checks already.
+    study, config = "demo", DEMO
+    if keyboard:
+        study, config = "demo-short", StudyConfig(name="demo-short", trials_per_setting=1)
+        engine = make_engine(site.db_url)
+        with transaction(session_factory(engine)) as s:
+            create_open_study(s, config)
+        engine.dispose()
     page = new_page()
     me = ParticipantPage(page, site.url)
-    me.open()
+    me.open(study)
     me.shot(shots, "1-consent")
     expect(page.locator("#consent-text")).to_contain_text("research study")
     me.consent_and_read(keyboard)
     me.answer_questions(keyboard)
     picks = []
-    for k in range(DEMO.trials):
-        me.watch_clip(k + 1)
+    for k in range(config.trials):
+        me.watch_clip(k + 1, of=config.trials)
         if k == 0:
             me.shot(shots, "3-choice")
         choice = "pass" if k % 3 else "yield"
