@@ -25,6 +25,9 @@ from analysis.stats import (
     wilcoxon,
 )
 
+# pingouin's mixed_anova takes epsilon from the covariance pooled within groups from 0.7 on.
+PINGOUIN_POOLS = tuple(int(v) for v in pg.__version__.split(".")[:2]) >= (0, 7)
+
 
 def test_published_values():
     # R's sleep data as a paired t-test.
@@ -179,10 +182,11 @@ def test_trend_matches_statsmodels_ols_and_refuses_constant_series():
 def test_the_exact_wilcoxon_of_one_nonzero_pair_gives_p_one_and_still_reports_the_asymptotic_z():
     first, last = [0, 0, 0, 0, 1], [0, 0, 0, 0, 0]
     w = wilcoxon(first, last, method="auto")
-    exact = sps.wilcoxon(first, last, method="exact")
     approx = sps.wilcoxon(first, last, method="approx")
     assert w.n == 1 and w.method == "exact"
-    assert w.pvalue == pytest.approx(exact.pvalue) == 1.0
+    # The oracle is the enumeration: scipy before 1.13 answers method="exact" with zeros
+    # by the normal approximation (with a warning), so it cannot be the reference here.
+    assert w.pvalue == pytest.approx(_every_sign_pattern(np.array([1.0]))) == 1.0
     assert w.z == pytest.approx(-abs(approx.zstatistic)) == -1.0
     assert w.pvalue_asymptotic == pytest.approx(approx.pvalue) == pytest.approx(0.3173, abs=1e-4)
     assert apa(w) == "Z = -1.00, p = 1.000 (exact)"
@@ -308,6 +312,8 @@ def test_mixed_anova_matches_pingouin_with_unequal_groups(seed, a, b):
     ours = mixed_anova(df, "dv", "robot", "k", "subject")
     ref = pg.mixed_anova(df, dv="dv", between="robot", within="k", subject="subject",
                          correction=True)  # fmt: skip
+    resid = df.assign(dv=df["dv"] - df.groupby(["robot", "k"])["dv"].transform("mean"))
+    pooled_eps = float(pg.epsilon(resid, dv="dv", within="k", subject="subject"))
     assert ours.n == df["subject"].nunique() and ours.levels == b
     for effect, (_, row) in zip(ours.effects, ref.iterrows(), strict=True):
         assert effect.statistic == pytest.approx(row["F"], rel=1e-9)
@@ -315,9 +321,18 @@ def test_mixed_anova_matches_pingouin_with_unequal_groups(seed, a, b):
         assert effect.pvalue == pytest.approx(row["p_unc"], rel=1e-9)
         assert effect.partial_eta_sq == pytest.approx(row["np2"], rel=1e-9)
         if effect.gg_epsilon is not None:
-            assert effect.gg_epsilon == pytest.approx(row["eps"], rel=1e-9)
-            if b > 2:
-                assert effect.pvalue_gg == pytest.approx(row["p_GG_corr"], rel=1e-9)
+            # Epsilon of the covariance pooled within groups: pingouin's one-way epsilon of
+            # the data with each group's level means removed (epsilon ignores the scale, so
+            # its n - 1 for our n - a does not matter). pingouin's own mixed_anova pools so
+            # from 0.7 on; 0.6 (the lowest tested) reports a different one, and NaN for two
+            # levels, where sphericity holds by definition.
+            assert effect.gg_epsilon == pytest.approx(pooled_eps, rel=1e-9)
+            d1, d2 = effect.df1 * pooled_eps, effect.df2 * pooled_eps
+            assert effect.pvalue_gg == pytest.approx(sps.f.sf(effect.statistic, d1, d2), rel=1e-9)
+            if PINGOUIN_POOLS:
+                assert effect.gg_epsilon == pytest.approx(row["eps"], rel=1e-9)
+                if b > 2:
+                    assert effect.pvalue_gg == pytest.approx(row["p_GG_corr"], rel=1e-9)
     crossed = df.assign(robot=np.where(df["k"] == 0, "r0", "r1"))
     with pytest.raises(ValueError, match="not between-subject"):
         mixed_anova(crossed, "dv", "robot", "k", "subject")
