@@ -22,6 +22,9 @@ FAST_BEATS = {"INFLUENCE_BEAT_S": "0.5", "INFLUENCE_DEAD_AFTER_S": "2"}
 
 
 DEADLINE_S = 180.0  # for everything one condition waits for; never reached on a working server
+# For a spawned server to answer: a quiet machine takes seconds, but a 2-worker server
+# starting beside three other test processes once took over the 60 s default.
+STARTUP_S = DEADLINE_S
 
 
 def wait_for(what: str, done: Callable[[], bool], deadline_s: float = DEADLINE_S) -> None:

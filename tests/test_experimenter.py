@@ -18,6 +18,7 @@ from server.store.exports import pseudonym, unguard
 from server.store.models import Condition, Participant, QuestionResponse, Study, Trial
 from tests.conftest import ADMIN_PASSWORD, LiveServer
 from tests.participant_client import Walker
+from tests.served import STARTUP_S
 from tests.studies import OWN_CODES
 
 PASSWORD = ADMIN_PASSWORD  # the admin fixture's (conftest)
@@ -358,7 +359,7 @@ def test_two_workers_on_postgresql_serve_one_participant_identically(db_url):
     server = spawn_server(db_url, port, workers=2)
     try:
         url = f"http://127.0.0.1:{port}"
-        wait_until_up(url)
+        wait_until_up(url, timeout=STARTUP_S)
         with transaction(_sessions(db_url)) as s:
             from server.study.config import StudyConfig
             from tests.studies import create_open_study

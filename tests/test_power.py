@@ -19,6 +19,7 @@ from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.humans.planted import PRESETS, Planted, Trend, parse
 from server.store.db import make_engine, migrate, session_factory, transaction
 from server.study.config import ConditionConfig, StudyConfig
+from tests.served import STARTUP_S
 from tests.studies import create_open_study
 
 
@@ -165,7 +166,7 @@ def test_the_fast_path_makes_the_trials_and_results_that_planted_bots_leave_thro
     server = spawn_server(db, port)
     try:
         url = f"http://127.0.0.1:{port}"
-        wait_until_up(url)
+        wait_until_up(url, timeout=STARTUP_S)
         bots_seed = pw.replicate_seed(seed, 0)
         got = run_bots(url, "planted", people, 3, "planted", bots_seed, in_order=True,
                        planted=spec)  # fmt: skip

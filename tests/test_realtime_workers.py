@@ -43,6 +43,7 @@ from tests.realtime_helpers import (
     until,
     ws,
 )
+from tests.served import STARTUP_S
 
 DRONE = scenarios.get("drone")
 HIGHWAY = scenarios.get("highway")
@@ -67,7 +68,7 @@ def test_a_drive_with_its_page_on_one_worker_and_its_tracker_on_another_is_store
     server = spawn_server(pg_url, port, workers=2)
     url = f"http://127.0.0.1:{port}"
     try:
-        wait_until_up(url)
+        wait_until_up(url, timeout=STARTUP_S)
         make_study(pg_url, name="split", settings=["drone"], trials_per_setting=1,
                    in_person=InPersonConfig(practice_points=None, tracker=True))  # fmt: skip
         admin = experimenter_token(SimpleNamespace(db_url=pg_url, url=url))

@@ -27,6 +27,7 @@ from server.store.db import (
 from server.study.config import StudyConfig
 from server.study.precompute import TrialCache, shared_directory, simulate_shared, sweep
 from server.study.trial import TrialSpec
+from tests.served import STARTUP_S
 from tests.studies import create_open_study
 
 
@@ -157,7 +158,7 @@ def test_two_workers_of_one_server_leave_every_trial_in_its_trial_dir(pg_url, tm
     server = spawn_server(pg_url, port, workers=2, env={"INFLUENCE_TRIAL_DIR": str(shared)})
     try:
         url = f"http://127.0.0.1:{port}"
-        wait_until_up(url)
+        wait_until_up(url, timeout=STARTUP_S)
         result = run_bots(url, "shared", n=4, concurrency=4)
         assert (result["errors"], result["completed"], result["trials"]) == (0, 4, 12)
         # Every trial a participant met is there for either worker, once (by its key).
@@ -191,7 +192,7 @@ def test_a_server_stopped_by_sigterm_leaves_no_simulation_process_behind(tmp_pat
     port = free_port()
     server = spawn_server(url, port)
     try:
-        wait_until_up(f"http://127.0.0.1:{port}")
+        wait_until_up(f"http://127.0.0.1:{port}", timeout=STARTUP_S)
         result = run_bots(f"http://127.0.0.1:{port}", "stop", n=1, concurrency=1)
         assert result["errors"] == 0 and result["trials"] > 0  # the pool has run
         # The simulation processes (not multiprocessing's resource tracker, which ends
