@@ -8,7 +8,14 @@ from server.sim.episode import Episode
 from server.sim.outcome import measure
 from server.sim.scenarios import get
 from server.study.config import ConditionConfig
-from server.study.trial import TrialSpec, run_clip, run_outcome, run_outcomes
+from server.study.trial import (
+    TrialSpec,
+    run_clip,
+    run_clips,
+    run_outcome,
+    run_outcomes,
+    run_trials,
+)
 
 PLANNERS = ("stackelberg", "noise", "state-entropy", "belief-entropy", "belief-entropy-authors")
 
@@ -60,3 +67,33 @@ def test_both_outcomes_planned_together_are_each_the_outcome_planned_alone(plann
                 assert got.robot_memory_after == alone.robot_memory_after
     with pytest.raises(ValueError, match="choice must be one of"):
         run_outcomes(spec, clip, ("wait",))
+
+
+def test_trials_of_many_participants_run_in_lockstep_are_each_the_trial_run_alone():
+    # The server's workers simulate every trial waiting at once (``run_trials``): alike
+    # trials share each planning call. Mixed settings and planners, first meetings and
+    # carried-over memories (State Entropy's buffer), each must equal the trial alone.
+    specs = []
+    for planner in ("stackelberg", "state-entropy"):
+        params = dict(ConditionConfig(name="c", planner=planner).params)
+        for setting in ("highway", "roundabout"):
+            first = TrialSpec(setting, planner, params, 3, None)
+            carried = run_outcomes(first, run_clip(first))["pass"].robot_memory_after
+            specs += [first, TrialSpec(setting, planner, params, 4, carried)]
+            specs += [TrialSpec(setting, planner, params, seed, None) for seed in (5, 6)]
+    batched = run_trials(specs[::-1])[::-1]  # the order given is the order returned
+    for spec, (clip, outcomes) in zip(specs, batched, strict=True):
+        alone_clip = run_clip(spec)
+        assert np.array_equal(clip.states, alone_clip.states), spec
+        assert clip.memory == alone_clip.memory
+        for choice, alone in run_outcomes(spec, alone_clip).items():
+            assert np.array_equal(outcomes[choice].states, alone.states), (spec, choice)
+            assert outcomes[choice].robot_memory_after == alone.robot_memory_after
+
+
+def test_a_lockstep_batch_of_clips_refuses_trials_of_different_planners():
+    a = TrialSpec("highway", "stackelberg", {}, 0, None)
+    with pytest.raises(ValueError, match="share setting, planner and params"):
+        run_clips([a, TrialSpec("highway", "noise", {}, 0, None)])
+    with pytest.raises(ValueError, match="at least one trial"):
+        run_clips([])

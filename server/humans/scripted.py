@@ -110,17 +110,51 @@ class ScriptedHuman:
 
     def control(self, state: np.ndarray, waited_s: float) -> np.ndarray:
         """The control ``(2,)`` at joint state ``(2, 4)``, ``waited_s`` after choosing."""
-        sc, m = self.sc, self.maneuver
+        target = self.target_speed(state, waited_s, self.robot_has_cleared(state[ROBOT]))
+        u = controllers.follow_route(state[None, HUMAN], self.route, target, self.sc.human)[0]
+        return _emergency(self.sc, state, u)
+
+    def target_speed(self, state: np.ndarray, waited_s: float, cleared: bool) -> float:
+        """The speed the car makes for at joint state ``(2, 4)``; ``cleared``: whether the
+        robot has driven past the conflict zone (``robot_has_cleared``)."""
+        m = self.maneuver
         target = m.speed
         if m.then_speed is not None and (
-            self.robot_has_cleared(state[ROBOT])
-            or (m.patience_s is not None and waited_s >= m.patience_s)
+            cleared or (m.patience_s is not None and waited_s >= m.patience_s)
         ):
             target = m.then_speed
         if m.follow_gap_s is not None:
-            target = min(target, _following_speed(sc, state, m.follow_gap_s))
-        u = controllers.follow_route(state[None, HUMAN], self.route, target, sc.human)[0]
-        return _emergency(sc, state, u)
+            target = min(target, _following_speed(self.sc, state, m.follow_gap_s))
+        return target
+
+
+class ScriptedHumans:
+    """``B`` scripted humans, world ``b`` driven by ``humans[b]``, acting as one batch.
+
+    Each world's control is exactly its own ``ScriptedHuman``'s: the route following,
+    which is elementwise along the batch, runs once per route for every world on it,
+    the decisions around it world by world.
+    """
+
+    def __init__(self, humans: list[ScriptedHuman]) -> None:
+        self.humans = humans
+        self.sc = humans[0].sc
+        by_route: dict[bytes, list[int]] = {}
+        for b, h in enumerate(humans):
+            by_route.setdefault(np.asarray(h.route).tobytes(), []).append(b)
+        self._routes = [(humans[rows[0]].route, np.array(rows)) for rows in by_route.values()]
+
+    def act(self, states: np.ndarray, t: int, plans: object) -> np.ndarray:
+        sc = self.sc
+        cleared = [h.robot_has_cleared(s[ROBOT]) for h, s in zip(self.humans, states, strict=True)]
+        targets = np.array([
+            h.target_speed(s, (t - h.chosen_at) * sc.dt, c)
+            for h, s, c in zip(self.humans, states, cleared, strict=True)
+        ])  # fmt: skip
+        u = np.empty((len(states), 2))
+        for route, rows in self._routes:
+            u[rows] = controllers.follow_route(states[rows, HUMAN], route, targets[rows], sc.human)
+        return np.stack([_emergency(sc, s, u[b]) for b, s in enumerate(states)])
 
 
 def _following_speed(sc: Scenario, state: np.ndarray, gap_s: float) -> float:

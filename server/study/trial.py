@@ -9,17 +9,19 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from server import planners
-from server.humans.scripted import Nominal, ScriptedHuman
+from server.humans.scripted import Nominal, ScriptedHuman, ScriptedHumans
 from server.planners.config import PlannerConfig
 from server.planners.policy import Replanning
 from server.sim import dynamics, scenarios
 from server.sim.agents import HUMAN, ROBOT
+from server.sim.controllers import follow_route
 from server.sim.episode import Episode, closed_loop
 from server.sim.scenarios.base import Scenario
 
@@ -80,31 +82,90 @@ def trial_hashes(sc: Scenario, shown: list[Any]) -> tuple[str, str]:
     return digest(shown[: sc.clip_steps + 1]), digest(shown)
 
 
+def _alike(specs: Sequence[TrialSpec]) -> None:
+    """Refuse a batch whose trials do not share one planner (setting, planner, parameters)."""
+    if not specs:
+        raise ValueError("a batch needs at least one trial")
+    first = specs[0]
+    for s in specs[1:]:
+        if (s.setting, s.planner, s.params) != (first.setting, first.planner, first.params):
+            raise ValueError("trials planned in lockstep must share setting, planner and params")
+
+
+def run_clips(
+    specs: Sequence[TrialSpec], planner: planners.StackelbergPlanner | None = None
+) -> list[Clip]:
+    """The clips of ``B`` trials alike in setting, planner and parameters, in lockstep: one
+    planning call a step serves every trial (``plan_batch`` plans each world as it would
+    alone, so each clip is the one ``run_clip`` gives it alone)."""
+    _alike(specs)
+    sc = scenarios.get(specs[0].setting)
+    planner = planner or specs[0].planner_for(sc)
+    starts = np.stack([sc.sample_initial(np.random.default_rng(s.seed)) for s in specs])
+    memories = [planner.begin_interaction(s.memory) for s in specs]
+    rngs = [planners.restore_rng(m, s.seed) for m, s in zip(memories, specs, strict=True)]
+    robot = Replanning(planner, memories, rngs)
+    states, controls = closed_loop(sc, starts, robot, _Nominals(sc, starts), 0, sc.clip_steps)
+    assert robot.held is not None  # the clip is at least one step long
+    return [
+        Clip(starts[b], states[b], controls[b], robot.memories[b], robot.held[b])
+        for b in range(len(specs))
+    ]
+
+
 def run_clip(spec: TrialSpec, planner: planners.StackelbergPlanner | None = None) -> Clip:
     """The start of the interaction: the robot plans, the human car keeps to its nominal
     route and speed (what it would do on its own). ``planner``: the spec's, already made."""
-    sc = scenarios.get(spec.setting)
-    start = sc.sample_initial(np.random.default_rng(spec.seed))
-    planner = planner or spec.planner_for(sc)
-    memory = planner.begin_interaction(spec.memory)
-    robot = Replanning(planner, [memory], [planners.restore_rng(memory, spec.seed)])
-    states, controls = closed_loop(sc, start[None], robot, Nominal(sc, start), 0, sc.clip_steps)
-    assert robot.held is not None  # the clip is at least one step long
-    return Clip(start, states[0], controls[0], robot.memories[0], robot.held[0])
+    return run_clips([spec], planner)[0]
 
 
-class _EachRow:
-    """``B`` one-world human policies acting as one batch, row ``b`` by ``humans[b]``."""
+class _Nominals:
+    """``B`` humans on their own (``Nominal``), one route, each at its own cruise speed."""
 
-    def __init__(self, humans: list[ScriptedHuman]) -> None:
-        self.humans = humans
+    def __init__(self, sc: Scenario, starts: np.ndarray) -> None:
+        rows = [Nominal(sc, s) for s in starts]
+        self.sc, self.route = sc, rows[0].route
+        self.cruise = np.array([r.cruise for r in rows], dtype=float)
 
     def act(self, states: np.ndarray, t: int, plans: Any) -> np.ndarray:
-        rows = [
-            h.act(states[b : b + 1], t, None if plans is None else plans[b : b + 1])
-            for b, h in enumerate(self.humans)
-        ]
-        return np.concatenate(rows)
+        return follow_route(states[:, HUMAN], self.route, self.cruise, self.sc.human)
+
+
+def run_outcomes_of(
+    specs: Sequence[TrialSpec],
+    clips: Sequence[Clip],
+    choices: tuple[str, ...] = CHOICES,
+    planner: planners.StackelbergPlanner | None = None,
+) -> list[dict[str, Outcome]]:
+    """The outcome of each of ``choices`` for each of ``B`` trials alike (``run_clips``), all
+    ``B x len(choices)`` worlds in lockstep: each outcome is the one planned alone."""
+    if not set(choices) <= set(CHOICES):
+        raise ValueError(f"choice must be one of {CHOICES}")
+    if len(specs) != len(clips):
+        raise ValueError("one clip per trial")
+    _alike(specs)
+    sc = scenarios.get(specs[0].setting)
+    planner = planner or specs[0].planner_for(sc)
+    worlds = [(spec, clip, c) for spec, clip in zip(specs, clips, strict=True) for c in choices]
+    memories = [dict(clip.memory) for _, clip, _ in worlds]
+    rngs = [planners.restore_rng(m, w[0].seed) for m, w in zip(memories, worlds, strict=True)]
+    held = np.stack([np.asarray(clip.robot_action, dtype=float) for _, clip, _ in worlds])
+    robot = Replanning(planner, memories, rngs, held=held)
+    human = ScriptedHumans(
+        [ScriptedHuman(sc, c, clip.states[-1], chosen_at=sc.clip_steps) for _, clip, c in worlds]
+    )
+    starts = np.stack([clip.states[-1] for _, clip, _ in worlds])
+    rest, rest_u = closed_loop(sc, starts, robot, human, sc.clip_steps, sc.steps - sc.clip_steps)
+    out: list[dict[str, Outcome]] = [{} for _ in specs]
+    for b, (spec, clip, choice) in enumerate(worlds):
+        traj = np.concatenate([clip.states, rest[b, 1:]])
+        episode = Episode.measured(
+            sc, traj, np.concatenate([clip.controls, rest_u[b]]),
+            robot_memory_before=spec.memory,
+            robot_memory_after=planner.end_interaction(robot.memories[b], traj),
+        )  # fmt: skip
+        out[b // len(choices)][choice] = Outcome(choice=choice, **vars(episode))
+    return out
 
 
 def run_outcomes(
@@ -116,29 +177,7 @@ def run_outcomes(
     """The outcome of each of ``choices``, planned together: one planning call a step
     serves every choice (``plan_batch`` plans each world as it would alone), so each
     outcome is the one ``run_outcome`` gives, for the cost of little more than one."""
-    if not set(choices) <= set(CHOICES):
-        raise ValueError(f"choice must be one of {CHOICES}")
-    sc = scenarios.get(spec.setting)
-    planner = planner or spec.planner_for(sc)
-    memories = [dict(clip.memory) for _ in choices]
-    rngs = [planners.restore_rng(m, spec.seed) for m in memories]
-    held = np.repeat(np.asarray(clip.robot_action, dtype=float)[None], len(choices), axis=0)
-    robot = Replanning(planner, memories, rngs, held=held)
-    human = _EachRow(
-        [ScriptedHuman(sc, c, clip.states[-1], chosen_at=sc.clip_steps) for c in choices]
-    )
-    starts = np.repeat(clip.states[-1][None], len(choices), axis=0)
-    rest, rest_u = closed_loop(sc, starts, robot, human, sc.clip_steps, sc.steps - sc.clip_steps)
-    out = {}
-    for b, choice in enumerate(choices):
-        traj = np.concatenate([clip.states, rest[b, 1:]])
-        episode = Episode.measured(
-            sc, traj, np.concatenate([clip.controls, rest_u[b]]),
-            robot_memory_before=spec.memory,
-            robot_memory_after=planner.end_interaction(robot.memories[b], traj),
-        )  # fmt: skip
-        out[choice] = Outcome(choice=choice, **vars(episode))
-    return out
+    return run_outcomes_of([spec], [clip], choices, planner)[0]
 
 
 def run_outcome(
@@ -147,19 +186,22 @@ def run_outcome(
     """The rest of the interaction, closed loop, with the human carrying out ``choice``."""
     if choice not in CHOICES:
         raise ValueError(f"choice must be one of {CHOICES}")
-    sc = scenarios.get(spec.setting)
-    planner = planner or spec.planner_for(sc)
-    memory = dict(clip.memory)
-    rng = planners.restore_rng(memory, spec.seed)
-    robot = Replanning(planner, [memory], [rng], held=np.asarray(clip.robot_action)[None])
-    human = ScriptedHuman(sc, choice, clip.states[-1], chosen_at=sc.clip_steps)
-    rest, rest_u = closed_loop(
-        sc, clip.states[-1][None], robot, human, sc.clip_steps, sc.steps - sc.clip_steps
-    )
-    traj = np.concatenate([clip.states, rest[0, 1:]])
-    episode = Episode.measured(
-        sc, traj, np.concatenate([clip.controls, rest_u[0]]),
-        robot_memory_before=spec.memory,
-        robot_memory_after=planner.end_interaction(robot.memories[0], traj),
-    )  # fmt: skip
-    return Outcome(choice=choice, **vars(episode))
+    return run_outcomes(spec, clip, (choice,), planner)[choice]
+
+
+def run_trials(specs: Sequence[TrialSpec]) -> list[tuple[Clip, dict[str, Outcome]]]:
+    """Clip and both outcomes of any trials, those alike (one planner) in lockstep, in the
+    order given: what the server's simulation workers run for every trial waiting."""
+    groups: dict[str, list[int]] = {}
+    for i, s in enumerate(specs):
+        groups.setdefault(digest([s.setting, s.planner, s.params]), []).append(i)
+    out: list[Any] = [None] * len(specs)
+    for members in groups.values():
+        batch = [specs[i] for i in members]
+        planner = batch[0].planner_for(scenarios.get(batch[0].setting))
+        clips = run_clips(batch, planner)
+        for i, clip, outcomes in zip(
+            members, clips, run_outcomes_of(batch, clips, CHOICES, planner), strict=True
+        ):
+            out[i] = (clip, outcomes)
+    return out
