@@ -7,8 +7,13 @@ who watches every clip and outcome in real time (the precomputation of outcomes
 depends on that time, as it does for people). On PostgreSQL the 200 run on
 ``--workers 2``; every row says its worker count. Each level has its own study, and
 after it the database is counted: every acknowledged choice must be stored once
-(``lost``, ``duplicated``). The baseline, on the one-worker server of the same run:
-an endpoint that inserts one row per request, hammered at 50 at once.
+(``lost``, ``duplicated``). Every level runs twice, on servers of each path
+(``path``): ``baseline``, the simulation as it was before lockstep batches (one trial
+a task, each outcome planned alone: ``influence serve --trial-batch 0``), and
+``lockstep``, today's (the trials waiting share each planning call). ``targets``
+checks issue 29's aims on the lockstep rows, and ``cpu_ratio`` compares the two paths'
+simulation CPU per trial at each level. The insert baseline, on the one-worker
+lockstep server: an endpoint that inserts one row per request, hammered at 50 at once.
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ WORKERS = {"sqlite": {}, "postgresql": {200: 2}}
 # Where the throw-away PostgreSQL databases are made (the tests' server).
 PG_SERVER = os.environ.get("INFLUENCE_BENCH_PG", "postgresql://postgres@127.0.0.1:5432/postgres")
 BASELINE_CONCURRENCY = 50
+PATHS = {"baseline": "0", "lockstep": ""}  # INFLUENCE_TRIAL_BATCH per path ("": the default)
 
 
 def kind_of(url: str) -> str:
@@ -184,10 +190,13 @@ def _level(
     }
 
 
-def _serve(db: str, workers: int) -> tuple[Any, str]:
+def _serve(db: str, workers: int, path: str) -> tuple[Any, str]:
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    server = spawn_server(db, port, workers=workers, env={"INFLUENCE_BENCH": "1"})
+    env = {"INFLUENCE_BENCH": "1"}
+    if PATHS[path]:
+        env["INFLUENCE_TRIAL_BATCH"] = PATHS[path]
+    server = spawn_server(db, port, workers=workers, env=env)
     try:
         wait_until_up(url)
     except Exception:
@@ -196,8 +205,11 @@ def _serve(db: str, workers: int) -> tuple[Any, str]:
     return server, url
 
 
-def bench_database(db: str, levels: Sequence[int], watch: float) -> dict[str, Any]:
-    """Every level on ``db`` (grouped by worker count, one server each), then the baseline."""
+def bench_database(
+    db: str, levels: Sequence[int], watch: float, paths: Sequence[str] = tuple(PATHS)
+) -> dict[str, Any]:
+    """Every level on ``db`` for each path (grouped by worker count, one server each),
+    then the insert baseline."""
     kind = kind_of(db)
     migrate(db)
     engine = make_engine(db)
@@ -207,30 +219,76 @@ def bench_database(db: str, levels: Sequence[int], watch: float) -> dict[str, An
         per_workers.setdefault(WORKERS[kind].get(c, 1), []).append(c)
     rows, baseline = [], None
     try:
-        for workers in sorted(per_workers):
-            server, url = _serve(db, workers)
-            cpu = ServerCpu(server.pid, workers)
-            try:
-                for c in per_workers[workers]:
-                    level = _level(url, factory, c, watch, cpu, kind)
-                    rows.append({"db": kind, "workers": workers, **level})
-                if workers == 1:
-                    study = f"bench-insert-{uuid.uuid4().hex[:8]}"
-                    with transaction(factory) as s:
-                        create_study(s, StudyConfig(name=study, trials_per_setting=1))
-                        open_study(s, study, placeholders_ok=True)
-                    baseline, acked = _baseline(url, study, BASELINE_CONCURRENCY, 1000)
-            finally:
-                server.terminate()
-                server.wait(timeout=60)
-            if workers == 1:
-                with factory() as s:
-                    stored = set(s.scalars(select(Event.request_id).where(Event.kind == "bench")))
-                baseline = {"db": kind, **baseline, "lost": len(set(acked) - stored)}
+        for path in paths:
+            for workers in sorted(per_workers):
+                server, url = _serve(db, workers, path)
+                cpu = ServerCpu(server.pid, workers)
+                insert = workers == 1 and path == paths[-1]
+                try:
+                    for c in per_workers[workers]:
+                        level = _level(url, factory, c, watch, cpu, kind)
+                        rows.append({"db": kind, "path": path, "workers": workers, **level})
+                    if insert:
+                        study = f"bench-insert-{uuid.uuid4().hex[:8]}"
+                        with transaction(factory) as s:
+                            create_study(s, StudyConfig(name=study, trials_per_setting=1))
+                            open_study(s, study, placeholders_ok=True)
+                        baseline, acked = _baseline(url, study, BASELINE_CONCURRENCY, 1000)
+                finally:
+                    server.terminate()
+                    server.wait(timeout=60)
+                if insert:
+                    with factory() as s:
+                        stored = set(
+                            s.scalars(select(Event.request_id).where(Event.kind == "bench"))
+                        )
+                    baseline = {"db": kind, **baseline, "lost": len(set(acked) - stored)}
     finally:
         engine.dispose()
-    rows.sort(key=lambda r: r["concurrency"])
+    rows.sort(key=lambda r: (r["concurrency"], r["path"]))
     return {"rows": rows, "baseline": baseline}
+
+
+# Issue 29's aims, on the lockstep rows: (level, database or None for both, column, bound).
+AIMS = (
+    (50, None, "clip_p99_ms", 500.0),
+    (200, "postgresql", "clip_p99_ms", 5000.0),
+    (50, None, "choice_p99_ms", 100.0),
+    (200, None, "choice_p99_ms", 250.0),
+)
+
+
+def cpu_ratios(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per database and level, lockstep's simulation CPU per trial over the baseline's."""
+    by = {(r["db"], r["concurrency"], r["path"]): r for r in rows}
+    out = []
+    for (db, level, path), row in sorted(by.items()):
+        base = by.get((db, level, "baseline"))
+        if path != "lockstep" or base is None:
+            continue
+        b, n = base["cpu_ms_per_trial"]["simulation"], row["cpu_ms_per_trial"]["simulation"]
+        out.append({
+            "db": db, "concurrency": level, "baseline_ms": b, "lockstep_ms": n,
+            "ratio": round(n / b, 3) if b else None,
+        })  # fmt: skip
+    return out
+
+
+def targets(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each aim against the lockstep row it is about (``met`` None: that row was not run)."""
+    out = []
+    for level, db, column, bound in AIMS:
+        for row in rows:
+            if row["path"] != "lockstep" or row["concurrency"] != level:
+                continue
+            if db is not None and row["db"] != db:
+                continue
+            value = row[column]
+            out.append({
+                "db": row["db"], "concurrency": level, "measure": column, "below": bound,
+                "value": value, "met": value < bound,
+            })  # fmt: skip
+    return out
 
 
 def run(
@@ -238,19 +296,26 @@ def run(
     levels: Sequence[int] = LEVELS,
     watch: float = 1.0,
     databases: Sequence[str] = ("sqlite", "postgresql"),
+    paths: Sequence[str] = tuple(PATHS),
 ) -> dict[str, Any]:
-    """The levels on ``db``, or on a throw-away database of each of ``databases``."""
+    """The levels on ``db``, or on a throw-away database of each of ``databases``, for
+    each path."""
+    unknown = set(paths) - set(PATHS)
+    if unknown:
+        raise ValueError(f"unknown paths {sorted(unknown)}; they are {', '.join(PATHS)}")
     t0 = time.perf_counter()
     results = []
     if db is not None:
-        results.append(bench_database(db, levels, watch))
+        results.append(bench_database(db, levels, watch, paths))
     else:
         for kind in databases:
             with throwaway_database(kind) as url:
-                results.append(bench_database(url, levels, watch))
+                results.append(bench_database(url, levels, watch, paths))
     rows = [row for r in results for row in r["rows"]]
     return {
         "rows": rows,
+        "cpu_ratio": cpu_ratios(rows),
+        "targets": targets(rows),
         "baseline": [r["baseline"] for r in results if r["baseline"]],
         "errors": sum(r["errors"] for r in rows),
         "lost": sum(r["lost"] for r in rows),

@@ -786,7 +786,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from bench.server import run as run_server
 
         levels = tuple(int(n) for n in args.levels.split(","))
-        result = run_server(db=args.db, watch=args.watch, levels=levels)
+        paths = tuple(args.paths.split(","))
+        result = run_server(db=args.db, watch=args.watch, levels=levels, paths=paths)
     elif args.target == "realtime":
         from bench.realtime import run as run_realtime
 
@@ -1209,6 +1210,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--levels", default="1,10,50,200", help="server: participants at once (default 1,10,50,200)"
+    )
+    bench.add_argument(
+        "--paths",
+        default="baseline,lockstep",
+        help="server: the simulation paths to run, baseline (one trial a task, as before "
+        "issue 29) and lockstep (default both)",
     )
     bench.add_argument(
         "--watch",

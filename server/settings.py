@@ -53,6 +53,13 @@ class Settings(BaseSettings):
         description="a Dask scheduler (tcp://HOST:PORT) the trial simulations run on "
         "(default: processes of this server, one per core)",
     )
+    trial_batch: int = Field(
+        64,
+        ge=0,
+        le=256,
+        description="most trials one simulation plans in lockstep (0: one trial at a time, "
+        "each outcome planned alone, the path before batches)",
+    )
     beat_s: float = Field(
         5.0, gt=0, le=3600, description="seconds between a server process's heartbeats"
     )

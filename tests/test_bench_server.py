@@ -17,17 +17,26 @@ from server.store.models import Participant, Trial
 from tests.participant_client import Walker, rid
 
 
-def test_a_small_run_stores_every_acknowledged_choice_once_on_each_database(db_url):
+def test_a_small_run_of_both_paths_stores_every_acknowledged_choice_once_on_each_database(
+    db_url,
+):
     result = run(db=db_url, levels=(3,), watch=0.0)
-    [row] = result["rows"]
-    assert row["db"] == ("sqlite" if db_url.startswith("sqlite") else "postgresql")
-    assert row["workers"] == 1
-    assert (row["errors"], row["completed"], row["choices"]) == (0, 3, 9)
-    assert (row["lost"], row["duplicated"], row["unacknowledged"]) == (0, 0, 0)
-    # CPU read off the server's processes: its event loop served, its pool simulated.
-    cpu = row["cpu_ms_per_trial"]
-    assert cpu["serving"] > 0 and cpu["simulation"] > 0
-    assert ("postgresql" in cpu) == db_url.startswith("postgresql")
+    rows = {row["path"]: row for row in result["rows"]}
+    assert sorted(rows) == ["baseline", "lockstep"]
+    for row in rows.values():
+        assert row["db"] == ("sqlite" if db_url.startswith("sqlite") else "postgresql")
+        assert row["workers"] == 1
+        assert (row["errors"], row["completed"], row["choices"]) == (0, 3, 9)
+        assert (row["lost"], row["duplicated"], row["unacknowledged"]) == (0, 0, 0)
+        # CPU read off the server's processes: its event loop served, its pool simulated.
+        cpu = row["cpu_ms_per_trial"]
+        assert cpu["serving"] > 0 and cpu["simulation"] > 0
+        assert ("postgresql" in cpu) == db_url.startswith("postgresql")
+    [ratio] = result["cpu_ratio"]
+    simulation = [rows[p]["cpu_ms_per_trial"]["simulation"] for p in ("baseline", "lockstep")]
+    assert [ratio["baseline_ms"], ratio["lockstep_ms"]] == simulation
+    assert ratio["ratio"] == round(simulation[1] / simulation[0], 3)
+    assert result["targets"] == []  # no level the aims are about was run
     [baseline] = result["baseline"]
     assert baseline["errors"] == 0 and baseline["lost"] == 0
 

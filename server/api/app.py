@@ -152,9 +152,12 @@ def create_app(
     per_core = max(1, (os.cpu_count() or 1) // settings.workers)
     if trials is None and settings.scheduler:  # the cluster simulates, for every host
         pool = DaskPool(settings.scheduler)
-        trials = TrialCache(workers=pool.threads, pool=pool)
+        trials = TrialCache(workers=pool.threads, pool=pool, batch=settings.trial_batch)
     app.state.trials = trials or TrialCache(
-        workers=per_core, processes=trial_processes, shared=settings.trial_dir or None
+        workers=per_core,
+        processes=trial_processes,
+        shared=settings.trial_dir or None,
+        batch=settings.trial_batch,
     )
     app.state.drives = Drives(max_live_drives or settings.max_live_drives)
     # The live robots plan in processes too (threads with trial_processes off, as in tests).

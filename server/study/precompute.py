@@ -15,6 +15,16 @@ participant's requests land on any worker, so without it the worker that takes t
 choice is often not the one that simulated the clip, and simulates the whole trial
 again while the participant waits.
 
+Trials are simulated in lockstep batches: a simulation slot that comes free takes
+every trial waiting for the same planner (setting, planner, parameters), up to
+``MAX_BATCH``, and plans them all in one call a step (``trial.run_trials``), each
+exactly as it would be alone. Under load, the trials that queued while the slots
+were busy share their planning, so a trial costs less the more participants wait;
+alone, a trial starts at once. A participant waiting for a trial puts it at the
+front of the queue; warming puts it at the back. ``batch=0`` keeps the path of
+before (one trial a task, each outcome planned alone), the baseline of
+``influence bench server``.
+
 The queue is bounded: with ``max_pending`` simulations waiting or running,
 warming skips (it only ever runs ahead) and a trial a participant needs now
 raises ``Busy``, which the API answers with 503 and a Retry-After; so a
@@ -41,11 +51,21 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from server.sim import allocator
-from server.study.trial import Clip, Outcome, TrialSpec, digest, run_clip, run_outcomes
+from server.study.trial import (
+    CHOICES,
+    Clip,
+    Outcome,
+    TrialSpec,
+    digest,
+    run_clip,
+    run_outcome,
+    run_trials,
+)
 
 SimulatedTrial = tuple[Clip, dict[str, Outcome]]
 SIMULATION_S = 0.3  # a trial's clip and both outcomes, about, on one core
 MAX_PENDING = 64
+MAX_BATCH = 64  # trials in one lockstep batch (more only lengthen the batch's wait)
 # The simulation processes yield the cores to the server and the database: a request's
 # few milliseconds of work come first, the simulations take every cycle left over. At
 # the same priority, a choice's commit waited behind whole planning steps for a core.
@@ -66,35 +86,67 @@ class Busy(Exception):
 
 
 def simulate_trial(spec: TrialSpec) -> SimulatedTrial:
-    """The clip and the outcome of every choice (a top-level function: it runs in a pool)."""
+    """The clip and the outcome of every choice, each planned alone: the path before
+    lockstep batches, kept as ``influence bench server``'s baseline."""
     clip = run_clip(spec)
-    return clip, run_outcomes(spec, clip)
+    return clip, {choice: run_outcome(spec, clip, choice) for choice in CHOICES}
+
+
+def simulate_trials(specs: list[TrialSpec]) -> list[SimulatedTrial]:
+    """Any trials' clips and outcomes, the alike in lockstep (a top-level function: it
+    runs in a pool)."""
+    return run_trials(specs)
 
 
 def simulate_shared(spec: TrialSpec, directory: str) -> SimulatedTrial:
-    """The trial from ``directory`` if a process of this server simulated it, else
-    simulated here and left there (runs in a pool process).
+    """One trial through ``directory`` (see ``simulate_shared_trials``)."""
+    return simulate_shared_trials([spec], directory)[0]
 
-    The trial's lock file is held while it is simulated, so a second process that
-    needs it waits for the first and reads its file; the file is written under another
+
+def simulate_shared_trials(specs: list[TrialSpec], directory: str) -> list[SimulatedTrial]:
+    """The trials from ``directory`` where a process of this server simulated them, the
+    rest simulated here in lockstep and left there (runs in a pool process).
+
+    Each trial's lock file is held while it is simulated, so a process that needs a
+    trial another is simulating waits for it and reads its file instead (locks are
+    tried without waiting first, and only waited for after this batch, so two
+    processes' batches never wait on each other). A file is written under another
     name and renamed, so a reader never sees half of one. The directory is the
     server's own (made private by ``influence serve``), so its pickles are trusted.
     """
-    path = shared_path(directory, spec)
-    found = _read(path)
-    if found is not None:
-        return found
-    with open(path.with_suffix(".lock"), "a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        found = _read(path)
-        if found is not None:
-            return found
-        result = simulate_trial(spec)
-        part = path.with_suffix(f".{os.getpid()}.part")
-        part.write_bytes(pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL))
-        os.replace(part, path)
-    _sweep(Path(directory))
-    return result
+    paths = [shared_path(directory, spec) for spec in specs]
+    out: list[SimulatedTrial | None] = [_read(p) for p in paths]
+    mine, theirs, locks = [], [], []
+    try:
+        for i, path in enumerate(paths):
+            if out[i] is not None:
+                continue
+            lock = open(path.with_suffix(".lock"), "a")
+            try:
+                fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                lock.close()
+                theirs.append(i)
+                continue
+            locks.append(lock)
+            out[i] = _read(path)  # finished between the first look and the lock
+            if out[i] is None:
+                mine.append(i)
+        if mine:
+            for i, result in zip(mine, run_trials([specs[i] for i in mine]), strict=True):
+                part = paths[i].with_suffix(f".{os.getpid()}.part")
+                part.write_bytes(pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL))
+                os.replace(part, paths[i])
+                out[i] = result
+                _sweep(Path(directory))
+    finally:
+        for lock in locks:
+            lock.close()
+    for i in theirs:  # another process holds the lock: wait for its file
+        with open(paths[i].with_suffix(".lock"), "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            out[i] = _read(paths[i]) or run_trials([specs[i]])[0]
+    return [r for r in out if r is not None]
 
 
 @contextmanager
@@ -157,6 +209,16 @@ def _start_pool_process() -> None:
         os.nice(NICENESS)
 
 
+class _Waiting:
+    """A trial queued for a simulation slot."""
+
+    __slots__ = ("future", "group", "key", "spec")
+
+    def __init__(self, key: str, spec: TrialSpec, future: Future[SimulatedTrial]) -> None:
+        self.key, self.spec, self.future = key, spec, future
+        self.group = digest([spec.setting, spec.planner, spec.params])
+
+
 class TrialCache:
     def __init__(
         self,
@@ -166,9 +228,12 @@ class TrialCache:
         max_pending: int = MAX_PENDING,
         pool: Executor | None = None,
         shared: str | None = None,
+        batch: int = MAX_BATCH,
     ) -> None:
-        """``pool``: simulate on this executor of ``workers`` (made here if None);
-        ``shared``: a directory the server's worker processes share trials in."""
+        """``workers``: simulation slots, batches running at once, on ``pool`` (made here
+        if None); ``shared``: a directory the server's worker processes share trials in;
+        ``batch``: the most trials in one lockstep batch (0: one trial a task, each
+        outcome planned alone, the path before batches)."""
         self._pool: Executor
         if pool is not None:
             self._pool = pool
@@ -185,7 +250,11 @@ class TrialCache:
         self._trials: OrderedDict[str, Future[SimulatedTrial]] = OrderedDict()
         self._capacity = capacity
         self._max_pending = max_pending
-        self._pending = 0  # submitted and not done (evicted ones too: they still run)
+        self._pending = 0  # queued or simulating (evicted ones too: they still run)
+        self._queue: list[_Waiting] = []  # not yet in a batch, the most urgent first
+        self._running = 0  # batches on the pool
+        self._batch = batch
+        self._batches: list[tuple[str, str, int]] = []  # setting, planner, size: each started
         self._shared = shared
 
     @property
@@ -200,9 +269,11 @@ class TrialCache:
         with self._lock:
             return len(self._trials)
 
-    def _done(self, _: Future[SimulatedTrial]) -> None:
+    @property
+    def batches(self) -> list[tuple[str, str, int]]:
+        """Every batch started so far, in order: its setting, planner and trial count."""
         with self._lock:
-            self._pending -= 1
+            return list(self._batches)
 
     def _keep(self, key: str, fut: Future[SimulatedTrial]) -> None:
         """Hold ``fut`` as the newest trial, dropping the oldest past capacity (under the
@@ -216,10 +287,11 @@ class TrialCache:
     def key(spec: TrialSpec) -> str:
         return digest([spec.setting, spec.planner, spec.params, spec.seed, spec.memory])
 
-    def trial(self, spec: TrialSpec) -> Future[SimulatedTrial]:
-        """The (possibly running) simulation of a trial; started if it is not known yet.
+    def trial(self, spec: TrialSpec, urgent: bool = True) -> Future[SimulatedTrial]:
+        """The (possibly running) simulation of a trial; queued if it is not known yet,
+        at the front when ``urgent`` (a participant waits for it), else at the back.
 
-        Raises ``Busy`` when it would have to start and the queue is full.
+        Raises ``Busy`` when it would have to be queued and the queue is full.
         """
         key = self.key(spec)
         with self._lock:
@@ -243,18 +315,83 @@ class TrialCache:
         with self._lock:
             fut = self._trials.get(key)  # started by another thread meanwhile
             if fut is not None and not (fut.done() and fut.exception() is not None):
+                if urgent:
+                    self._hurry(key)
                 return fut
             if self._pending >= self._max_pending:
                 wait = self._pending * SIMULATION_S / self._workers
                 raise Busy(min(max(math.ceil(wait), 1), 30))
-            if self._shared is None:
-                fut = self._pool.submit(simulate_trial, spec)
+            fut = Future()
+            waiting = _Waiting(key, spec, fut)
+            if urgent:
+                self._queue.insert(0, waiting)
             else:
-                fut = self._pool.submit(simulate_shared, spec, self._shared)
+                self._queue.append(waiting)
             self._pending += 1
             self._keep(key, fut)
-        fut.add_done_callback(self._done)  # outside the lock: it may run at once, and take it
+            batches = self._take()
+        self._start(batches)
         return fut
+
+    def _hurry(self, key: str) -> None:
+        """Move a queued trial to the front (under the lock)."""
+        for i, w in enumerate(self._queue):
+            if w.key == key:
+                self._queue.insert(0, self._queue.pop(i))
+                return
+
+    def _take(self) -> list[list[_Waiting]]:
+        """Batches for the free slots (under the lock): each the most urgent trial and
+        every trial queued for the same planner, up to the batch size."""
+        batches = []
+        while self._queue and self._running < self._workers:
+            group = self._queue[0].group
+            size = max(self._batch, 1)
+            batch = [w for w in self._queue if w.group == group][:size]
+            taken = {id(w) for w in batch}
+            self._queue = [w for w in self._queue if id(w) not in taken]
+            self._running += 1
+            head = batch[0].spec
+            self._batches.append((head.setting, head.planner, len(batch)))
+            batches.append(batch)
+        return batches
+
+    def _start(self, batches: list[list[_Waiting]]) -> None:
+        """Submit batches to the pool (outside the lock: a pool may call back at once)."""
+        for batch in batches:
+            specs = [w.spec for w in batch]
+            try:
+                if self._batch == 0:
+                    task = self._pool.submit(simulate_trial, specs[0])
+                    task = _as_list(task)
+                elif self._shared is None:
+                    task = self._pool.submit(simulate_trials, specs)
+                else:
+                    task = self._pool.submit(simulate_shared_trials, specs, self._shared)
+            except RuntimeError as exc:  # the pool is shut down
+                self._finished(batch, None, exc)
+                continue
+            task.add_done_callback(lambda t, b=batch: self._finished(b, t, None))
+
+    def _finished(
+        self, batch: list[_Waiting], task: Future[list[SimulatedTrial]] | None,
+        error: BaseException | None,
+    ) -> None:  # fmt: skip
+        if task is not None:
+            error = task.exception() if not task.cancelled() else RuntimeError("cancelled")
+        for i, w in enumerate(batch):
+            if w.future.done():  # failed at shutdown
+                continue
+            if error is not None:
+                w.future.set_exception(error)
+            else:
+                assert task is not None
+                w.future.set_result(task.result()[i])
+        with self._lock:
+            self._pending -= len(batch)
+            self._running -= 1
+            batches = self._take()
+        self._start(batches)
 
     async def simulated(self, spec: TrialSpec) -> SimulatedTrial:
         """The trial's clip and outcomes, awaited without holding a thread.
@@ -265,13 +402,33 @@ class TrialCache:
         return await asyncio.shield(asyncio.wrap_future(self.trial(spec)))
 
     def warm(self, spec: TrialSpec) -> None:
-        """Start simulating a trial in the background, if the queue has room."""
+        """Queue a trial's simulation behind the urgent ones, if the queue has room."""
         try:
-            self.trial(spec)
+            self.trial(spec, urgent=False)
         except Busy:
             pass  # only ever ahead of the participant: it is simulated when asked for
 
     def shutdown(self) -> None:
         # Waits for the running simulations (a second or so) and the processes: with
         # wait=False a server stopped by SIGTERM left its simulation processes behind.
+        with self._lock:
+            queued, self._queue = self._queue, []
+        for w in queued:
+            w.future.set_exception(RuntimeError("the server is shutting down"))
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _as_list(task: Future[SimulatedTrial]) -> Future[list[SimulatedTrial]]:
+    """A future of ``[result]`` for a one-trial task (the path before batches)."""
+    out: Future[list[SimulatedTrial]] = Future()
+
+    def done(t: Future[SimulatedTrial]) -> None:
+        if t.cancelled():
+            out.set_exception(RuntimeError("cancelled"))
+        elif t.exception() is not None:
+            out.set_exception(t.exception())  # type: ignore[arg-type]
+        else:
+            out.set_result([t.result()])
+
+    task.add_done_callback(done)
+    return out
