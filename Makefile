@@ -76,6 +76,7 @@ bench: $(TEST_STAMP)
 	$(BIN)/influence bench simulate --json
 	$(BIN)/influence bench server --json
 	$(BIN)/influence bench realtime --json
+	$(BIN)/influence bench hosts --json
 	$(BIN)/influence bench power --json
 
 clean:

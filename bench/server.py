@@ -152,6 +152,23 @@ def _cpu(server: ServerCpu, kind: str) -> dict[str, float]:
     return out
 
 
+def _study(factory: sessionmaker[Session], prefix: str) -> str:
+    study = f"{prefix}-{uuid.uuid4().hex[:8]}"
+    with transaction(factory) as s:
+        create_study(s, StudyConfig(name=study, trials_per_setting=1))
+        open_study(s, study, placeholders_ok=True)  # bots take it, paid by no code
+    return study
+
+
+def _warm_up(url: str, factory: sessionmaker[Session]) -> None:
+    """One participant through a study of its own before anything is measured: the
+    server's simulation and planning processes start (imports, first plans) outside
+    every level's CPU and latencies, as they would have long before a study's launch."""
+    r = run_bots(url, _study(factory, "bench-warm-up"), n=2, concurrency=2)
+    if r["errors"]:
+        raise RuntimeError(f"the warm-up participants failed: {r['error_messages']}")
+
+
 def _level(
     url: str,
     factory: sessionmaker[Session],
@@ -159,13 +176,13 @@ def _level(
     watch: float,
     cpu: ServerCpu,
     kind: str,
+    pace: str = "fixed",
 ) -> dict[str, Any]:
-    study = f"bench-{concurrency}-{uuid.uuid4().hex[:8]}"
-    with transaction(factory) as s:
-        create_study(s, StudyConfig(name=study, trials_per_setting=1))
-        open_study(s, study, placeholders_ok=True)  # bots take it, paid by no code
+    study = _study(factory, f"bench-{concurrency}")
     before = _cpu(cpu, kind)
-    r = run_bots(url, study, n=concurrency, concurrency=concurrency, watch=watch, acks=True)
+    r = run_bots(
+        url, study, n=concurrency, concurrency=concurrency, watch=watch, acks=True, pace=pace
+    )
     after = _cpu(cpu, kind)
     per_trial = {k: round(1e3 * (after[k] - before[k]) / max(r["trials"], 1), 1) for k in before}
     return {
@@ -206,7 +223,11 @@ def _serve(db: str, workers: int, path: str) -> tuple[Any, str]:
 
 
 def bench_database(
-    db: str, levels: Sequence[int], watch: float, paths: Sequence[str] = tuple(PATHS)
+    db: str,
+    levels: Sequence[int],
+    watch: float,
+    paths: Sequence[str] = tuple(PATHS),
+    pace: str = "fixed",
 ) -> dict[str, Any]:
     """Every level on ``db`` for each path (grouped by worker count, one server each),
     then the insert baseline."""
@@ -225,14 +246,12 @@ def bench_database(
                 cpu = ServerCpu(server.pid, workers)
                 insert = workers == 1 and path == paths[-1]
                 try:
+                    _warm_up(url, factory)
                     for c in per_workers[workers]:
-                        level = _level(url, factory, c, watch, cpu, kind)
+                        level = _level(url, factory, c, watch, cpu, kind, pace)
                         rows.append({"db": kind, "path": path, "workers": workers, **level})
                     if insert:
-                        study = f"bench-insert-{uuid.uuid4().hex[:8]}"
-                        with transaction(factory) as s:
-                            create_study(s, StudyConfig(name=study, trials_per_setting=1))
-                            open_study(s, study, placeholders_ok=True)
+                        study = _study(factory, "bench-insert")
                         baseline, acked = _baseline(url, study, BASELINE_CONCURRENCY, 1000)
                 finally:
                     server.terminate()
@@ -297,20 +316,21 @@ def run(
     watch: float = 1.0,
     databases: Sequence[str] = ("sqlite", "postgresql"),
     paths: Sequence[str] = tuple(PATHS),
+    pace: str = "fixed",
 ) -> dict[str, Any]:
     """The levels on ``db``, or on a throw-away database of each of ``databases``, for
-    each path."""
+    each path; ``pace``: the bots' (``server.bots.PACES``)."""
     unknown = set(paths) - set(PATHS)
     if unknown:
         raise ValueError(f"unknown paths {sorted(unknown)}; they are {', '.join(PATHS)}")
     t0 = time.perf_counter()
     results = []
     if db is not None:
-        results.append(bench_database(db, levels, watch, paths))
+        results.append(bench_database(db, levels, watch, paths, pace))
     else:
         for kind in databases:
             with throwaway_database(kind) as url:
-                results.append(bench_database(url, levels, watch, paths))
+                results.append(bench_database(url, levels, watch, paths, pace))
     rows = [row for r in results for row in r["rows"]]
     return {
         "rows": rows,
@@ -321,6 +341,7 @@ def run(
         "lost": sum(r["lost"] for r in rows),
         "duplicated": sum(r["duplicated"] for r in rows),
         "watch": watch,
+        "pace": pace,
         "cpu_count": os.cpu_count(),
         "wall_s": round(time.perf_counter() - t0, 1),
     }

@@ -35,6 +35,14 @@ from server.study.config import PLACEHOLDER_CODES
 
 Policy = Callable[[dict[str, Any], random.Random], str]
 READING_S = 10.0  # a watching bot's time on the consent form and instructions (people take longer)
+PACES = ("fixed", "people")
+# ``pace="people"``: a watching bot's reading time is READING_S times a factor drawn
+# uniformly from this range, and each reaction time (clip end to choice) is lognormal
+# with this median and spread, clipped to the range, as people's vary. "fixed": every
+# bot reads READING_S and reacts in REACTION_S, so bots that start together stay in step.
+READING_RANGE = (0.5, 1.5)
+REACTION_S = 0.5
+REACTION_MEDIAN_S, REACTION_SIGMA, REACTION_RANGE_S = 1.0, 0.5, (0.3, 4.0)
 GIVE_UP_S = 600.0  # a bot retries one request this long (a person might wait that long too)
 
 
@@ -194,8 +202,12 @@ class Bot:
         on_trial: Callable[[], None] | None = None,
         index: int = 0,
         params: dict[str, str] | None = None,
+        pace: str = "fixed",
     ) -> None:
         self.c, self.study, self.player, self.tally = client, study, player, tally
+        # The pace's own generator: drawing times never moves the choices' draws.
+        self.pace = pace
+        self._times = random.Random(f"{seed}:{index}:pace")
         self.seed, self.index = seed, index
         self.rng: random.Random | None = None  # drawn at the first clip (``_generator``)
         self.answers, self.watch = answers, watch
@@ -331,7 +343,8 @@ class Bot:
 
     def _consent(self, state: dict[str, Any]) -> dict[str, Any]:
         if self.watch:  # reading the consent form and the instructions
-            time.sleep(READING_S * self.watch)
+            factor = self._times.uniform(*READING_RANGE) if self.pace == "people" else 1.0
+            time.sleep(READING_S * factor * self.watch)
         self.journey.append({"kind": "consent", "chars": len(state["content"].get("text", ""))})
         return self._write("consent", agree=True)
 
@@ -369,8 +382,9 @@ class Bot:
         clip = r.json()
         with self.tally.lock:
             self.tally.clip_ms.append(1e3 * (time.perf_counter() - t0))
+        reaction_s = self._reaction_s()
         if self.watch:
-            time.sleep(self.watch * (len(clip["frames"]) - 1) * clip["dt"] + 0.5 * self.watch)
+            time.sleep(self.watch * ((len(clip["frames"]) - 1) * clip["dt"] + reaction_s))
         if self.rng is None:
             self.rng = self._generator(clip)
         asked = clip.get("attention")
@@ -386,7 +400,7 @@ class Bot:
                 "request_id": request_id,
                 "trial": clip["trial"],
                 "choice": choice,
-                "reaction_ms": 500.0,
+                "reaction_ms": round(1e3 * reaction_s, 1),
             },
         )
         r.raise_for_status()
@@ -414,6 +428,15 @@ class Bot:
         if self.watch:
             time.sleep(self.watch * (len(out["frames"]) - 1) * clip["dt"])
         return self._write("next")
+
+    def _reaction_s(self) -> float:
+        """Seconds from the clip's end to the choice (see ``PACES``)."""
+        if self.pace != "people":
+            return REACTION_S
+        lo, hi = REACTION_RANGE_S
+        return min(
+            max(self._times.lognormvariate(math.log(REACTION_MEDIAN_S), REACTION_SIGMA), lo), hi
+        )
 
     def _survey(self, state: dict[str, Any]) -> dict[str, Any]:
         rng = self.rng or random.Random(f"{self.seed}:survey")
@@ -578,12 +601,15 @@ def run_bots(
     population: str | None = None,
     planted: str | None = None,
     dry_run: bool = False,
+    pace: str = "fixed",
 ) -> dict[str, Any]:
     """Run ``n`` bots, ``concurrency`` at a time; returns the tally as plain data.
 
     ``watch`` scales the time a bot spends watching each clip and outcome
-    (1.0 = real time, 0 = not at all). ``acks``: also return the request ids of the
-    choices the server confirmed (``acked``) and what it answered to each (``confirmed``).
+    (1.0 = real time, 0 = not at all); ``pace`` whether watching bots read and react in
+    step (``"fixed"``) or each at its own drawn times (``"people"``, see ``PACES``).
+    ``acks``: also return the request ids of the choices the server confirmed
+    (``acked``) and what it answered to each (``confirmed``).
     ``on_trial()`` hears of each confirmed choice (from the bots' threads). ``in_order``:
     the bots arrive, and are allocated, one after another (the trials still run
     ``concurrency`` at a time), which makes a run's data a function of its seed alone.
@@ -601,6 +627,8 @@ def run_bots(
     ``exits``: how many bots ended at each exit; ``bots``: each bot's report
     (``Bot.report``), by number.
     """
+    if pace not in PACES:
+        raise ValueError(f"unknown pace {pace!r}; one of {', '.join(PACES)}")
     if policy not in policy_names():
         raise UnknownName(f"unknown bot policy {policy!r}; registered: {', '.join(policy_names())}")
     if (policy == PLANTED) != (planted is not None):
@@ -651,7 +679,7 @@ def run_bots(
             try:
                 player = make_player(policy, people, spec, seed, i)
                 bots[i] = Bot(client, study, player, seed, tally, answers, watch, on_trial,
-                              index=i, params=params)  # fmt: skip
+                              index=i, params=params, pace=pace)  # fmt: skip
                 bots[i].run(turn, passed[i])
             except Exception as exc:  # a bot's failure is counted and reported, not raised
                 error = f"{type(exc).__name__}: {exc}"

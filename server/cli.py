@@ -36,6 +36,21 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _trial_store_unreachable(url: str) -> str | None:
+    try:
+        from server.study.trial_store import RedisTrials
+
+        store = RedisTrials(url)
+    except ImportError:
+        return "--trial-store needs the redis package: pip install -e '.[cluster]'"
+    except ValueError as exc:  # not a Redis URL
+        return f"--trial-store {url}: {exc}"
+    try:
+        return store.reachable()
+    finally:
+        store.close()
+
+
 def _cmd_serve(args: argparse.Namespace) -> int:
     import os
 
@@ -65,6 +80,11 @@ def _cmd_serve(args: argparse.Namespace) -> int:
         from server.study.cluster import reachable
 
         why = reachable(settings.scheduler)
+        if why is not None:
+            print(f"error: {why}", file=sys.stderr)
+            return 2
+    if settings.trial_store:
+        why = _trial_store_unreachable(settings.trial_store)
         if why is not None:
             print(f"error: {why}", file=sys.stderr)
             return 2
@@ -296,7 +316,7 @@ def _cmd_bots(args: argparse.Namespace) -> int:
     result = run_bots(args.url, study, n, args.concurrency, args.policy, args.seed,
                       token, args.watch, in_order=args.in_order,
                       population=args.population, planted=args.planted,
-                      dry_run=args.dry_run)  # fmt: skip
+                      dry_run=args.dry_run, pace=args.pace)  # fmt: skip
     if args.json:
         print(json.dumps(result))
     else:
@@ -787,7 +807,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
         levels = tuple(int(n) for n in args.levels.split(","))
         paths = tuple(args.paths.split(","))
-        result = run_server(db=args.db, watch=args.watch, levels=levels, paths=paths)
+        result = run_server(
+            db=args.db, watch=args.watch, levels=levels, paths=paths, pace=args.pace
+        )
     elif args.target == "realtime":
         from bench.realtime import run as run_realtime
 
@@ -807,6 +829,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from bench.trial import run as run_trial
 
         result = run_trial(progress=not args.json or sys.stderr.isatty())
+    elif args.target == "hosts":
+        from bench.two_hosts import run as run_hosts
+
+        result = run_hosts()
     elif args.target == "power":
         from bench.power import run as run_power
 
@@ -965,6 +991,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bots.add_argument(
         "--watch", type=float, default=0.0, help="watch clips at this speed (1 = real time)"
+    )
+    bots.add_argument(
+        "--pace",
+        choices=["fixed", "people"],
+        default="fixed",
+        help="watching bots read and react in step (fixed) or each at drawn times (people)",
     )
     bots.add_argument(
         "--population",
@@ -1178,7 +1210,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "target",
-        choices=["sim", "planner", "simulate", "server", "realtime", "power", "trial"],
+        choices=["sim", "planner", "simulate", "server", "realtime", "power", "trial", "hosts"],
         help="what to benchmark",
     )
     bench.add_argument("--json", action="store_true", help="print one JSON object")
@@ -1216,6 +1248,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="baseline,lockstep",
         help="server: the simulation paths to run, baseline (one trial a task, as before "
         "issue 29) and lockstep (default both)",
+    )
+    bench.add_argument(
+        "--pace",
+        choices=["fixed", "people"],
+        default="fixed",
+        help="server: bots read and react in step (fixed, default) or each at its own "
+        "drawn times, as people do (people)",
     )
     bench.add_argument(
         "--watch",

@@ -53,6 +53,11 @@ class Settings(BaseSettings):
         description="a Dask scheduler (tcp://HOST:PORT) the trial simulations run on "
         "(default: processes of this server, one per core)",
     )
+    trial_store: str = Field(
+        "",
+        description="a Redis URL (redis://HOST:6379/0) the servers of every host share "
+        "simulated trials in (default: none; each host simulates what it serves)",
+    )
     trial_batch: int = Field(
         64,
         ge=0,

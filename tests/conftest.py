@@ -225,3 +225,39 @@ def pg_url() -> Iterator[str]:
     """A fresh PostgreSQL database (beside a test's SQLite one), dropped afterwards."""
     with _throwaway_postgresql() as url:
         yield url
+
+
+@pytest.fixture
+def redis_url() -> Iterator[str]:
+    """A Redis URL with a throw-away database: the machine's server at 127.0.0.1:6379
+    (its keys are this test's own, by prefix, see ``trial_prefix``), or, where none
+    answers, a server of the test's own on a free port, stopped afterwards."""
+    import socket
+    import subprocess
+
+    def answers(port: int) -> bool:
+        with socket.socket() as s:
+            s.settimeout(1.0)
+            return s.connect_ex(("127.0.0.1", port)) == 0
+
+    if answers(6379):
+        yield "redis://127.0.0.1:6379/0"
+        return
+    from server.bots import free_port
+
+    port = free_port()
+    proc = subprocess.Popen(
+        ["redis-server", "--port", str(port), "--bind", "127.0.0.1", "--save", "",
+         "--appendonly", "no"],
+        stdout=subprocess.DEVNULL,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while not answers(port):  # until it listens
+            if proc.poll() is not None or time.monotonic() > deadline:
+                raise RuntimeError("the tests' own redis-server did not start")
+            time.sleep(0.05)
+        yield f"redis://127.0.0.1:{port}/0"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)

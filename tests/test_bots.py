@@ -53,6 +53,22 @@ def test_bots_in_order_leave_the_same_trials_and_choices_one_or_three_at_a_time(
     assert set(one.values()) == {"yield", "pass"}  # the seed decides something
 
 
+def test_bots_at_peoples_pace_react_each_at_drawn_times_and_at_a_fixed_pace_in_step(admin, live):
+    for name in ("fixed", "people"):
+        assert admin.post("/api/admin/studies", json={"name": name, **SMALL}).status_code == 201
+        open_now(live.db_url, name)
+    for name in ("fixed", "people"):
+        assert run_bots(live.url, name, 3, 3, seed=2, pace=name)["completed"] == 3
+    fixed, people = (
+        [t.reaction_ms for t in _rows(live.db_url, name, Trial)] for name in ("fixed", "people")
+    )
+    assert fixed == [500.0] * 18
+    assert len(people) == 18 and all(300.0 <= ms <= 4000.0 for ms in people)
+    assert len(set(people)) == 18  # every reaction drawn afresh
+    with pytest.raises(ValueError, match="unknown pace 'slow'"):
+        run_bots(live.url, "fixed", 1, 1, pace="slow")
+
+
 # ---- any study: the requirements check, every question and survey kind, attention checks ----
 
 FULL = json.loads((Path(__file__).parent / "full_study.json").read_text(encoding="utf-8"))

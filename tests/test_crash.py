@@ -20,12 +20,12 @@ import pytest
 from sqlalchemy import func, select
 from websockets.exceptions import ConnectionClosed
 
+from bench.served import DEADLINE_S, Served, admin_token, wait_for
 from server.bots import run_bots
 from server.store.db import make_engine, reader_factory
 from server.store.models import Participant, Study, Trial
 from tests.conftest import _throwaway_postgresql
 from tests.realtime_helpers import participant, rows, until, ws
-from tests.served import DEADLINE_S, Served, admin_token, wait_for
 from tests.studies import open_now
 
 STUDY = {

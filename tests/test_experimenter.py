@@ -12,13 +12,13 @@ import pandas as pd
 import pytest
 from sqlalchemy import func, select, update
 
+from bench.served import STARTUP_S
 from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.store.db import make_engine, session_factory, transaction
 from server.store.exports import pseudonym, unguard
 from server.store.models import Condition, Participant, QuestionResponse, Study, Trial
 from tests.conftest import ADMIN_PASSWORD, LiveServer
 from tests.participant_client import Walker
-from tests.served import STARTUP_S
 from tests.studies import OWN_CODES
 
 PASSWORD = ADMIN_PASSWORD  # the admin fixture's (conftest)

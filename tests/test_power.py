@@ -15,11 +15,11 @@ from statsmodels.stats.power import TTestPower
 from analysis import load, paper
 from analysis import power as pw
 from analysis.calibration import wilcoxon_of_changes
+from bench.served import STARTUP_S
 from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.humans.planted import PRESETS, Planted, Trend, parse
 from server.store.db import make_engine, migrate, session_factory, transaction
 from server.study.config import ConditionConfig, StudyConfig
-from tests.served import STARTUP_S
 from tests.studies import create_open_study
 
 

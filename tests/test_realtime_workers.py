@@ -25,6 +25,7 @@ import pytest
 from websockets.exceptions import ConnectionClosedOK
 from websockets.sync.client import ClientConnection
 
+from bench.served import STARTUP_S
 from server import cli
 from server.bots import free_port, spawn_server, wait_until_up
 from server.clock import ManualClock
@@ -43,7 +44,6 @@ from tests.realtime_helpers import (
     until,
     ws,
 )
-from tests.served import STARTUP_S
 
 DRONE = scenarios.get("drone")
 HIGHWAY = scenarios.get("highway")

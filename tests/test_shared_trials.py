@@ -13,6 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 from sqlalchemy import text
 
+from bench.served import STARTUP_S
 from server.api.threads import GENERAL, TRIALS
 from server.bots import free_port, run_bots, spawn_server, wait_until_up
 from server.store.db import (
@@ -27,7 +28,6 @@ from server.store.db import (
 from server.study.config import StudyConfig
 from server.study.precompute import TrialCache, shared_directory, simulate_shared, sweep
 from server.study.trial import TrialSpec
-from tests.served import STARTUP_S
 from tests.studies import create_open_study
 
 

@@ -45,6 +45,7 @@ from server.study import presets
 from server.study.cluster import DaskPool
 from server.study.precompute import Busy, TrialCache
 from server.study.trial import still
+from server.study.trial_store import RedisTrials
 
 # Tells the worker processes behind one port apart, without naming a process id.
 WORKER = secrets.token_hex(4)
@@ -150,14 +151,18 @@ def create_app(
     # shared out among its workers: more processes than cores only add context switches
     # between them (two workers on two cores had four of each).
     per_core = max(1, (os.cpu_count() or 1) // settings.workers)
+    store = RedisTrials(settings.trial_store) if settings.trial_store else None
     if trials is None and settings.scheduler:  # the cluster simulates, for every host
         pool = DaskPool(settings.scheduler)
-        trials = TrialCache(workers=pool.threads, pool=pool, batch=settings.trial_batch)
+        trials = TrialCache(
+            workers=pool.threads, pool=pool, batch=settings.trial_batch, store=store
+        )
     app.state.trials = trials or TrialCache(
         workers=per_core,
         processes=trial_processes,
         shared=settings.trial_dir or None,
         batch=settings.trial_batch,
+        store=store,
     )
     app.state.drives = Drives(max_live_drives or settings.max_live_drives)
     # The live robots plan in processes too (threads with trial_processes off, as in tests).

@@ -143,10 +143,30 @@ class ScriptedHumans:
         for b, h in enumerate(humans):
             by_route.setdefault(np.asarray(h.route).tobytes(), []).append(b)
         self._routes = [(humans[rows[0]].route, np.array(rows)) for rows in by_route.values()]
+        # Whether the robot has cleared the zone is one projection for every world when
+        # they watch one robot route past one exit (a scenario's humans all do).
+        first = humans[0]
+        self._shared_exit = (
+            first.robot_route is not None
+            and first.exit_s is not None
+            and all(
+                np.array_equal(h.robot_route, first.robot_route) and h.exit_s == first.exit_s
+                for h in humans
+            )
+        )
+
+    def _cleared(self, states: np.ndarray) -> list[bool]:
+        """``robot_has_cleared`` of each world's robot, states ``(B, 2, 4)``."""
+        if not self._shared_exit:
+            return [h.robot_has_cleared(s[ROBOT]) for h, s in zip(self.humans, states, strict=True)]
+        h = self.humans[0]
+        assert h.robot_route is not None and h.exit_s is not None
+        along = controllers.project(states[:, ROBOT, :2], h.robot_route)
+        return (along > h.exit_s + self.sc.robot.length / 2).tolist()
 
     def act(self, states: np.ndarray, t: int, plans: object) -> np.ndarray:
         sc = self.sc
-        cleared = [h.robot_has_cleared(s[ROBOT]) for h, s in zip(self.humans, states, strict=True)]
+        cleared = self._cleared(states)
         targets = np.array([
             h.target_speed(s, (t - h.chosen_at) * sc.dt, c)
             for h, s, c in zip(self.humans, states, cleared, strict=True)

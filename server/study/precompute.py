@@ -61,6 +61,7 @@ from server.study.trial import (
     run_outcome,
     run_trials,
 )
+from server.study.trial_store import RedisTrials
 
 SimulatedTrial = tuple[Clip, dict[str, Outcome]]
 SIMULATION_S = 0.3  # a trial's clip and both outcomes, about, on one core
@@ -229,11 +230,13 @@ class TrialCache:
         pool: Executor | None = None,
         shared: str | None = None,
         batch: int = MAX_BATCH,
+        store: RedisTrials | None = None,
     ) -> None:
         """``workers``: simulation slots, batches running at once, on ``pool`` (made here
         if None); ``shared``: a directory the server's worker processes share trials in;
         ``batch``: the most trials in one lockstep batch (0: one trial a task, each
-        outcome planned alone, the path before batches)."""
+        outcome planned alone, the path before batches); ``store``: where the servers
+        of every host share their simulated trials."""
         self._pool: Executor
         if pool is not None:
             self._pool = pool
@@ -256,6 +259,7 @@ class TrialCache:
         self._batch = batch
         self._batches: list[tuple[str, str, int]] = []  # setting, planner, size: each started
         self._shared = shared
+        self._store = store
 
     @property
     def pending(self) -> int:
@@ -299,6 +303,10 @@ class TrialCache:
             if fut is not None and fut.done() and fut.exception() is None:
                 self._trials.move_to_end(key)
                 return fut
+        if self._store is not None:  # another host's (or worker's) trial
+            found = self._store.get(key)
+            if found is not None:
+                return self._found(key, found)
         if self._shared is not None:
             # Another worker's trial is read here, not in the pool: behind a queue of
             # simulations, a choice would wait for all of them to read one file. Even
@@ -307,11 +315,7 @@ class TrialCache:
             # queued simulation (which will find the file) may be seconds away.
             found = _read(shared_path(self._shared, spec))
             if found is not None:
-                fut = Future()
-                fut.set_result(found)
-                with self._lock:
-                    self._keep(key, fut)
-                return fut
+                return self._found(key, found)
         with self._lock:
             fut = self._trials.get(key)  # started by another thread meanwhile
             if fut is not None and not (fut.done() and fut.exception() is not None):
@@ -331,6 +335,14 @@ class TrialCache:
             self._keep(key, fut)
             batches = self._take()
         self._start(batches)
+        return fut
+
+    def _found(self, key: str, trial: SimulatedTrial) -> Future[SimulatedTrial]:
+        """A trial simulated elsewhere, kept here as done."""
+        fut: Future[SimulatedTrial] = Future()
+        fut.set_result(trial)
+        with self._lock:
+            self._keep(key, fut)
         return fut
 
     def _hurry(self, key: str) -> None:
@@ -379,6 +391,11 @@ class TrialCache:
     ) -> None:  # fmt: skip
         if task is not None:
             error = task.exception() if not task.cancelled() else RuntimeError("cancelled")
+        if error is None and self._store is not None:
+            # Shared before anyone is answered: whoever has the trial, every host can read it.
+            assert task is not None
+            for w, result in zip(batch, task.result(), strict=True):
+                self._store.put(w.key, result)
         for i, w in enumerate(batch):
             if w.future.done():  # failed at shutdown
                 continue
@@ -416,6 +433,8 @@ class TrialCache:
         for w in queued:
             w.future.set_exception(RuntimeError("the server is shutting down"))
         self._pool.shutdown(wait=True, cancel_futures=True)
+        if self._store is not None:
+            self._store.close()
 
 
 def _as_list(task: Future[SimulatedTrial]) -> Future[list[SimulatedTrial]]:

@@ -1,6 +1,6 @@
 """``influence serve`` in a process group of its own, killed with SIGKILL and restarted,
-for the tests of servers that die: an admin account, and waiting for what a working
-server does in time."""
+for the tests and benchmarks of servers that die: an admin account, and waiting for what a
+working server does in time."""
 
 from __future__ import annotations
 
