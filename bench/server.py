@@ -153,9 +153,13 @@ def _cpu(server: ServerCpu, kind: str) -> dict[str, float]:
 
 
 def _study(factory: sessionmaker[Session], prefix: str) -> str:
+    """A new open study. Its seed is its own: studies of one seed give arrival ``i`` the
+    same trials, and a level would find the trials of the levels before it (and of the
+    warm-up) in the server's cache instead of simulating them."""
     study = f"{prefix}-{uuid.uuid4().hex[:8]}"
+    seed = int(uuid.uuid4().int % 2**62)
     with transaction(factory) as s:
-        create_study(s, StudyConfig(name=study, trials_per_setting=1))
+        create_study(s, StudyConfig(name=study, trials_per_setting=1, seed=seed))
         open_study(s, study, placeholders_ok=True)  # bots take it, paid by no code
     return study
 

@@ -73,11 +73,20 @@ def test_serve_refuses_a_scheduler_it_cannot_reach_before_serving_anything(tmp_p
     assert bad.returncode == 2 and "at least two heartbeats" in bad.stderr
 
 
-def test_bench_trial_runs_the_baseline_beside_todays_path_on_the_same_trials():
+def test_bench_trial_measures_the_baseline_beside_todays_paths_on_the_same_trials():
     from bench.trial import PLANNERS, run
 
-    rows = run(seeds=1, progress=False)  # raises if any outcome differs between the two
+    result = run(seeds=1, waiting=(1, 4), planners=("noise",), progress=False)
+    rows = result["per_trial"]
     assert [r["planner"] for r in rows] == list(PLANNERS)
     for r in rows:
-        assert r["trials"] == 3 and r["outcomes_equal"] is True
+        assert r["trials"] == 3
         assert r["ratio"] == pytest.approx(r["ms_per_trial"] / r["baseline_ms_per_trial"], 0.01)
+    assert [(r["planner"], r["waiting"]) for r in result["lockstep"]] == [
+        ("noise", 1),
+        ("noise", 4),
+    ]
+    for r in result["lockstep"]:
+        assert r["trials_per_core_s"] == pytest.approx(1000 / r["ms_per_trial"], 0.01)
+    # Every clip and outcome of today's paths is the baseline's (three states a trial).
+    assert result["mismatches"] == 0
