@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+import uuid
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack, contextmanager
@@ -128,7 +129,10 @@ def rehearse(a: Served, b: Served) -> dict[str, Any]:
     t0 = time.perf_counter()
     a.start()
     auth = {"authorization": f"Bearer {admin_token(a.db, a.url)}"}
-    for study in (LIVE, ONLINE):
+    # A seed of the run's own: a shared trial store (or a cluster) keeps trials across
+    # runs, and a study of a seed used before would find its trials simulated already.
+    online = {**ONLINE, "seed": int(uuid.uuid4().int % 2**62)}
+    for study in (LIVE, online):
         r = httpx.post(f"{a.url}/api/admin/studies", json=study, headers=auth, timeout=60)
         r.raise_for_status()
         engine = make_engine(a.db)
