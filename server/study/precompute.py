@@ -44,7 +44,7 @@ import shutil
 import tempfile
 import threading
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 from collections.abc import Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from contextlib import contextmanager
@@ -104,7 +104,9 @@ def simulate_shared(spec: TrialSpec, directory: str) -> SimulatedTrial:
     return simulate_shared_trials([spec], directory)[0]
 
 
-def simulate_shared_trials(specs: list[TrialSpec], directory: str) -> list[SimulatedTrial]:
+def simulate_shared_trials(
+    specs: list[TrialSpec], directory: str, one_by_one: bool = False
+) -> list[SimulatedTrial]:
     """The trials from ``directory`` where a process of this server simulated them, the
     rest simulated here in lockstep and left there (runs in a pool process).
 
@@ -114,6 +116,8 @@ def simulate_shared_trials(specs: list[TrialSpec], directory: str) -> list[Simul
     processes' batches never wait on each other). A file is written under another
     name and renamed, so a reader never sees half of one. The directory is the
     server's own (made private by ``influence serve``), so its pickles are trusted.
+    ``one_by_one``: each trial simulated alone (``simulate_trial``, the path before
+    batches).
     """
     paths = [shared_path(directory, spec) for spec in specs]
     out: list[SimulatedTrial | None] = [_read(p) for p in paths]
@@ -134,7 +138,9 @@ def simulate_shared_trials(specs: list[TrialSpec], directory: str) -> list[Simul
             if out[i] is None:
                 mine.append(i)
         if mine:
-            for i, result in zip(mine, run_trials([specs[i] for i in mine]), strict=True):
+            todo = [specs[i] for i in mine]
+            made = [simulate_trial(x) for x in todo] if one_by_one else run_trials(todo)
+            for i, result in zip(mine, made, strict=True):
                 part = paths[i].with_suffix(f".{os.getpid()}.part")
                 part.write_bytes(pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL))
                 os.replace(part, paths[i])
@@ -257,7 +263,8 @@ class TrialCache:
         self._queue: list[_Waiting] = []  # not yet in a batch, the most urgent first
         self._running = 0  # batches on the pool
         self._batch = batch
-        self._batches: list[tuple[str, str, int]] = []  # setting, planner, size: each started
+        # Setting, planner and size of each batch started (the last 1000 of a long run).
+        self._batches: deque[tuple[str, str, int]] = deque(maxlen=1000)
         self._shared = shared
         self._store = store
 
@@ -373,9 +380,10 @@ class TrialCache:
         for batch in batches:
             specs = [w.spec for w in batch]
             try:
-                if self._batch == 0:
-                    task = self._pool.submit(simulate_trial, specs[0])
-                    task = _as_list(task)
+                if self._batch == 0 and self._shared is None:
+                    task = _as_list(self._pool.submit(simulate_trial, specs[0]))
+                elif self._batch == 0:
+                    task = self._pool.submit(simulate_shared_trials, specs, self._shared, True)
                 elif self._shared is None:
                     task = self._pool.submit(simulate_trials, specs)
                 else:
