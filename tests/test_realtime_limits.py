@@ -192,10 +192,12 @@ def test_forty_sockets_on_one_link_leave_another_participants_drive_on_time(live
     # The victim left after 50 ticks: their drive is stored with the server's count of late
     # ticks (each started over 10 ms after its deadline; forty drives made 99 in 100 late).
     # A quiet machine gives 0-3 in 50; the bound leaves room for a machine busy with other
-    # work (one running two other test suites gave 6) and still fails the unlimited server by far.
+    # work (one running two other test suites gave 6; the whole suite in four processes on
+    # two cores, with the lockstep trial batches of its other tests, gave 19) and still
+    # fails the unlimited server, 99 in 100, by far.
     ((trial, traj),) = stored_drives(live.db_url, victim, 1)
     assert trial.index == 0 and not traj.complete and len(traj.tick_ms) >= 50
-    assert traj.late_ticks <= 0.3 * len(traj.tick_ms), traj.late_ticks
+    assert traj.late_ticks <= 0.6 * len(traj.tick_ms), traj.late_ticks
 
 
 def test_a_page_on_another_worker_is_refused_too_and_a_dead_workers_hold_runs_out(db_url):
