@@ -27,7 +27,13 @@ $(TEST_STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $@ $(SERVE_STAMP)
 
+# Numba compiles the simulation's kernels once and caches them beside their source
+# (server/sim/__pycache__); done here, so that neither a participant's first trial nor
+# many test processes at once pay for it. A no-op in a second when the cache is fresh.
+KERNELS := $(BIN)/python -m server.sim.kernels
+
 run: $(SERVE_STAMP)
+	$(KERNELS)
 	$(BIN)/influence serve
 
 lint: $(TEST_STAMP)
@@ -53,12 +59,13 @@ postgresql:
 # costly fixture) on one worker; tests/conftest.py hands out the longest tests first.
 PYTEST_WORKERS ?= 4
 test: $(TEST_STAMP) lint chromium postgresql
+	$(KERNELS)
 	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup
 
 # The lowest versions pyproject.toml declares, in a venv of their own: the unit tests
 # show the lower bounds are real (uv resolves each direct dependency to its lowest).
 LOWEST := .venv-lowest
-UNIT_TESTS := $(addprefix tests/test_,$(addsuffix .py,belief belief_entropy dynamics geometry humans learners layers \
+UNIT_TESTS := $(addprefix tests/test_,$(addsuffix .py,belief belief_entropy dynamics geometry humans kernels learners layers \
   outcome_and_rollout planners reward_sets rewards scripted_human stats study_config \
   study_versions openapi scenarios))
 
@@ -70,6 +77,7 @@ test-lowest: $(TEST_STAMP)
 	$(LOWEST)/bin/python -m pytest -p no:cacheprovider $(UNIT_TESTS)
 
 bench: $(TEST_STAMP)
+	$(KERNELS)
 	$(BIN)/influence bench sim --json
 	$(BIN)/influence bench planner --json
 	$(BIN)/influence bench trial --json

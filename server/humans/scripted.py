@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from server.sim import controllers, dynamics, world
+from server.sim import controllers, dynamics, kernels, world
 from server.sim.agents import HUMAN, ROBOT, AgentSpec
 from server.sim.fastmath import norm2
 from server.sim.scenarios.base import Maneuver, Scenario
@@ -174,7 +174,7 @@ class ScriptedHumans:
         u = np.empty((len(states), 2))
         for route, rows in self._routes:
             u[rows] = controllers.follow_route(states[rows, HUMAN], route, targets[rows], sc.human)
-        return np.stack([_emergency(sc, s, u[b]) for b, s in enumerate(states)])
+        return _emergencies(sc, states, u)
 
 
 def _following_speed(sc: Scenario, state: np.ndarray, gap_s: float) -> float:
@@ -198,12 +198,31 @@ def _out_of_reach(sc: Scenario, state: np.ndarray) -> bool:
     """Whether the two are too far apart to touch within ``EMERGENCY_HORIZON_S`` whatever
     either does: their grown bodies' half-diagonals plus the most both can cover (so
     skipping the test then changes nothing)."""
-    reach = sum(
+    return float(norm2(state[ROBOT, :2] - state[HUMAN, :2])) > _reach(sc)
+
+
+def _reach(sc: Scenario) -> float:
+    """The centre distance beyond which ``_out_of_reach``."""
+    return sum(
         0.5 * float(np.hypot(a.length + 2 * EMERGENCY_MARGIN, a.width + 2 * EMERGENCY_MARGIN))
         + (a.max_speed + a.max_accel * EMERGENCY_HORIZON_S) * EMERGENCY_HORIZON_S
         for a in (sc.robot, sc.human)
     )
-    return float(norm2(state[ROBOT, :2] - state[HUMAN, :2])) > reach
+
+
+def _emergencies(sc: Scenario, states: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``_emergency`` of ``B`` worlds, states ``(B, 2, 4)`` and controls ``(B, 2)``: cars
+    compiled (``kernels``), bit for bit ``_emergency``."""
+    r, h = sc.robot, sc.human
+    if not (r.kind == h.kind == "car" and kernels.compiled()):
+        return np.stack([_emergency(sc, s, u[b]) for b, s in enumerate(states)])
+    return kernels.car_emergencies(
+        np.ascontiguousarray(states, dtype=float), np.ascontiguousarray(u, dtype=float),
+        _reach(sc), world._within(r, h, EMERGENCY_MARGIN), EMERGENCY_MARGIN,
+        EMERGENCY_HORIZON_S, EMERGENCY_STEPS,
+        np.array([r.length, r.width, r.max_speed, r.min_accel, r.max_accel]),
+        np.array([h.length, h.width, h.max_speed, h.min_accel, h.max_accel]),
+    )  # fmt: skip
 
 
 def _emergency(sc: Scenario, state: np.ndarray, u: np.ndarray) -> np.ndarray:

@@ -9,13 +9,23 @@ from __future__ import annotations
 
 import numpy as np
 
+from server.sim import kernels
 from server.sim.agents import AgentSpec
 from server.sim.fastmath import clip, norm2, sincos
 from server.sim.geometry import Shape
 
 
 def project(points: np.ndarray, route: np.ndarray) -> np.ndarray:
-    """Arc length ``(B,)`` along ``route (P, 2)`` of each point's closest route point."""
+    """Arc length ``(B,)`` along ``route (P, 2)`` of each point's closest route point
+    (compiled, bit for bit ``project_reference``)."""
+    if not kernels.compiled():
+        return project_reference(points, route)
+    points = np.ascontiguousarray(points, dtype=float)
+    return kernels.project(points, np.ascontiguousarray(route, dtype=float))
+
+
+def project_reference(points: np.ndarray, route: np.ndarray) -> np.ndarray:
+    """``project`` in numpy, every point against every segment at once."""
     a, b = route[:-1], route[1:]  # (S, 2) segments
     seg = b - a
     seg_len = np.hypot(seg[:, 0], seg[:, 1])
@@ -91,9 +101,28 @@ def follow_route(
     Pure pursuit (``pursue``) of the route point ``lookahead`` metres ahead of
     the closest one. The closest point is the exact projection onto the
     polyline: one agent per call, where ``tracking.RouteSet``'s sampled routes
-    serve the thousands of candidates a plan rolls out.
+    serve the thousands of candidates a plan rolls out. Cars run compiled
+    (``kernels``), bit for bit ``follow_route_reference``.
     """
     states = np.asarray(states, dtype=float)
     route = np.asarray(route, dtype=float)
-    target = _point_at(route, project(states[:, :2], route) + lookahead)
+    if spec.kind != "car" or not kernels.compiled():
+        return follow_route_reference(states, route, target_speed, spec, lookahead, speed_gain)
+    speeds = np.broadcast_to(np.asarray(target_speed, dtype=float), len(states))
+    return kernels.follow_route_cars(
+        np.ascontiguousarray(states), np.ascontiguousarray(route),
+        np.ascontiguousarray(speeds), lookahead, spec.length, speed_gain,
+    )  # fmt: skip
+
+
+def follow_route_reference(
+    states: np.ndarray,
+    route: np.ndarray,
+    target_speed: np.ndarray | float,
+    spec: AgentSpec,
+    lookahead: float = 8.0,
+    speed_gain: float = 2.0,
+) -> np.ndarray:
+    """``follow_route`` in numpy, whole arrays at a time."""
+    target = _point_at(route, project_reference(states[:, :2], route) + lookahead)
     return pursue(states, target, target_speed, spec, speed_gain)

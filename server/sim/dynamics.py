@@ -11,6 +11,7 @@ import functools
 
 import numpy as np
 
+from server.sim import kernels
 from server.sim.agents import AgentSpec
 from server.sim.fastmath import clip, norm2, sincos
 
@@ -142,10 +143,16 @@ def point_mass_step(
 
 
 def step(state: np.ndarray, control: np.ndarray, dt: float, spec: AgentSpec) -> np.ndarray:
-    """Advance one agent's ``(..., 4)`` state by one step under ``(..., 2)`` controls."""
-    if spec.kind == "car":
+    """Advance one agent's ``(..., 4)`` state by one step under ``(..., 2)`` controls.
+
+    A car's step is a one-step ``rollout`` (compiled), bit for bit ``bicycle_step``."""
+    if spec.kind != "car":
+        return point_mass_step(state, control, dt, spec)
+    if not kernels.compiled():
         return bicycle_step(state, control, dt, spec)
-    return point_mass_step(state, control, dt, spec)
+    state = np.asarray(state, dtype=float)
+    control = np.asarray(control, dtype=float)
+    return rollout(state, control[..., None, :], dt, spec)[..., 1, :]
 
 
 def rollout(state: np.ndarray, controls: np.ndarray, dt: float, spec: AgentSpec) -> np.ndarray:
@@ -170,12 +177,22 @@ def rollout(state: np.ndarray, controls: np.ndarray, dt: float, spec: AgentSpec)
     batch = np.broadcast_shapes(state.shape[:-1], controls.shape[:-2])
     state = np.broadcast_to(state, (*batch, 4))
     controls = np.broadcast_to(controls, (*batch, *controls.shape[-2:]))
-    if spec.kind == "car":
-        return _bicycle_rollout(state, controls, dt, spec)
-    return _point_mass_rollout(state, controls, dt, spec)
+    if spec.kind != "car":
+        return _point_mass_rollout(state, controls, dt, spec)
+    if not kernels.compiled():
+        return bicycle_rollout_reference(state, controls, dt, spec)
+    # Compiled (``kernels``), bit for bit ``bicycle_rollout_reference``.
+    horizon = controls.shape[-2]
+    out = kernels.bicycle_rollouts(
+        np.ascontiguousarray(state).reshape(-1, 4),
+        np.ascontiguousarray(controls).reshape(-1, horizon, 2),
+        dt, spec.length, spec.max_steer, spec.min_accel, spec.max_accel,
+        spec.min_speed, spec.max_speed, _max_half_turn(spec, dt) < SMALL_TURN,
+    )  # fmt: skip
+    return out.reshape(*batch, horizon + 1, 4)
 
 
-def _bicycle_rollout(
+def bicycle_rollout_reference(
     state: np.ndarray, controls: np.ndarray, dt: float, spec: AgentSpec
 ) -> np.ndarray:
     horizon = controls.shape[-2]

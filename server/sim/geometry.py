@@ -5,11 +5,13 @@ All functions broadcast over leading batch axes ``...``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 
+from server.sim import kernels
 from server.sim.fastmath import clip, norm2, sincos
 
 
@@ -171,7 +173,24 @@ class Shape:
 
 
 def inside_any(points: np.ndarray, shapes: tuple[Shape, ...]) -> np.ndarray:
-    """Whether points ``(..., 2)`` lie in the union of ``shapes``, ``(...)`` bool."""
+    """Whether points ``(..., 2)`` lie in the union of ``shapes``, ``(...)`` bool
+    (compiled, the same as ``inside_any_reference``)."""
+    if not kernels.compiled():
+        return inside_any_reference(points, shapes)
+    points = np.asarray(points, dtype=float)
+    kinds, params = _shape_table(shapes)
+    flat = kernels.inside_any(np.ascontiguousarray(points).reshape(-1, 2), kinds, params)
+    return flat.reshape(points.shape[:-1])
+
+
+@functools.lru_cache(maxsize=64)
+def _shape_table(shapes: tuple[Shape, ...]) -> tuple[np.ndarray, np.ndarray]:
+    kinds = np.array([0 if s.kind == "rect" else 1 for s in shapes], dtype=np.int64)
+    return kinds, np.array([s.params for s in shapes], dtype=float).reshape(-1, 4)
+
+
+def inside_any_reference(points: np.ndarray, shapes: tuple[Shape, ...]) -> np.ndarray:
+    """``inside_any`` in numpy, one shape at a time."""
     points = np.asarray(points, dtype=float)
     result = np.zeros(points.shape[:-1], dtype=bool)
     for shape in shapes:  # a handful of road bricks, not a hot batch axis

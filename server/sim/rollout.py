@@ -13,11 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from server.sim import dynamics
+from server.sim import dynamics, kernels
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.scenarios.base import Scenario
 from server.sim.shaped import ShapedCosts
 from server.sim.world import (
+    car_pairs,
     centre_distance,
     collide,
     evaluate,
@@ -120,8 +121,12 @@ def score_pairs(
     if reach is not None and reach < inflate:
         raise ValueError(f"reach {reach} must cover the margin {inflate}")
     r, h = robot[..., :, None, 1:, :], human[..., None, :, 1:, :]
-    centre = centre_distance(r, h) if costs is not None or reach is not None else None
-    sep = separation(scenario, r, h, reach=reach, centre=centre) if inflate > 0 else None
+    cars = scenario.robot.kind == scenario.human.kind == "car"
+    if inflate > 0 and cars and robot.shape[:-3] == human.shape[:-3] and kernels.compiled():
+        centre, sep = car_pairs(scenario, robot[..., 1:, :], human[..., 1:, :], reach)
+    else:
+        centre = centre_distance(r, h) if costs is not None or reach is not None else None
+        sep = separation(scenario, r, h, reach=reach, centre=centre) if inflate > 0 else None
     collision = collide(scenario, r, h) if sep is None else sep < inflate
     if costs is None:
         ev = evaluate(scenario, r, h, collision=collision)

@@ -10,10 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from server.sim import dynamics
+from server.sim import dynamics, kernels
 from server.sim.agents import AgentSpec
 from server.sim.controllers import pursue
 from server.sim.fastmath import clip, norm2
+
+WINDOW_M = 3.0
+"""Metres of travel between look-ups that the nearest-sample search covers (a car at 8 m/s
+over a 0.3 s planning step goes 2.4 m)."""
 
 
 class RouteSet:
@@ -66,7 +70,7 @@ class _Selected:
     default 3 m covers a car at 8 m/s over a 0.3 s planning step (2.4 m).
     """
 
-    def __init__(self, routes: RouteSet, idx: np.ndarray, window_m: float = 3.0) -> None:
+    def __init__(self, routes: RouteSet, idx: np.ndarray, window_m: float = WINDOW_M) -> None:
         self.routes = routes
         self.idx = idx
         self.last = routes.points.shape[1] - 1
@@ -123,6 +127,68 @@ def track(
     -------
     controls : (K, horizon, 2) the action sequences.
     states : (K, horizon + 1, 4) the trajectories they produce.
+
+    The loop runs compiled (``kernels``), bit for bit ``track_reference``.
+    """
+    if not kernels.compiled():
+        return track_reference(spec, start, routes, route_idx, speeds, horizon, dt, lookahead,
+                               speed_gain, speed_bounds)  # fmt: skip
+    idx = np.asarray(route_idx)
+    k = len(idx)
+    speeds = np.ascontiguousarray(
+        np.broadcast_to(np.asarray(speeds, float).reshape(k, -1), (k, horizon))
+    )
+    start = np.ascontiguousarray(np.broadcast_to(np.asarray(start, float), (k, 4)))
+    points = routes.points.shape[1]
+    base = (idx * points).astype(np.int64)
+    ahead, half = round(lookahead / routes.spacing), int(np.ceil(WINDOW_M / routes.spacing))
+    if spec.kind != "car":
+        return kernels.track_point_masses(
+            start, routes.flat_x, routes.flat_y, base, points - 1, ahead, half, speeds, dt,
+            spec.max_accel, spec.max_speed, speed_gain,
+        )  # fmt: skip
+    if speed_bounds is None:
+        lo, hi = np.full(k, float(spec.min_speed)), np.full(k, float(spec.max_speed))
+    else:
+        lo, hi = (np.ascontiguousarray(np.broadcast_to(np.asarray(b, float), k))
+                  for b in speed_bounds)  # fmt: skip
+    small = dynamics._max_half_turn(spec, dt) < dynamics.SMALL_TURN
+    return kernels.track_cars(
+        start, routes.flat_x, routes.flat_y, base, points - 1, ahead, half, speeds, dt,
+        spec.length, spec.max_steer, spec.min_accel, spec.max_accel, lo, hi, small, speed_gain,
+    )  # fmt: skip
+
+
+def track_reference(
+    spec: AgentSpec,
+    start: np.ndarray,
+    routes: RouteSet,
+    route_idx: np.ndarray,
+    speeds: np.ndarray,
+    horizon: int,
+    dt: float,
+    lookahead: float = 8.0,
+    speed_gain: float = 2.0,
+    speed_bounds: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Roll out ``K`` route-tracking manoeuvres of one agent from one start state.
+
+    Parameters
+    ----------
+    start : (4,) the agent's current state, or (K, 4) one per manoeuvre.
+    route_idx : (K,) route of each manoeuvre (index into ``routes``).
+    speeds : (K,) target speed of each manoeuvre, or (K, horizon) speed profiles.
+    speed_bounds : (K,) minimum and maximum speeds of each manoeuvre's car, when cars of
+        one body but different speed limits are tracked together (see
+        ``dynamics.bicycle_step``).
+
+    Returns
+    -------
+    controls : (K, horizon, 2) the action sequences.
+    states : (K, horizon + 1, 4) the trajectories they produce.
+
+    The numpy form of ``track``, one step at a time for every manoeuvre: the
+    reference its compiled loop is checked against.
     """
     k = len(route_idx)
     speeds = np.broadcast_to(np.asarray(speeds, float).reshape(k, -1), (k, horizon))

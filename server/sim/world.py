@@ -6,17 +6,29 @@ function here is vectorised over the leading axes.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from server.sim import dynamics, geometry, rewards
+from server.sim import dynamics, geometry, kernels, rewards
 from server.sim.agents import HUMAN, ROBOT, AgentSpec
 from server.sim.scenarios.base import Scenario
 
 
 def step_worlds(scenario: Scenario, states: np.ndarray, controls: np.ndarray) -> np.ndarray:
-    """Advance worlds ``(..., 2, 4)`` by one step under controls ``(..., 2, 2)``."""
+    """Advance worlds ``(..., 2, 4)`` by one step under controls ``(..., 2, 2)``
+    (two cars compiled, bit for bit ``dynamics.step`` of each)."""
+    r, h = scenario.robot, scenario.human
+    if r.kind == h.kind == "car" and kernels.compiled():
+        states = np.asarray(states, dtype=float)
+        controls = np.broadcast_to(np.asarray(controls, dtype=float), (*states.shape[:-1], 2))
+        specs, small = _car_table(r, h, scenario.dt)
+        out = kernels.car_world_steps(
+            np.ascontiguousarray(states).reshape(-1, 2, 4),
+            np.ascontiguousarray(controls).reshape(-1, 2, 2), scenario.dt, specs, small,
+        )  # fmt: skip
+        return out.reshape(states.shape)
     robot = dynamics.step(
         states[..., ROBOT, :], controls[..., ROBOT, :], scenario.dt, scenario.robot
     )
@@ -24,6 +36,14 @@ def step_worlds(scenario: Scenario, states: np.ndarray, controls: np.ndarray) ->
         states[..., HUMAN, :], controls[..., HUMAN, :], scenario.dt, scenario.human
     )
     return np.stack([robot, human], axis=-2)
+
+
+@functools.lru_cache(maxsize=64)
+def _car_table(r: AgentSpec, h: AgentSpec, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    specs = np.array([[a.length, a.max_steer, a.min_accel, a.max_accel, a.min_speed,
+                       a.max_speed] for a in (r, h)])  # fmt: skip
+    small = np.array([dynamics._max_half_turn(a, dt) < dynamics.SMALL_TURN for a in (r, h)])
+    return specs, small
 
 
 def collide(
@@ -164,10 +184,7 @@ def _separation_within(
     centre: np.ndarray,
 ) -> np.ndarray:
     """``separation`` exact for car pairs within ``reach``, ``reach`` for the rest."""
-    far = 0.5 * (np.hypot(r.length, r.width) + np.hypot(h.length, h.width))
-    far += 2.0 * np.sqrt(2.0) * reach
-    # A hair beyond the bound, so rounding never leaves out a pair that can touch.
-    near = centre <= far * (1.0 + 1e-9)
+    near = centre <= _within(r, h, reach)
     out = np.full(centre.shape, float(reach))
     if near.any():
         idx = np.nonzero(near)
@@ -176,6 +193,35 @@ def _separation_within(
             rb[:, :2], rb[:, 2], r.length, r.width, hb[:, :2], hb[:, 2], h.length, h.width
         )
     return out
+
+
+def _within(r: AgentSpec, h: AgentSpec, reach: float) -> float:
+    """The centre distance beyond which bodies grown by ``reach`` cannot touch."""
+    far = 0.5 * (np.hypot(r.length, r.width) + np.hypot(h.length, h.width))
+    far += 2.0 * np.sqrt(2.0) * reach
+    # A hair beyond the bound, so rounding never leaves out a pair that can touch.
+    return float(far * (1.0 + 1e-9))
+
+
+def car_pairs(
+    scenario: Scenario, robot: np.ndarray, human: np.ndarray, reach: float | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Centre distance and ``separation`` (with ``reach``) of every pair of robot
+    ``(..., K, T, 4)`` and human ``(..., M, T, 4)`` car trajectories with the same leading
+    axes ``...``: both ``(..., K, M, T)``, compiled, bit for bit what
+    ``centre_distance`` and ``separation`` give broadcast."""
+    r, h = scenario.robot, scenario.human
+    lead = robot.shape[:-3]
+    k, t = robot.shape[-3], robot.shape[-2]
+    m = human.shape[-3]
+    centre, sep = kernels.car_pairs(
+        np.ascontiguousarray(robot, dtype=float).reshape(-1, k, t, 4),
+        np.ascontiguousarray(human, dtype=float).reshape(-1, m, t, 4),
+        r.length, r.width, h.length, h.width,
+        np.inf if reach is None else float(reach),
+        np.inf if reach is None else _within(r, h, reach),
+    )  # fmt: skip
+    return centre.reshape(*lead, k, m, t), sep.reshape(*lead, k, m, t)
 
 
 def _gather(states: np.ndarray, idx: tuple[np.ndarray, ...]) -> np.ndarray:
