@@ -8,9 +8,10 @@ depends on that time, as it does for people). On PostgreSQL the 200 run on
 ``--workers 2``; every row says its worker count. Each level has its own study, and
 after it the database is counted: every acknowledged choice must be stored once
 (``lost``, ``duplicated``). Every level runs twice, on servers of each path
-(``path``): ``baseline``, the simulation as it was before lockstep batches (one trial
-a task, each outcome planned alone: ``influence serve --trial-batch 0``), and
-``lockstep``, today's (the trials waiting share each planning call). ``targets``
+(``path``): ``baseline``, the simulation as it was before issue 29 (one trial
+a task, each outcome planned alone, in numpy: ``influence serve --trial-batch 0`` with
+``INFLUENCE_KERNELS=numpy``), and ``lockstep``, today's (the trials waiting share each
+planning call, the hot loops compiled). ``targets``
 checks issue 29's aims on the lockstep rows, and ``cpu_ratio`` compares the two paths'
 simulation CPU per trial at each level. The insert baseline, on the one-worker
 lockstep server: an endpoint that inserts one row per request, hammered at 50 at once.
@@ -47,7 +48,12 @@ WORKERS = {"sqlite": {}, "postgresql": {200: 2}}
 # Where the throw-away PostgreSQL databases are made (the tests' server).
 PG_SERVER = os.environ.get("INFLUENCE_BENCH_PG", "postgresql://postgres@127.0.0.1:5432/postgres")
 BASELINE_CONCURRENCY = 50
-PATHS = {"baseline": "0", "lockstep": ""}  # INFLUENCE_TRIAL_BATCH per path ("": the default)
+# Each path's environment: the baseline is one trial a task, each outcome planned alone,
+# in numpy (the code before issue 29); lockstep is today's default.
+PATHS: dict[str, dict[str, str]] = {
+    "baseline": {"INFLUENCE_TRIAL_BATCH": "0", "INFLUENCE_KERNELS": "numpy"},
+    "lockstep": {},
+}
 
 
 def kind_of(url: str) -> str:
@@ -214,9 +220,7 @@ def _level(
 def _serve(db: str, workers: int, path: str) -> tuple[Any, str]:
     port = free_port()
     url = f"http://127.0.0.1:{port}"
-    env = {"INFLUENCE_BENCH": "1"}
-    if PATHS[path]:
-        env["INFLUENCE_TRIAL_BATCH"] = PATHS[path]
+    env = {"INFLUENCE_BENCH": "1", **PATHS[path]}
     server = spawn_server(db, port, workers=workers, env=env)
     try:
         wait_until_up(url)

@@ -2,7 +2,8 @@
 baseline they replaced, measured in one run on the same trials.
 
 A trial is its clip and the outcome of both choices. The baseline is the path before
-issue 29: one trial at a time, each outcome planned alone (``precompute.simulate_trial``).
+issue 29: one trial at a time, each outcome planned alone (``precompute.simulate_trial``),
+in numpy (``kernels.numpy_reference``: the hot loops not compiled).
 Two rows of today's:
 
 - ``per_trial``, per planner: one trial at a time, both outcomes planned together
@@ -24,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from server.sim import kernels
 from server.study.config import ConditionConfig
 from server.study.precompute import SimulatedTrial, simulate_trial
 from server.study.trial import CHOICES, TrialSpec, run_clip, run_outcomes, run_trials
@@ -38,6 +40,12 @@ def _cpu(fn: Callable[[], Any]) -> tuple[float, Any]:
     t0 = time.process_time()
     out = fn()
     return time.process_time() - t0, out
+
+
+def _baseline(specs: Sequence[TrialSpec]) -> list[SimulatedTrial]:
+    """The trials as the code before issue 29 simulated them: one at a time, in numpy."""
+    with kernels.numpy_reference():
+        return [simulate_trial(s) for s in specs]
 
 
 def _differ(a: SimulatedTrial, b: SimulatedTrial) -> int:
@@ -64,7 +72,7 @@ def per_trial(seeds: int = 5, bar: Any = None) -> list[dict[str, Any]]:
         mismatches = 0
         specs = _specs(planner, len(SETTINGS) * seeds)
         for spec in specs:
-            b, before = _cpu(lambda s=spec: simulate_trial(s))
+            b, before = _cpu(lambda s=spec: _baseline([s])[0])
             n, together = _cpu(lambda s=spec: (c := run_clip(s), run_outcomes(s, c)))
             mismatches += _differ(before, together)
             base, now = base + b, now + n
@@ -92,7 +100,7 @@ def lockstep(
     for planner in planners:
         for n in waiting:
             specs = _specs(planner, n, first_seed=1000 * n)
-            base, before = _cpu(lambda s=specs: [simulate_trial(x) for x in s])
+            base, before = _cpu(lambda s=specs: _baseline(s))
             now, batched = _cpu(lambda s=specs: run_trials(s))
             if bar is not None:
                 bar.update(2 * n)
