@@ -32,7 +32,7 @@ from server.planners.candidates import ManeuverTables, generate
 from server.planners.config import PlannerConfig
 from server.planners.reference import ReferencePlanner
 from server.planners.stackelberg import StackelbergPlanner, _control_bounds
-from server.sim import dynamics, scenarios
+from server.sim import dynamics, kernels, scenarios
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.rollout import score_pairs
 from server.sim.world import on_road
@@ -94,6 +94,7 @@ def interacting_state(
 def run(
     states: int = 12, repeats: int = 5, seed: int = 0, progress: bool = True
 ) -> list[dict[str, Any]]:
+    kernels.warm()  # numba's cache loaded (or compiled) before anything is timed
     results = []
     for name in scenarios.names():
         sc = scenarios.get(name)

@@ -126,6 +126,7 @@ def run(
     """Both tables (see the module's docstring)."""
     from tqdm import tqdm
 
+    kernels.warm()  # numba's cache loaded (or compiled) before anything is timed
     total = len(PLANNERS) * len(SETTINGS) * seeds + 2 * len(planners) * sum(waiting)
     with tqdm(total=total, unit="trial", desc="bench trial", disable=not progress) as bar:
         rows = per_trial(seeds, bar)

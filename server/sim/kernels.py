@@ -528,6 +528,100 @@ def car_world_steps(
     return out
 
 
+@njit(cache=True, nogil=True)
+def _power(x: float, p: float) -> float:
+    # numpy's ``array ** p``: its fast paths for these exponents, else the C library's pow.
+    if p == 2.0:
+        return x * x
+    if p == 1.0:
+        return x
+    if p == 0.5:
+        return math.sqrt(x)
+    if p == -1.0:
+        return 1.0 / x
+    if p == 0.0:
+        return 1.0
+    return math.pow(x, p)
+
+
+@njit(cache=True, nogil=True)
+def _own_cost(own: np.ndarray, w: np.ndarray, car: bool) -> float:
+    """``shaped.AgentCosts.task_cost`` of one state (4,) in ``w``'s layout
+    (``shaped_pairs``), up to its align term, the one that reads the other agent."""
+    total = 0.0
+    if w[3]:  # speed
+        if car:
+            sin_h, cos_h = _sincos(own[2])
+            vx, vy = own[3] * cos_h * w[5], own[3] * sin_h * w[5]
+        else:
+            vx, vy = own[2] * w[5], own[3] * w[5]
+        along = vx * w[11] + vy * w[12]
+        total = total - w[3] * (along if w[4] == 1.0 else along * along)
+    if w[7]:  # heading
+        off = w[6] - own[2]
+        total = total + w[7] * (off * off)
+    if w[9] or w[10]:  # target
+        dx, dy = own[0] - w[13], own[1] - w[14]
+        total = total + w[9] * (dx * dx) + w[10] * (dy * dy)
+    return total
+
+
+@njit(cache=True, nogil=True)
+def _own_costs(states: np.ndarray, w: np.ndarray, car: bool) -> np.ndarray:
+    """``_own_cost`` of states (N, K, T, 4) -> (N, K, T)."""
+    out = np.empty(states.shape[:3])
+    for a in range(states.shape[0]):
+        for b in range(states.shape[1]):
+            for t in range(states.shape[2]):
+                out[a, b, t] = _own_cost(states[a, b, t], w, car)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _near_cost(d: float, w: np.ndarray) -> float:
+    gap = w[0] - d
+    gap = 0.0 if 0.0 >= gap else gap  # np.maximum(0.0, gap)
+    return w[1] * (gap if w[2] == 1.0 else _power(gap, w[2]))
+
+
+@njit(cache=True, nogil=True)
+def shaped_pairs(
+    robot: np.ndarray, human: np.ndarray, centre: np.ndarray,
+    robot_costs: np.ndarray, human_costs: np.ndarray, robot_car: bool, human_car: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """``shaped.ShapedCosts.rewards`` of every pair: robot (N, K, T, 4), human (N, M, T, 4),
+    centre (N, K, M, T) -> the robot's reward, the human's and the robot's task reward,
+    each (N, K, M, T). Each agent's costs (15,), ``shaped.AgentCosts.table``: near radius,
+    weight and power; speed weight, power and scale; heading target and weight; align
+    weight; target weights (2); speed axis (2); target (2)."""
+    n, k, m, t_len = centre.shape
+    r_r = np.empty(centre.shape)
+    r_h = np.empty(centre.shape)
+    task = np.empty(centre.shape)
+    own_r = _own_costs(robot, robot_costs, robot_car)
+    own_h = _own_costs(human, human_costs, human_car)
+    align_r, align_h = robot_costs[8], human_costs[8]
+    for w in range(n):
+        for i in range(k):
+            for j in range(m):
+                for t in range(t_len):
+                    d = centre[w, i, j, t]
+                    cost_r, cost_h = own_r[w, i, t], own_h[w, j, t]
+                    if align_r:
+                        gap = human[w, j, t, 0] - robot[w, i, t, 0]
+                        cost_r = cost_r + align_r * (gap * gap)
+                    if align_h:
+                        gap = robot[w, i, t, 0] - human[w, j, t, 0]
+                        cost_h = cost_h + align_h * (gap * gap)
+                    tr = -cost_r
+                    task[w, i, j, t] = tr
+                    r_r[w, i, j, t] = tr - _near_cost(d, robot_costs) if robot_costs[1] else tr
+                    if human_costs[1]:
+                        cost_h = cost_h + _near_cost(d, human_costs)
+                    r_h[w, i, j, t] = -cost_h
+    return r_r, r_h, task
+
+
 def warm() -> None:
     """Compile every kernel (numba caches the machine code, so later processes load it):
     ``python -m server.sim.kernels``, which ``make`` runs before serving or testing, so

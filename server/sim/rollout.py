@@ -122,7 +122,8 @@ def score_pairs(
         raise ValueError(f"reach {reach} must cover the margin {inflate}")
     r, h = robot[..., :, None, 1:, :], human[..., None, :, 1:, :]
     cars = scenario.robot.kind == scenario.human.kind == "car"
-    if inflate > 0 and cars and robot.shape[:-3] == human.shape[:-3] and kernels.compiled():
+    compiled = inflate > 0 and cars and robot.shape[:-3] == human.shape[:-3] and kernels.compiled()
+    if compiled:
         centre, sep = car_pairs(scenario, robot[..., 1:, :], human[..., 1:, :], reach)
     else:
         centre = centre_distance(r, h) if costs is not None or reach is not None else None
@@ -133,7 +134,12 @@ def score_pairs(
         r_r, r_h, human_on_road = ev.robot_reward, ev.human_reward, ev.human_on_road[..., 0, :, :]
         task = None
     else:  # the paper's rewards would go unused: only contact and the road are needed
-        r_r, r_h, task = costs.rewards(r, h, scenario.robot, scenario.human, centre)
+        if compiled:
+            r_r, r_h, task = costs.pair_rewards(
+                robot[..., 1:, :], human[..., 1:, :], scenario.robot, scenario.human, centre
+            )
+        else:
+            r_r, r_h, task = costs.rewards(r, h, scenario.robot, scenario.human, centre)
         human_on_road = on_road(scenario, human[..., 1:, :])
     return PairRollout(
         robot_states=robot,

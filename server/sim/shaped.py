@@ -22,12 +22,13 @@ distance that their weights were chosen for.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
 
-from server.sim import dynamics
+from server.sim import dynamics, kernels
 from server.sim.agents import AgentSpec
 from server.sim.fastmath import norm2
 
@@ -108,6 +109,19 @@ class AgentCosts:
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
+    def table(self) -> np.ndarray:
+        """The weights as ``kernels.shaped_pairs`` reads them, (15,)."""
+        return _table(self)
+
+
+@functools.lru_cache(maxsize=64)
+def _table(c: AgentCosts) -> np.ndarray:
+    return np.array([
+        c.near_radius, c.near_weight, c.near_power, c.speed_weight, c.speed_power,
+        c.speed_scale, c.heading_target, c.heading_weight, c.align_weight, *c.target_weights,
+        *c.speed_axis, *c.target,
+    ], dtype=float)  # fmt: skip
+
 
 @dataclass(frozen=True)
 class ShapedCosts:
@@ -132,6 +146,28 @@ class ShapedCosts:
         task = -self.robot.task_cost(robot, human, robot_spec, d.shape)
         r_r = task - self.robot.near_cost(d) if self.robot.near_weight else task
         r_h = -self.human.cost(human, robot, human_spec, d)
+        return r_r, r_h, task
+
+    def pair_rewards(
+        self,
+        robot: np.ndarray,
+        human: np.ndarray,
+        robot_spec: AgentSpec,
+        human_spec: AgentSpec,
+        distance: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``rewards`` of every pair of robot ``(..., K, T, 4)`` and human ``(..., M, T, 4)``
+        states, same leading axes, with their centre ``distance`` ``(..., K, M, T)``:
+        compiled (``kernels.shaped_pairs``), bit for bit ``rewards`` broadcast."""
+        lead, k, m, t = robot.shape[:-3], robot.shape[-3], human.shape[-3], robot.shape[-2]
+        out = kernels.shaped_pairs(
+            np.ascontiguousarray(robot, dtype=float).reshape(-1, k, t, 4),
+            np.ascontiguousarray(human, dtype=float).reshape(-1, m, t, 4),
+            np.ascontiguousarray(distance, dtype=float).reshape(-1, k, m, t),
+            self.robot.table(), self.human.table(),
+            robot_spec.kind == "car", human_spec.kind == "car",
+        )  # fmt: skip
+        r_r, r_h, task = (a.reshape(*lead, k, m, t) for a in out)
         return r_r, r_h, task
 
     def robot_task(self, robot: np.ndarray, human: np.ndarray, robot_spec: AgentSpec) -> np.ndarray:
