@@ -633,11 +633,11 @@ def warm() -> None:
         sc = scenarios.get(name)
         state = sc.sample_initial(np.random.default_rng(0))
         routes = tracking.RouteSet([sc.route("robot")])
-        u, x = tracking.track(sc.robot, state[0], routes, np.zeros(2, dtype=int), 1.0, 3, sc.dt)
-        bounds = (np.zeros(2), np.ones(2))
+        idx, ones = np.zeros(2, dtype=int), np.ones(2)
+        u, x = tracking.track(sc.robot, state[0], routes, idx, ones, 3, sc.dt)
         if sc.robot.kind == "car":
-            tracking.track(sc.robot, state[0], routes, np.zeros(2, dtype=int), 1.0, 3, sc.dt,
-                           speed_bounds=bounds)  # fmt: skip
+            bounds = (np.zeros(2), ones)
+            tracking.track(sc.robot, state[0], routes, idx, ones, 3, sc.dt, speed_bounds=bounds)
         score_pairs(sc, x[None], x[None], 0.5, reach=0.5)
         dynamics.rollout(state[0], u, sc.dt, sc.robot)
         world.step_worlds(sc, state[None], np.zeros((1, 2, 2)))
