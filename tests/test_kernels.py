@@ -160,3 +160,13 @@ def test_whole_trials_of_every_planner_are_the_reference(planner):
         for choice in CHOICES:
             _equal(out_f[choice].states, out_s[choice].states)
             assert out_f[choice].robot_memory_after == out_s[choice].robot_memory_after
+
+
+def test_warming_compiles_every_kernel():
+    kernels.warm()
+    # The entry points (the helpers they call are compiled into them).
+    dispatchers = {
+        n: f for n, f in vars(kernels).items() if hasattr(f, "signatures") and n[0] != "_"
+    }
+    assert {"track_cars", "bicycle_rollouts", "car_pairs", "shaped_pairs"} <= set(dispatchers)
+    assert [n for n, f in dispatchers.items() if not f.signatures] == []

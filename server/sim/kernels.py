@@ -283,7 +283,7 @@ def _interp(x: float, xp: np.ndarray, fp: np.ndarray) -> float:
 
 
 @njit(cache=True, nogil=True)
-def segments(route: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _segments(route: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A polyline's (P, 2) segments (S, 2), their lengths (S,) and the arc length at each
     point (P,), as ``controllers.project`` computes them."""
     n = len(route) - 1
@@ -303,7 +303,7 @@ def segments(route: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def project(points: np.ndarray, route: np.ndarray) -> np.ndarray:
     """``controllers.project``: arc length (B,) along ``route`` (P, 2) of each point's
     (B, 2) closest route point."""
-    seg, seg_len, cum = segments(route)
+    seg, seg_len, cum = _segments(route)
     out = np.empty(len(points))
     for i in range(len(points)):
         px, py = points[i, 0], points[i, 1]
@@ -332,7 +332,7 @@ def follow_route_cars(
     """``controllers.follow_route`` for cars: controls (B, 2) that steer states (B, 4)
     towards the route point ``lookahead`` metres past each one's projection."""
     along = project(states, route)
-    cum = segments(route)[2]
+    cum = _segments(route)[2]
     out = np.empty((len(states), 2))
     for i in range(len(states)):
         x, y, psi, v = states[i, 0], states[i, 1], states[i, 2], states[i, 3]
@@ -638,10 +638,12 @@ def warm() -> None:
         if sc.robot.kind == "car":
             bounds = (np.zeros(2), ones)
             tracking.track(sc.robot, state[0], routes, idx, ones, 3, sc.dt, speed_bounds=bounds)
-        score_pairs(sc, x[None], x[None], 0.5, reach=0.5)
+        for costs in (None, *[sc.reward_set(n) for n in sc.reward_sets]):
+            score_pairs(sc, x[None], x[None], 0.5, costs, reach=0.5)
         dynamics.rollout(state[0], u, sc.dt, sc.robot)
         world.step_worlds(sc, state[None], np.zeros((1, 2, 2)))
         controllers.follow_route(state[1:], sc.route("human"), 1.0, sc.human)
+        controllers.project(state[:, :2], sc.route("human"))
         geometry.inside_any(state[:, :2], sc.drivable)
     specs = np.ones(5)
     car_emergencies(np.zeros((1, 2, 4)), np.zeros((1, 2)), 1.0, 1.0, 0.5, 0.3, 3, specs, specs)
