@@ -57,10 +57,11 @@ postgresql:
 # Four pytest-xdist workers: much of the suite waits on HTTP, child processes and Chromium,
 # so four keep two cores busy. loadgroup keeps each xdist_group's tests (a module's shared,
 # costly fixture) on one worker; tests/conftest.py hands out the longest tests first.
+# The 25 slowest are listed after every run, to keep the suite's time in view.
 PYTEST_WORKERS ?= 4
 test: $(TEST_STAMP) lint chromium postgresql
 	$(KERNELS)
-	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup
+	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup --durations=25
 
 # The lowest versions pyproject.toml declares, in a venv of their own: the unit tests
 # show the lower bounds are real (uv resolves each direct dependency to its lowest).
