@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import os
 import re
 import shutil
 import threading
@@ -57,6 +59,19 @@ LONGEST_FIRST = (
     "tests/test_fuzz.py",
     "tests/test_bots.py",
 )
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # The suite runs at the simulation processes' own priority. A server we spawn puts its
+    # simulations under SCHED_IDLE (precompute._start_pool_process), so a test process at
+    # normal priority that kept both cores busy starved them: beside two such loops
+    # `reproduce --quick` had not finished after 140 s (31 s alone), and CI's servers
+    # timed out stopping and driving. At one priority every process (each xdist worker,
+    # each server it spawns, its simulations, Chromium) shares the cores fairly: 54 s
+    # beside the same two loops. Set here, before xdist's workers start, they inherit it.
+    if hasattr(os, "SCHED_IDLE"):
+        with contextlib.suppress(OSError):
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

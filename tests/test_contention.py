@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import subprocess
+import sys
 import threading
 from concurrent.futures import ProcessPoolExecutor
 
@@ -103,3 +105,16 @@ def test_the_simulation_processes_run_only_on_cycles_nothing_else_wants():
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(1, mp_context=ctx, initializer=_start_pool_process) as pool:
         assert pool.submit(os.sched_getscheduler, 0).result() == os.SCHED_IDLE
+
+
+@pytest.mark.skipif(not hasattr(os, "SCHED_IDLE"), reason="SCHED_IDLE is Linux's")
+def test_the_suite_runs_at_the_simulation_processes_priority_so_it_cannot_starve_them():
+    # conftest.pytest_configure: a spawned server's simulations must not wait behind us.
+    assert os.sched_getscheduler(0) == os.SCHED_IDLE
+    child = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.sched_getscheduler(0))"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert int(child.stdout) == os.SCHED_IDLE
