@@ -3,10 +3,15 @@ busy share their planning, the most urgent first, each exactly the trial alone."
 
 from __future__ import annotations
 
+import multiprocessing
 import threading
-from concurrent.futures import ThreadPoolExecutor
+import time
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 from server.study.config import ConditionConfig
 from server.study.precompute import TrialCache, simulate_shared_trials, simulate_trial
@@ -75,6 +80,32 @@ def test_a_warmed_trial_a_participant_then_asks_for_jumps_the_queue():
     ]  # fmt: skip
     assert cache.known == 3
     cache.shutdown()
+
+
+def _busy(started: str) -> None:
+    """A simulation that outlasts any wait (runs in the pool's process)."""
+    Path(started).touch()
+    time.sleep(600)
+
+
+def test_a_stopping_cache_ends_its_processes_running_simulation_instead_of_awaiting_it(
+    tmp_path,
+):
+    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+    started = tmp_path / "started"
+    running = pool.submit(_busy, str(started))
+    cache = TrialCache(workers=1, pool=pool)
+    waiting = cache.trial(_spec(0))  # behind the running one
+    queued = cache.trial(_spec(1, planner="noise"))  # no slot: in the cache's queue
+    deadline = time.monotonic() + 300
+    while not started.exists():
+        assert time.monotonic() < deadline, "the pool's process never started"
+        time.sleep(0.05)
+    cache.shutdown()  # awaited, the running simulation would hold it for 600 s
+    assert isinstance(running.exception(timeout=60), BrokenProcessPool)
+    for fut in (waiting, queued):
+        with pytest.raises(RuntimeError):
+            fut.result(timeout=60)
 
 
 def test_the_one_by_one_path_of_before_batches_gives_the_same_trials():

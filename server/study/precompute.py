@@ -434,15 +434,37 @@ class TrialCache:
             pass  # only ever ahead of the participant: it is simulated when asked for
 
     def shutdown(self) -> None:
-        # Waits for the running simulations (a second or so) and the processes: with
-        # wait=False a server stopped by SIGTERM left its simulation processes behind.
+        """Fail what waits, stop the simulations: a process pool's are ended, not awaited.
+
+        A running simulation is the cache's work, which whoever waits for it asks for
+        again (of another server, or this one restarted). Awaited, a batch under
+        SCHED_IDLE on a busy host held a stopping server for minutes.
+        """
         with self._lock:
             queued, self._queue = self._queue, []
         for w in queued:
             w.future.set_exception(RuntimeError("the server is shutting down"))
-        self._pool.shutdown(wait=True, cancel_futures=True)
+        if isinstance(self._pool, ProcessPoolExecutor):
+            _end_processes(self._pool)
+        else:  # threads cannot be stopped; the cluster's shutdown does not wait
+            self._pool.shutdown(wait=True, cancel_futures=True)
         if self._store is not None:
             self._store.close()
+
+
+def _end_processes(pool: ProcessPoolExecutor) -> None:
+    """Shut ``pool`` down and end its processes now, their running tasks failed.
+
+    Each process is ended and waited for: shut down without waiting, a server stopped by
+    SIGTERM left its simulation processes behind. (Python 3.14 has
+    ``ProcessPoolExecutor.terminate_workers``; before it the processes are private.)
+    """
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.terminate()
+    for process in processes:
+        process.join()
 
 
 def _as_list(task: Future[SimulatedTrial]) -> Future[list[SimulatedTrial]]:
