@@ -36,7 +36,12 @@ def compiled() -> bool:
 
 @contextlib.contextmanager
 def numpy_reference() -> Iterator[None]:
-    """Run the numpy reference instead of the kernels in this process, for a while."""
+    """Run the numpy reference instead of the kernels in this process, for a while.
+
+    It flips one flag of the process, not of a thread: every thread runs the reference
+    meanwhile, and two threads that nest it must leave in the order they entered. The
+    benches and tests that use it run one simulation at a time.
+    """
     global _compiled
     before, _compiled = _compiled, False
     try:

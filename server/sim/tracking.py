@@ -171,24 +171,8 @@ def track_reference(
     speed_gain: float = 2.0,
     speed_bounds: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Roll out ``K`` route-tracking manoeuvres of one agent from one start state.
-
-    Parameters
-    ----------
-    start : (4,) the agent's current state, or (K, 4) one per manoeuvre.
-    route_idx : (K,) route of each manoeuvre (index into ``routes``).
-    speeds : (K,) target speed of each manoeuvre, or (K, horizon) speed profiles.
-    speed_bounds : (K,) minimum and maximum speeds of each manoeuvre's car, when cars of
-        one body but different speed limits are tracked together (see
-        ``dynamics.bicycle_step``).
-
-    Returns
-    -------
-    controls : (K, horizon, 2) the action sequences.
-    states : (K, horizon + 1, 4) the trajectories they produce.
-
-    The numpy form of ``track``, one step at a time for every manoeuvre: the
-    reference its compiled loop is checked against.
+    """``track`` in numpy, one step at a time for every manoeuvre (the same parameters
+    and returns): the reference its compiled loop is checked against.
     """
     k = len(route_idx)
     speeds = np.broadcast_to(np.asarray(speeds, float).reshape(k, -1), (k, horizon))
