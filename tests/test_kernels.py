@@ -5,10 +5,13 @@ limits, controls beyond the bounds)."""
 from __future__ import annotations
 
 import dataclasses
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
 
+from server import NUMPY_FEATURES_OFF
 from server.humans import scripted
 from server.planners.candidates import ManeuverTables, generate_sets
 from server.sim import controllers, dynamics, geometry, kernels, scenarios, tracking, world
@@ -170,3 +173,22 @@ def test_warming_compiles_every_kernel():
     }
     assert {"track_cars", "bicycle_rollouts", "car_pairs", "shaped_pairs"} <= set(dispatchers)
     assert [n for n, f in dispatchers.items() if not f.signatures] == []
+
+
+def _avx512_targets_on() -> list[str]:
+    """The AVX-512 targets this process's numpy dispatches to and has switched on."""
+    try:
+        from numpy._core import _multiarray_umath as umath
+    except ImportError:  # numpy 1.26
+        from numpy.core import _multiarray_umath as umath
+    off = set(NUMPY_FEATURES_OFF.split())
+    return [t for t in umath.__cpu_dispatch__ if t in off and umath.__cpu_features__.get(t)]
+
+
+def test_numpy_runs_no_avx512_kernels_here_nor_in_a_spawned_simulation_process():
+    # Where the processor has AVX-512, numpy's own kernels there differ in the last bit
+    # from the kernels' C library: every test above failed on such a machine unpinned.
+    assert _avx512_targets_on() == []
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(1, mp_context=ctx) as pool:
+        assert pool.submit(_avx512_targets_on).result() == []

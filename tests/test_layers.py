@@ -67,7 +67,7 @@ def violations() -> list[str]:
     bad = []
     for path in sorted([*ROOT.glob("server/**/*.py"), *ROOT.glob("analysis/**/*.py")]):
         here = _module(path)
-        if here == "server":  # the namespace package itself holds nothing
+        if here == "server":  # the package itself holds only its version and numpy's pin
             continue
         own = _package(here)
         assert own is not None, f"{here} belongs to no layer; add it to LAYERS"
