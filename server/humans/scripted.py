@@ -10,6 +10,8 @@ that avoids the contact.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from server.sim import controllers, dynamics, kernels, world
@@ -203,11 +205,7 @@ def _out_of_reach(sc: Scenario, state: np.ndarray) -> bool:
 
 def _reach(sc: Scenario) -> float:
     """The centre distance beyond which ``_out_of_reach``."""
-    return sum(
-        0.5 * float(np.hypot(a.length + 2 * EMERGENCY_MARGIN, a.width + 2 * EMERGENCY_MARGIN))
-        + (a.max_speed + a.max_accel * EMERGENCY_HORIZON_S) * EMERGENCY_HORIZON_S
-        for a in (sc.robot, sc.human)
-    )
+    return _emergency_table(sc.robot, sc.human)[0]
 
 
 def _emergencies(sc: Scenario, states: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -216,13 +214,27 @@ def _emergencies(sc: Scenario, states: np.ndarray, u: np.ndarray) -> np.ndarray:
     r, h = sc.robot, sc.human
     if not (r.kind == h.kind == "car" and kernels.compiled()):
         return np.stack([_emergency(sc, s, u[b]) for b, s in enumerate(states)])
+    reach, within, robot, human = _emergency_table(r, h)
     return kernels.car_emergencies(
         np.ascontiguousarray(states, dtype=float), np.ascontiguousarray(u, dtype=float),
-        _reach(sc), world._within(r, h, EMERGENCY_MARGIN), EMERGENCY_MARGIN,
-        EMERGENCY_HORIZON_S, EMERGENCY_STEPS,
-        np.array([r.length, r.width, r.max_speed, r.min_accel, r.max_accel]),
-        np.array([h.length, h.width, h.max_speed, h.min_accel, h.max_accel]),
+        reach, within, EMERGENCY_MARGIN, EMERGENCY_HORIZON_S, EMERGENCY_STEPS, robot, human,
     )  # fmt: skip
+
+
+@functools.lru_cache(maxsize=64)
+def _emergency_table(r: AgentSpec, h: AgentSpec) -> tuple[float, float, np.ndarray, np.ndarray]:
+    """What ``kernels.car_emergencies`` needs of a pair of bodies, made once per pair: it
+    is asked for every step of every world."""
+    reach = sum(
+        0.5 * float(np.hypot(a.length + 2 * EMERGENCY_MARGIN, a.width + 2 * EMERGENCY_MARGIN))
+        + (a.max_speed + a.max_accel * EMERGENCY_HORIZON_S) * EMERGENCY_HORIZON_S
+        for a in (r, h)
+    )
+    robot, human = (np.array([a.length, a.width, a.max_speed, a.min_accel, a.max_accel])
+                    for a in (r, h))  # fmt: skip
+    # Writeable, though shared by every call and never written: numba compiles read-only
+    # arrays as a type of their own, which the warm-up does not cover.
+    return reach, world._within(r, h, EMERGENCY_MARGIN), robot, human
 
 
 def _emergency(sc: Scenario, state: np.ndarray, u: np.ndarray) -> np.ndarray:
