@@ -16,9 +16,10 @@ import httpx
 from server.bots import free_port, wait_until_up
 
 PASSWORD = "correct horse battery"
-# A server process beats every half second and is dead after two: a killed server's live
-# drives are cut within seconds, not the deployment default's half minute.
-FAST_BEATS = {"INFLUENCE_BEAT_S": "0.5", "INFLUENCE_DEAD_AFTER_S": "2"}
+# A server process beats every half second and is dead after five: a killed server's live
+# drives are cut within seconds, not the deployment default's half minute, and a live one
+# that a loaded test run keeps off the cores for a few seconds is not taken for dead.
+FAST_BEATS = {"INFLUENCE_BEAT_S": "0.5", "INFLUENCE_DEAD_AFTER_S": "5"}
 
 
 DEADLINE_S = 180.0  # for everything one condition waits for; never reached on a working server
