@@ -126,6 +126,36 @@ def _nearest_sample(
 
 
 @njit(cache=True, nogil=True)
+def _pursue_car(tx: float, ty: float, psi: float, v: float, v_goal: float, length: float,
+                speed_gain: float) -> tuple[float, float]:  # fmt: skip
+    """``controllers.pursue`` for one car, the target ``(tx, ty)`` from its centre: pure
+    pursuit's steering angle and the proportional acceleration."""
+    dist = math.sqrt(tx * tx + ty * ty)
+    dist = dist if dist >= 1e-9 else 1e-9
+    sin_h, cos_h = _sincos(psi)
+    sin_alpha = (cos_h * ty - sin_h * tx) / dist
+    sin_b = _clip(sin_alpha * length / dist, -1.0, 1.0)
+    tan_b = sin_b / math.sqrt(1.0 - sin_b * sin_b + 1e-300)
+    return math.atan(2.0 * tan_b), speed_gain * (v_goal - v)
+
+
+@njit(cache=True, nogil=True)
+def _box_separation(gx: float, gy: float, ha: float, hb: float, hla: float, hwa: float,
+                    hlb: float, hwb: float) -> float:  # fmt: skip
+    """``geometry.box_separation`` of two boxes (half sizes ``hla, hwa`` and ``hlb, hwb``,
+    headings ``ha``, ``hb``), ``(gx, gy)`` from the first centre to the second."""
+    sin_a, cos_a = _sincos(ha)
+    sin_b, cos_b = _sincos(hb)
+    c = abs(cos_b * cos_a + sin_b * sin_a)
+    s = abs(sin_b * cos_a - cos_b * sin_a)
+    m1 = abs(gx * cos_a + gy * sin_a) - (hla + hlb * c + hwb * s)
+    m2 = abs(gy * cos_a - gx * sin_a) - (hwa + hlb * s + hwb * c)
+    m3 = abs(gx * cos_b + gy * sin_b) - (hlb + hla * c + hwa * s)
+    m4 = abs(gy * cos_b - gx * sin_b) - (hwb + hla * s + hwa * c)
+    return max(max(m1, m2), max(m3, m4)) / (1.0 + c + s)
+
+
+@njit(cache=True, nogil=True)
 def track_cars(
     start: np.ndarray,
     flat_x: np.ndarray,
@@ -164,16 +194,8 @@ def track_cars(
         for t in range(horizon):
             nearest = _nearest_sample(flat_x, flat_y, b, last, half_window, nearest, x, y)
             j = min(nearest + ahead, last) + b
-            # controllers.pursue (car)
-            tx, ty = flat_x[j] - x, flat_y[j] - y
-            dist = math.sqrt(tx * tx + ty * ty)
-            dist = dist if dist >= 1e-9 else 1e-9
-            sin_h, cos_h = _sincos(psi)
-            sin_alpha = (cos_h * ty - sin_h * tx) / dist
-            sin_b = _clip(sin_alpha * length / dist, -1.0, 1.0)
-            tan_b = sin_b / math.sqrt(1.0 - sin_b * sin_b + 1e-300)
-            u0 = math.atan(2.0 * tan_b)
-            u1 = speed_gain * (speeds[i, t] - v)
+            u0, u1 = _pursue_car(flat_x[j] - x, flat_y[j] - y, psi, v, speeds[i, t], length,
+                                 speed_gain)  # fmt: skip
             controls[i, t, 0], controls[i, t, 1] = u0, u1
             x, y, psi, v = _bicycle(x, y, psi, v, u0, u1, dt, inv_lr, max_steer, min_accel,
                                     max_accel, lo[i], hi[i], small)  # fmt: skip
@@ -344,14 +366,7 @@ def follow_route_cars(
         s = along[i] + lookahead
         tx = _interp(s, cum, route[:, 0]) - x
         ty = _interp(s, cum, route[:, 1]) - y
-        dist = math.sqrt(tx * tx + ty * ty)
-        dist = dist if dist >= 1e-9 else 1e-9
-        sin_h, cos_h = _sincos(psi)
-        sin_alpha = (cos_h * ty - sin_h * tx) / dist
-        sin_b = _clip(sin_alpha * length / dist, -1.0, 1.0)
-        tan_b = sin_b / math.sqrt(1.0 - sin_b * sin_b + 1e-300)
-        out[i, 0] = math.atan(2.0 * tan_b)
-        out[i, 1] = speed_gain * (target_speed[i] - v)
+        out[i, 0], out[i, 1] = _pursue_car(tx, ty, psi, v, target_speed[i], length, speed_gain)
     return out
 
 
@@ -391,16 +406,7 @@ def car_pairs(
                     if not d <= far:
                         sep[w, i, j, t] = reach
                         continue
-                    sin_a, cos_a = _sincos(rh)
-                    sin_b, cos_b = _sincos(hh)
-                    c = abs(cos_b * cos_a + sin_b * sin_a)
-                    s = abs(sin_b * cos_a - cos_b * sin_a)
-                    m1 = abs(gx * cos_a + gy * sin_a) - (hla + hlb * c + hwb * s)
-                    m2 = abs(gy * cos_a - gx * sin_a) - (hwa + hlb * s + hwb * c)
-                    m3 = abs(gx * cos_b + gy * sin_b) - (hlb + hla * c + hwa * s)
-                    m4 = abs(gy * cos_b - gx * sin_b) - (hwb + hla * s + hwa * c)
-                    top = max(max(m1, m2), max(m3, m4))
-                    sep[w, i, j, t] = top / (1.0 + c + s)
+                    sep[w, i, j, t] = _box_separation(gx, gy, rh, hh, hla, hwa, hlb, hwb)
     return centre, sep
 
 
@@ -437,15 +443,7 @@ def _touch(robot: np.ndarray, human: np.ndarray, rl: float, rw: float, hl: float
         gx, gy = human[t, 0] - robot[t, 0], human[t, 1] - robot[t, 1]
         if not math.sqrt(gx * gx + gy * gy) <= far:
             continue
-        sin_a, cos_a = _sincos(robot[t, 2])
-        sin_b, cos_b = _sincos(human[t, 2])
-        c = abs(cos_b * cos_a + sin_b * sin_a)
-        s = abs(sin_b * cos_a - cos_b * sin_a)
-        m1 = abs(gx * cos_a + gy * sin_a) - (hla + hlb * c + hwb * s)
-        m2 = abs(gy * cos_a - gx * sin_a) - (hwa + hlb * s + hwb * c)
-        m3 = abs(gx * cos_b + gy * sin_b) - (hlb + hla * c + hwa * s)
-        m4 = abs(gy * cos_b - gx * sin_b) - (hwb + hla * s + hwa * c)
-        if max(max(m1, m2), max(m3, m4)) / (1.0 + c + s) < inflate:
+        if _box_separation(gx, gy, robot[t, 2], human[t, 2], hla, hwa, hlb, hwb) < inflate:
             return True
     return False
 
