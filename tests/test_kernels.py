@@ -11,7 +11,8 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 import pytest
 
-from server import NUMPY_FEATURES_OFF
+import server
+from server import BLAS_CORE, NUMPY_FEATURES_OFF
 from server.humans import scripted
 from server.planners.candidates import ManeuverTables, generate_sets
 from server.sim import controllers, dynamics, geometry, kernels, scenarios, tracking, world
@@ -185,10 +186,20 @@ def _avx512_targets_on() -> list[str]:
     return [t for t in umath.__cpu_dispatch__ if t in off and umath.__cpu_features__.get(t)]
 
 
-def test_numpy_runs_no_avx512_kernels_here_nor_in_a_spawned_simulation_process():
+def _blas_cores() -> list[str]:
+    """The kernels each OpenBLAS loaded in this process runs (numpy's and scipy's)."""
+    import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS beside numpy's)
+    import threadpoolctl
+
+    return [i["architecture"] for i in threadpoolctl.threadpool_info() if "architecture" in i]
+
+
+def test_numpy_and_openblas_run_no_avx512_kernels_here_nor_in_a_spawned_process():
     # Where the processor has AVX-512, numpy's own kernels there differ in the last bit
     # from the kernels' C library: every test above failed on such a machine unpinned.
     assert _avx512_targets_on() == []
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(1, mp_context=ctx) as pool:
         assert pool.submit(_avx512_targets_on).result() == []
+        if server._has_avx2():  # OpenBLAS's choice is pinned only where Haswell's run
+            assert set(_blas_cores()) == set(pool.submit(_blas_cores).result()) == {BLAS_CORE}
