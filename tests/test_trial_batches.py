@@ -3,7 +3,6 @@ busy share their planning, the most urgent first, each exactly the trial alone."
 
 from __future__ import annotations
 
-import math
 import multiprocessing
 import threading
 import time
@@ -15,13 +14,7 @@ import numpy as np
 import pytest
 
 from server.study.config import ConditionConfig
-from server.study.precompute import (
-    SIMULATION_S,
-    Busy,
-    TrialCache,
-    simulate_shared_trials,
-    simulate_trial,
-)
+from server.study.precompute import TrialCache, simulate_shared_trials, simulate_trial
 from server.study.trial import TrialSpec
 
 
@@ -113,31 +106,6 @@ def test_a_stopping_cache_ends_its_processes_running_simulation_instead_of_await
     for fut in (waiting, queued):
         with pytest.raises(RuntimeError):
             fut.result(timeout=60)
-
-
-def test_a_full_queue_asks_for_the_wait_its_trials_take_at_the_rate_batches_were_timed():
-    now = [0.0]
-    pool, release = _blocked_pool()
-    cache = TrialCache(workers=1, pool=pool, max_pending=2, clock=lambda: now[0])
-    first = cache.trial(_spec(0))  # submitted at 0
-    now[0] = 8.0  # and finished at 8: a trial took 8 s
-    release.set()
-    first.result(timeout=300)
-    deadline = time.monotonic() + 300
-    while cache.pending:  # its batch's slot is given back after it is answered
-        assert time.monotonic() < deadline, "the batch never gave its slot back"
-        time.sleep(0.01)
-    again = threading.Event()
-    pool.submit(again.wait)  # the slot busy again
-    queued = [cache.trial(_spec(s)) for s in (1, 2)]
-    with pytest.raises(Busy) as busy:
-        cache.trial(_spec(3))
-    # Half the 8 s measured, half the 0.3 s assumed before: 4.15 s a trial, two queued.
-    assert busy.value.retry_after == math.ceil(2 * (0.5 * SIMULATION_S + 0.5 * 8.0))
-    again.set()
-    for fut in queued:
-        fut.result(timeout=300)
-    cache.shutdown()
 
 
 def test_the_one_by_one_path_of_before_batches_gives_the_same_trials():

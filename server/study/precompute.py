@@ -45,7 +45,7 @@ import tempfile
 import threading
 import time
 from collections import OrderedDict, deque
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
 from contextlib import contextmanager
 from pathlib import Path
@@ -64,7 +64,7 @@ from server.study.trial import (
 from server.study.trial_store import RedisTrials
 
 SimulatedTrial = tuple[Clip, dict[str, Outcome]]
-SIMULATION_S = 0.3  # a trial's clip and both outcomes on one core, until batches are timed
+SIMULATION_S = 0.3  # a trial's clip and both outcomes, about, on one core
 MAX_PENDING = 64
 MAX_BATCH = 64  # trials in one lockstep batch (more only lengthen the batch's wait)
 # The simulation processes yield the cores to the server and the database: a request's
@@ -237,14 +237,12 @@ class TrialCache:
         shared: str | None = None,
         batch: int = MAX_BATCH,
         store: RedisTrials | None = None,
-        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         """``workers``: simulation slots, batches running at once, on ``pool`` (made here
         if None); ``shared``: a directory the server's worker processes share trials in;
         ``batch``: the most trials in one lockstep batch (0: one trial a task, each
         outcome planned alone, the path before batches); ``store``: where the servers
-        of every host share their simulated trials; ``clock``: seconds, for timing the
-        batches that the wait a full queue asks for is estimated from."""
+        of every host share their simulated trials."""
         self._pool: Executor
         if pool is not None:
             self._pool = pool
@@ -269,12 +267,6 @@ class TrialCache:
         self._batches: deque[tuple[str, str, int]] = deque(maxlen=1000)
         self._shared = shared
         self._store = store
-        self._clock = clock
-        # Seconds a trial holds a slot: half the last batch's, half what came before. The
-        # wait a full queue asks for (Busy) is its queue at this rate: a fixed 0.3 s, from
-        # before lockstep and the kernels, asked 200 participants to wait 10-20 s for a
-        # queue that drained in 3.
-        self._trial_s = SIMULATION_S
 
     @property
     def pending(self) -> int:
@@ -338,7 +330,7 @@ class TrialCache:
                     self._hurry(key)
                 return fut
             if self._pending >= self._max_pending:
-                wait = self._pending * self._trial_s / self._workers
+                wait = self._pending * SIMULATION_S / self._workers
                 raise Busy(min(max(math.ceil(wait), 1), 30))
             fut = Future()
             waiting = _Waiting(key, spec, fut)
@@ -387,7 +379,6 @@ class TrialCache:
         """Submit batches to the pool (outside the lock: a pool may call back at once)."""
         for batch in batches:
             specs = [w.spec for w in batch]
-            started = self._clock()
             try:
                 if self._batch == 0 and self._shared is None:
                     task = _as_list(self._pool.submit(simulate_trial, specs[0]))
@@ -400,18 +391,14 @@ class TrialCache:
             except RuntimeError as exc:  # the pool is shut down
                 self._finished(batch, None, exc)
                 continue
-            task.add_done_callback(lambda t, b=batch, s=started: self._finished(b, t, None, s))
+            task.add_done_callback(lambda t, b=batch: self._finished(b, t, None))
 
     def _finished(
         self, batch: list[_Waiting], task: Future[list[SimulatedTrial]] | None,
-        error: BaseException | None, started: float | None = None,
+        error: BaseException | None,
     ) -> None:  # fmt: skip
         if task is not None:
             error = task.exception() if not task.cancelled() else RuntimeError("cancelled")
-        if error is None and started is not None:  # timed before anyone is answered
-            took = (self._clock() - started) / len(batch)
-            with self._lock:
-                self._trial_s = 0.5 * self._trial_s + 0.5 * took
         if error is None and self._store is not None:
             # Shared before anyone is answered: whoever has the trial, every host can read it.
             assert task is not None
