@@ -177,12 +177,19 @@ def rollout(state: np.ndarray, controls: np.ndarray, dt: float, spec: AgentSpec)
     batch = np.broadcast_shapes(state.shape[:-1], controls.shape[:-2])
     state = np.broadcast_to(state, (*batch, 4))
     controls = np.broadcast_to(controls, (*batch, *controls.shape[-2:]))
-    if spec.kind != "car":
-        return _point_mass_rollout(state, controls, dt, spec)
-    if not kernels.compiled():
-        return bicycle_rollout_reference(state, controls, dt, spec)
-    # Compiled (``kernels``), bit for bit ``bicycle_rollout_reference``.
     horizon = controls.shape[-2]
+    if not kernels.compiled():
+        if spec.kind != "car":
+            return _point_mass_rollout(state, controls, dt, spec)
+        return bicycle_rollout_reference(state, controls, dt, spec)
+    # Compiled (``kernels``), bit for bit the references.
+    if spec.kind != "car":
+        out = kernels.point_mass_rollouts(
+            np.ascontiguousarray(state).reshape(-1, 4),
+            np.ascontiguousarray(controls).reshape(-1, horizon, 2),
+            dt, spec.max_accel, spec.max_speed,
+        )  # fmt: skip
+        return out.reshape(*batch, horizon + 1, 4)
     out = kernels.bicycle_rollouts(
         np.ascontiguousarray(state).reshape(-1, 4),
         np.ascontiguousarray(controls).reshape(-1, horizon, 2),

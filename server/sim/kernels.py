@@ -283,6 +283,32 @@ def bicycle_rollouts(
 
 
 @njit(cache=True, nogil=True)
+def point_mass_rollouts(
+    start: np.ndarray, controls: np.ndarray, dt: float, max_accel: float, max_speed: float
+) -> np.ndarray:
+    """``dynamics.rollout`` of ``N`` point masses: start (N, 4), controls (N, T, 2) ->
+    (N, T + 1, 4). The acceleration, then the velocity, norm-clipped; the position
+    advanced by the mean velocity (``track_point_masses``' step, open loop)."""
+    n, horizon = controls.shape[0], controls.shape[1]
+    out = np.empty((n, horizon + 1, 4))
+    for i in range(n):
+        x, y, vx, vy = start[i, 0], start[i, 1], start[i, 2], start[i, 3]
+        out[i, 0, 0], out[i, 0, 1], out[i, 0, 2], out[i, 0, 3] = x, y, vx, vy
+        for t in range(horizon):
+            u0, u1 = controls[i, t, 0], controls[i, t, 1]
+            norm = math.sqrt(u0 * u0 + u1 * u1)
+            scale = max_accel / max(norm, 1e-300) if norm > max_accel else 1.0
+            wx, wy = vx + u0 * scale * dt, vy + u1 * scale * dt
+            norm = math.sqrt(wx * wx + wy * wy)
+            scale = max_speed / max(norm, 1e-300) if norm > max_speed else 1.0
+            nx, ny = wx * scale, wy * scale
+            x, y = x + 0.5 * (vx + nx) * dt, y + 0.5 * (vy + ny) * dt
+            vx, vy = nx, ny
+            out[i, t + 1, 0], out[i, t + 1, 1], out[i, t + 1, 2], out[i, t + 1, 3] = x, y, vx, vy
+    return out
+
+
+@njit(cache=True, nogil=True)
 def _interp(x: float, xp: np.ndarray, fp: np.ndarray) -> float:
     """``np.interp`` at one point (its branches, in its order)."""
     n = len(xp)
