@@ -172,9 +172,13 @@ def test_warming_compiles_every_kernel():
     dispatchers = {
         n: f for n, f in vars(kernels).items() if hasattr(f, "signatures") and n[0] != "_"
     }
-    assert {"track_cars", "bicycle_rollouts", "point_mass_rollouts", "car_pairs", "shaped_pairs"} <= set(
-        dispatchers
-    )
+    assert {
+        "track_cars",
+        "bicycle_rollouts",
+        "point_mass_rollouts",
+        "car_pairs",
+        "shaped_pairs",
+    } <= set(dispatchers)
     assert [n for n, f in dispatchers.items() if not f.signatures] == []
 
 
