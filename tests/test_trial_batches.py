@@ -14,7 +14,15 @@ import numpy as np
 import pytest
 
 from server.study.config import ConditionConfig
-from server.study.precompute import TrialCache, simulate_shared_trials, simulate_trial
+from server.study.precompute import (
+    LONE_TRIAL_S,
+    MAX_BATCH,
+    MAX_PENDING,
+    TrialCache,
+    queue_wait,
+    simulate_shared_trials,
+    simulate_trial,
+)
 from server.study.trial import TrialSpec
 
 
@@ -106,6 +114,16 @@ def test_a_stopping_cache_ends_its_processes_running_simulation_instead_of_await
     for fut in (waiting, queued):
         with pytest.raises(RuntimeError):
             fut.result(timeout=60)
+
+
+def test_a_full_queue_asks_for_the_wait_of_a_lockstep_batch_not_of_its_trials_one_by_one():
+    assert MAX_PENDING <= MAX_BATCH  # a full queue is one batch a slot
+    alone = MAX_PENDING * LONE_TRIAL_S  # the queue simulated one trial after another
+    assert 1 <= queue_wait(MAX_PENDING, 1) < alone
+    waits = [queue_wait(n, 1) for n in range(0, 4 * MAX_PENDING, 7)]
+    assert waits == sorted(waits) and waits[0] == 1  # longer with the queue, at least 1 s
+    assert queue_wait(MAX_PENDING, 2) <= queue_wait(MAX_PENDING, 1)  # shorter with slots
+    assert queue_wait(10**6, 1) == 30  # capped
 
 
 def test_the_one_by_one_path_of_before_batches_gives_the_same_trials():

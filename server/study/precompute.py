@@ -64,7 +64,14 @@ from server.study.trial import (
 from server.study.trial_store import RedisTrials
 
 SimulatedTrial = tuple[Clip, dict[str, Outcome]]
-SIMULATION_S = 0.3  # a trial's clip and both outcomes, about, on one core
+# A trial's clip and both outcomes on one core, measured by ``influence bench server``
+# (2026-12-21, compiled kernels): 60-77 ms of CPU alone, 37-46 ms each in the lockstep
+# batches of 200 participants. The queue (at most ``MAX_PENDING <= MAX_BATCH``) drains
+# in about one batch a slot, so a full queue's wait is a batch's, not its trials' one by
+# one (0.3 s each, the figure from before lockstep, asked 64 queued trials on PostgreSQL's
+# one slot a worker to come back in 19 s, which was that bench's clip tail).
+LONE_TRIAL_S = 0.07
+BATCHED_TRIAL_S = 0.04
 MAX_PENDING = 64
 MAX_BATCH = 64  # trials in one lockstep batch (more only lengthen the batch's wait)
 # The simulation processes yield the cores to the server and the database: a request's
@@ -84,6 +91,13 @@ class Busy(Exception):
     def __init__(self, retry_after: int) -> None:
         super().__init__("the server is busy simulating trials; try again in a moment")
         self.retry_after = retry_after
+
+
+def queue_wait(pending: int, slots: int) -> int:
+    """Whole seconds, 1 to 30, until ``pending`` queued trials are simulated on ``slots``
+    simulation slots in lockstep batches: the Retry-After of a full queue."""
+    wait = LONE_TRIAL_S + pending * BATCHED_TRIAL_S / max(slots, 1)
+    return min(max(math.ceil(wait), 1), 30)
 
 
 def simulate_trial(spec: TrialSpec) -> SimulatedTrial:
@@ -330,8 +344,7 @@ class TrialCache:
                     self._hurry(key)
                 return fut
             if self._pending >= self._max_pending:
-                wait = self._pending * SIMULATION_S / self._workers
-                raise Busy(min(max(math.ceil(wait), 1), 30))
+                raise Busy(queue_wait(self._pending, self._workers))
             fut = Future()
             waiting = _Waiting(key, spec, fut)
             if urgent:
