@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -130,10 +131,8 @@ def generate_sets(
         speeds = np.concatenate([robot_speeds, human_speeds.reshape(b, d * m, h)], axis=1)
         bounds = None
         if model.robot != model.human:  # one body, two speed ranges: bounds per manoeuvre
-            per = [(model.robot.min_speed, model.robot.max_speed)] * k
-            per += [(model.human.min_speed, model.human.max_speed)] * (d * m)
-            lo, hi = (np.tile(np.array(col, float), b) for col in zip(*per, strict=True))
-            bounds = (lo, hi)
+            lo, hi = _speed_bounds(model.robot, model.human, k, d * m)
+            bounds = (np.tile(lo, b), np.tile(hi, b))
         u, x = track(
             joint, start.reshape(b * rows, 4), tables.joint_routes, np.tile(idx, b),
             speeds.reshape(b * rows, h), h, model.dt, speed_bounds=bounds,
@@ -164,6 +163,19 @@ def generate_sets(
     return robot, humans
 
 
+@functools.lru_cache(maxsize=64)
+def _speed_bounds(
+    robot: AgentSpec, human: AgentSpec, k: int, m: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest speeds ``(k + m,)`` of ``k`` robot then ``m`` human manoeuvres
+    (cached: a plan asks for the same every step; callers only read them)."""
+    counts = [k, m]
+    lo = np.repeat(np.array([robot.min_speed, human.min_speed], dtype=float), counts)
+    hi = np.repeat(np.array([robot.max_speed, human.max_speed], dtype=float), counts)
+    return lo, hi
+
+
+@functools.lru_cache(maxsize=64)  # a dataclass comparison and two replaces, every plan
 def _joint_body(robot: AgentSpec, human: AgentSpec) -> AgentSpec | None:
     """A spec both agents can be tracked under in one call (cars alike but for their speed
     limits, which then go per manoeuvre), or None."""

@@ -250,8 +250,10 @@ class StackelbergPlanner:
 
     def robot_progress(self, robot_states: np.ndarray) -> np.ndarray:
         """(..., K) metres each trajectory ``(..., K, H + 1, 4)`` covers along its heading."""
-        step = np.diff(robot_states[..., :2], axis=-2)
-        return np.sqrt((step * step).sum(-1)).sum(-1)
+        # np.diff and a sum over (dx, dy), written out: the same operations, fewer calls.
+        dx = robot_states[..., 1:, 0] - robot_states[..., :-1, 0]
+        dy = robot_states[..., 1:, 1] - robot_states[..., :-1, 1]
+        return np.sqrt(dx * dx + dy * dy).sum(-1)
 
     def leader_values(
         self, pairs: Pairs, memories: list[Memory], context: Any = None
@@ -271,6 +273,9 @@ class StackelbergPlanner:
         )
         response = j_h.argmax(axis=-1)
         if cfg.follower == "best":
+            if response.ndim == 2:  # (B, K): a plan's; indexed, cheaper than take_along_axis
+                b, k = response.shape
+                return j_r[np.arange(b)[:, None], np.arange(k), response], response
             return np.take_along_axis(j_r, response[..., None], axis=-1)[..., 0], response
         logits = cfg.follower_beta * (j_h - j_h.max(axis=-1, keepdims=True))
         weights = np.exp(logits)
@@ -325,7 +330,12 @@ class StackelbergPlanner:
         for _ in range(cfg.ce_iterations):
             knots = np.stack([g.normal(size=(cfg.ce_samples, cfg.ce_knots, 2)) for g in rngs])
             knots = knots * std
-            noise = (self._knots[None, None, :, :, None] * knots[:, :, None, :, :]).sum(axis=3)
+            # sum(axis=3) over the knots, written out in its order (a sum over an inner
+            # axis adds one slice after another): fewer calls, the same numbers.
+            terms = self._knots[None, None, :, :, None] * knots[:, :, None, :, :]
+            noise = terms[:, :, :, 0]
+            for j in range(1, cfg.ce_knots):
+                noise = noise + terms[:, :, :, j]
             samples = clip(mean[:, None] + noise, self._lo, self._hi)
             xs = dynamics.rollout(states[:, None, ROBOT], samples, self.model.dt, self.model.robot)
             v, resp = self.leader_values(self.score(xs, human), mems, context)

@@ -174,9 +174,13 @@ def rollout(state: np.ndarray, controls: np.ndarray, dt: float, spec: AgentSpec)
     """
     state = np.asarray(state, dtype=float)
     controls = np.asarray(controls, dtype=float)
-    batch = np.broadcast_shapes(state.shape[:-1], controls.shape[:-2])
-    state = np.broadcast_to(state, (*batch, 4))
-    controls = np.broadcast_to(controls, (*batch, *controls.shape[-2:]))
+    batch = state.shape[:-1]
+    if batch != controls.shape[:-2]:  # (a planner's calls mostly match: no broadcasting)
+        batch = np.broadcast_shapes(batch, controls.shape[:-2])
+        if state.shape[:-1] != batch:
+            state = np.broadcast_to(state, (*batch, 4))
+        if controls.shape[:-2] != batch:
+            controls = np.broadcast_to(controls, (*batch, *controls.shape[-2:]))
     horizon = controls.shape[-2]
     if not kernels.compiled():
         if spec.kind != "car":
