@@ -22,6 +22,37 @@ def test_help_lists_the_subcommands():
         assert sub in out
 
 
+def test_every_command_family_module_registers_its_commands_beside_their_handlers():
+    import pkgutil
+
+    import server.cli as cli
+
+    modules = {m.name for m in pkgutil.iter_modules(cli.__path__)} - {"common", "__main__"}
+    assert modules == {f.__name__.rsplit(".", 1)[1] for f in cli.FAMILIES}
+    parser = cli.build_parser()
+    commands = parser._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    for name, command in commands.items():
+        # Each command's handler lives in the module that registered it.
+        handlers = {command.get_default("func")} - {None}
+        if not handlers:  # a command of subcommands (admin, study): each has its own
+            sub = command._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+            handlers = {c.get_default("func") for c in sub.values()}
+        for handler in handlers:
+            assert handler.__module__ in {f.__name__ for f in cli.FAMILIES}, (name, handler)
+
+
+def test_study_actions_are_subcommands_that_refuse_other_actions_options(tmp_path):
+    db = f"sqlite:///{tmp_path / 's.db'}"
+    listed = influence("study", "list", "--db", db)
+    assert listed.returncode == 0
+    wrong = influence("study", "open", "demo", "--config", "x.json", "--db", db, check=False)
+    assert wrong.returncode == 2 and "unrecognized arguments: --config" in wrong.stderr
+    unknown = influence("study", "show", "nope", "--db", db, check=False)
+    assert unknown.returncode == 2 and "no study named 'nope'" in unknown.stderr
+    no_config = influence("study", "create", "--db", db, check=False)
+    assert no_config.returncode == 2 and "--config" in no_config.stderr
+
+
 def test_version():
     assert influence("--version").stdout.strip() == f"influence-study {__version__}"
 
