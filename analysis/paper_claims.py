@@ -175,7 +175,3 @@ CLAIMS: tuple[Claim, ...] = (
         "drone",
     ),
 )
-
-
-def by_id() -> dict[str, Claim]:
-    return {c.id: c for c in CLAIMS}

@@ -70,8 +70,8 @@ def test_touching_boxes_do_not_overlap_and_have_zero_gap():
 
 
 def test_discs():
-    assert geometry.discs_overlap(np.array([0.0, 0]), 1.0, np.array([1.5, 0]), 1.0)
-    assert not geometry.discs_overlap(np.array([0.0, 0]), 1.0, np.array([2.0, 0]), 1.0)
+    assert geometry.disc_distance(np.array([0.0, 0]), 1.0, np.array([1.5, 0]), 1.0) < 0
+    assert geometry.disc_distance(np.array([0.0, 0]), 1.0, np.array([2.0, 0]), 1.0) == 0
     np.testing.assert_allclose(
         geometry.disc_distance(np.array([0.0, 0]), 1, np.array([3.0, 4]), 1), 3
     )

@@ -7,8 +7,26 @@ import numpy as np
 from server.sim import controllers, dynamics, scenarios
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.outcome import FIRST_HUMAN, FIRST_NONE, FIRST_ROBOT, measure
-from server.sim.rollout import rollout_pairs, simulate
+from server.sim.rollout import PairRollout, score_pairs, simulate
+from server.sim.scenarios.base import Scenario
 from server.sim.world import evaluate, step_worlds
+
+
+def rollout_pairs(
+    scenario: Scenario, start: np.ndarray, robot_controls: np.ndarray, human_controls: np.ndarray
+) -> PairRollout:
+    """Every robot x human pair of action sequences rolled out from one start and scored.
+
+    Parameters
+    ----------
+    start : (2, 4) joint start state.
+    robot_controls : (K, T, 2) robot action sequences.
+    human_controls : (M, T, 2) human action sequences.
+    """
+    start = np.asarray(start, dtype=float)
+    robot = dynamics.rollout(start[ROBOT], robot_controls, scenario.dt, scenario.robot)
+    human = dynamics.rollout(start[HUMAN], human_controls, scenario.dt, scenario.human)
+    return score_pairs(scenario, robot, human)
 
 
 def _straight(start, velocity, steps, dt=0.1):

@@ -124,11 +124,6 @@ def box_distance(
     return np.where(boxes_overlap(ca, ha, la, wa, cb, hb, lb, wb), 0.0, dist)
 
 
-def discs_overlap(ca: np.ndarray, ra: float, cb: np.ndarray, rb: float) -> np.ndarray:
-    """Whether two discs' interiors intersect, ``(...)`` bool."""
-    return disc_distance(ca, ra, cb, rb) < 0.0
-
-
 def disc_distance(ca: np.ndarray, ra: float, cb: np.ndarray, rb: float) -> np.ndarray:
     """Signed gap ``(...)`` between two discs (negative when they overlap)."""
     d = np.asarray(cb) - np.asarray(ca)

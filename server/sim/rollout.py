@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from server.sim import dynamics, kernels
+from server.sim import kernels
 from server.sim.agents import HUMAN, ROBOT
 from server.sim.scenarios.base import Scenario
 from server.sim.shaped import ShapedCosts
@@ -80,23 +80,6 @@ class PairRollout:
     def human_return(self) -> np.ndarray:
         """(..., K, M) total human reward ``R_H``."""
         return self.human_reward.sum(axis=-1)
-
-
-def rollout_pairs(
-    scenario: Scenario, start: np.ndarray, robot_controls: np.ndarray, human_controls: np.ndarray
-) -> PairRollout:
-    """Roll out all robot x human action-sequence pairs from one start state.
-
-    Parameters
-    ----------
-    start : (2, 4) joint start state.
-    robot_controls : (K, T, 2) robot action sequences.
-    human_controls : (M, T, 2) human action sequences.
-    """
-    start = np.asarray(start, dtype=float)
-    robot = dynamics.rollout(start[ROBOT], robot_controls, scenario.dt, scenario.robot)
-    human = dynamics.rollout(start[HUMAN], human_controls, scenario.dt, scenario.human)
-    return score_pairs(scenario, robot, human)
 
 
 def score_pairs(

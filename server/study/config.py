@@ -407,6 +407,3 @@ def validation_errors(exc: Exception) -> list[dict[str, str]]:
         }
         for e in errors()
     ]
-
-
-Choice = Literal["yield", "pass"]
