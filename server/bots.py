@@ -23,7 +23,7 @@ import uuid
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 from urllib.parse import parse_qs, urlsplit
 
 import httpx
@@ -31,6 +31,7 @@ import numpy as np
 
 from server.api import timing
 from server.registry import Registry, UnknownName
+from server.study import steps
 from server.study.config import PLACEHOLDER_CODES
 
 Policy = Callable[[dict[str, Any], random.Random], str]
@@ -291,43 +292,54 @@ class Bot:
         self.journey.append({"kind": "start", "title": state["title"], "trials": state["trials"]})
         return self._walk(state, only=("check", "consent", "instructions", "question"))
 
+    # The bot's page for each step kind of the journey (``study/steps.py``), as the page has
+    # a module for each: a kind without one cannot be declared without a test failing.
+    TAKES: ClassVar[dict[str, str]] = {
+        "check": "_check",
+        "consent": "_consent",
+        "instructions": "_instructions",
+        "question": "_question",
+        "practice": "_drive",
+        "drive": "_drive",
+        "trial": "_trial",
+        "survey": "_survey",
+        "done": "_done",
+    }
+
     def _walk(self, state: dict[str, Any], only: tuple[str, ...] | None = None) -> dict[str, Any]:
         """Take the server's steps from ``state`` until the exit (or a step not in ``only``)."""
-        takes = {
-            "check": self._check,
-            "consent": self._consent,
-            "instructions": self._instructions,
-            "question": self._question,
-            "trial": self._trial,
-            "survey": self._survey,
-        }
         repeats = 0
         while True:
             step = state["step"]
+            try:
+                kind = steps.parse(step).kind
+            except ValueError:  # pydantic's ValidationError: a step the journey does not have
+                raise Stuck(f"the server gave a step the journey does not have: {step}") from None
             repeats = repeats + 1 if step == self.step else 0
             self.step = step
-            kind = step["kind"]
             if kind == "done":
-                content = state["content"]
-                self.exit = {"outcome": step["outcome"], "at": "end"} | {
-                    k: content[k] for k in ("code", "redirect_url") if content.get(k)
-                }
-                self.journey.append(
-                    {"kind": "done", **self.exit, "debrief": bool(content.get("debrief"))}
-                )
+                self._done(state)
                 return state
             if only is not None and kind not in only:
                 return state
-            if kind in ("practice", "drive"):
-                raise Stuck(
-                    f"step {kind!r}: an in-person study's drives are live (a wheel and "
-                    "pedals, or the keyboard); bots take online studies"
-                )
-            if kind not in takes:
-                raise Stuck(f"step {kind!r} is one bots do not know")
             if repeats >= REPEATS:
                 raise Stuck(f"the server gave step {step} {REPEATS} times in a row")
-            state = takes[kind](state)
+            state = getattr(self, self.TAKES[kind])(state)
+
+    def _done(self, state: dict[str, Any]) -> dict[str, Any]:
+        """The exit: its outcome, code and link, as the page shows them."""
+        content = state["content"]
+        self.exit = {"outcome": state["step"]["outcome"], "at": "end"} | {
+            k: content[k] for k in ("code", "redirect_url") if content.get(k)
+        }
+        self.journey.append({"kind": "done", **self.exit, "debrief": bool(content.get("debrief"))})
+        return state
+
+    def _drive(self, state: dict[str, Any]) -> dict[str, Any]:
+        raise Stuck(
+            f"step {state['step']['kind']!r}: an in-person study's drives are live (a wheel "
+            "and pedals, or the keyboard); bots take online studies"
+        )
 
     def _check(self, state: dict[str, Any]) -> dict[str, Any]:
         requirements = state["content"].get("requirements") or {}

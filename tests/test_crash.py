@@ -24,6 +24,7 @@ from bench.served import DEADLINE_S, Served, admin_token, wait_for
 from server.bots import run_bots
 from server.store.db import make_engine, reader_factory
 from server.store.models import Participant, Study, Trial
+from server.study.steps import DriveStep
 from tests.conftest import _throwaway_postgresql
 from tests.realtime_helpers import participant, rows, until, ws
 from tests.studies import open_now
@@ -166,7 +167,7 @@ def test_a_live_drive_cut_by_a_server_kill_is_stored_incomplete_and_the_next_dri
     # incomplete and the participant moves on.
     wait_for("the cut drive to be stored", lambda: rows(served.db, who)[0].driving_until is None)
     p, found, events = rows(served.db, who)
-    assert p.step == {"kind": "drive", "index": 1} and p.driving_until is None
+    assert p.step == DriveStep(index=1) and p.driving_until is None
     ((trial, traj),) = found
     assert trial.index == 0 and trial.points == 0 and trial.outcome["complete"] is False
     assert not traj.complete and len(traj.states) == 1

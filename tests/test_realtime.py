@@ -27,6 +27,7 @@ from server.sim.outcome import REVERSE_SPEED
 from server.store.db import make_engine, reader_factory
 from server.store.trajectories import complete_drives
 from server.study.config import ConditionConfig, InPersonConfig
+from server.study.steps import DriveStep
 from tests.conftest import LiveServer
 from tests.realtime_helpers import (
     experimenter_token,
@@ -120,7 +121,7 @@ def test_a_disconnect_mid_drive_stores_it_incomplete_and_loses_nothing_else(cloc
     # The page is gone after step 20; the server stores what happened at once and moves on.
     ((trial, traj),) = stored_drives(live.db_url, token, 1)
     p, _, events = rows(live.db_url, token)
-    assert p.step == {"kind": "drive", "index": 1}
+    assert p.step == DriveStep(index=1)
     assert not traj.complete and trial.outcome["complete"] is False and trial.points == 0
     assert len(traj.tick_ms) == 21 and len(traj.states) == 22
     assert "drive-incomplete" in events

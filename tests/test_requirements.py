@@ -12,6 +12,7 @@ from server.store import participants as ops
 from server.store.db import make_engine, session_factory, transaction
 from server.store.models import Event, Participant, QuestionResponse, Trial
 from server.study.config import StudyConfig
+from server.study.steps import CheckStep
 from tests.participant_client import Walker, rid
 from tests.studies import create_open_study
 
@@ -72,13 +73,15 @@ def test_a_failed_check_says_what_to_change_keeps_the_check_and_stores_only_pass
     again = _check(w, {**SMALL, "pointer": "coarse", "fps": 24.4}, "failed-check-1")
     assert again.json()["content"]["shortfalls"] == state["content"]["shortfalls"]
     p, events, rows = _stored(live.db_url, w.token)
-    assert (p.status, p.step, rows) == ("started", {"kind": "check"}, 0)
+    assert (p.status, p.step, rows) == ("started", CheckStep(), 0)
     assert [(e.kind, e.data) for e in events] == [
         ("started", {"arrival": 0, "preview": False}),
         ("requirements", {"passed": False, "unmet": ["window", "fps"]}),
     ]
     # Nothing measured anywhere in what is stored of them: only the recruiter's ids.
-    stored = json.dumps([p.step, p.external, p.memory, p.schedule, [e.data for e in events]])
+    stored = json.dumps(
+        [p.step.model_dump(), p.external, p.memory, p.schedule, [e.data for e in events]]
+    )
     for measured in ("600", "500", "24.4", "coarse", '"width":', '"fps":', '"pointer":'):
         assert measured not in stored, measured
     assert p.external == {"PROLIFIC_PID": "small", "SESSION_ID": "s1"}

@@ -16,6 +16,7 @@ from server.settings import Settings
 from server.store import inperson, instances
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Participant, ServerInstance, Trial
+from server.study.steps import DriveStep
 from tests.conftest import LiveServer
 from tests.realtime_helpers import make_study, participant
 
@@ -74,11 +75,11 @@ def test_a_live_processs_drives_are_never_cut_and_a_dead_ones_are_cut_once_it_st
     assert store_cut_drives(factory, readers, a, DEAD_S) == 1
     assert _drives(readers, theirs) == [(0, False)]
     cut = _row(readers, theirs)
-    assert cut.step == {"kind": "drive", "index": 1}
+    assert cut.step == DriveStep(index=1)
     assert cut.driving_until is None and cut.driving_on is None
     # a's drive runs on, and the participant with no drive was never touched.
     kept = _row(readers, mine)
-    assert kept.driving_on == a and kept.step == {"kind": "drive", "index": 0}
+    assert kept.driving_on == a and kept.step == DriveStep(index=0)
     assert _drives(readers, mine) == [] and _drives(readers, other) == []
     # A process sweeping never cuts its own drives, however late its own beat looks.
     clock.advance(10 * DEAD_S)
@@ -99,7 +100,7 @@ def test_a_hold_a_live_process_took_after_a_dead_ones_ran_out_is_left_alone(driv
     instances.beat(factory, live)
     with readers() as s:  # a sweeper's snapshot, taken before the page came back
         [(found, on, step)] = instances.orphaned(s, clock.now(), live, DEAD_S)
-    assert (found, on, step) == (token, dead, {"kind": "drive", "index": 0})
+    assert (found, on, step) == (token, dead, DriveStep(index=0))
     clock.advance(DRIVE_S + inperson.HOLD_MARGIN_S)  # the dead process's hold ran out
     instances.beat(factory, live)
     assert inperson.hold(factory, token, DRIVE_S, live) is not None  # the page drives again
@@ -123,7 +124,7 @@ def test_two_processes_sweeping_the_same_dead_drive_store_it_once(drivers):
     assert sum(cuts) == 1
     assert _drives(readers, token) == [(0, False)]
     p = _row(readers, token)
-    assert p.step == {"kind": "drive", "index": 1} and p.driving_on is None
+    assert p.step == DriveStep(index=1) and p.driving_on is None
 
 
 def test_a_hold_taken_before_the_heartbeats_existed_is_cut_at_start_up(drivers):

@@ -211,7 +211,7 @@ def test_resuming_by_recruitment_id_needs_the_session_id_it_started_with(http, l
     assert _count(live.db_url, Participant) == 3
     with _sessions(live.db_url)() as s:
         p = s.scalar(select(Participant).where(Participant.token == a.token))
-        assert p.external == again and p.step == a.step
+        assert p.external == again and p.step.model_dump() == a.step
 
 
 def test_resume_at_every_step_and_across_a_server_restart(db_url):

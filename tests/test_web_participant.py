@@ -11,6 +11,7 @@ from sqlalchemy import func, select
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Event, Participant, Trial
 from server.study.config import OutcomeLink, StudyConfig
+from server.study.steps import DoneStep
 from tests.participant_page import DEMO, FRAME_MS, WAIT, ParticipantPage
 from tests.studies import create_open_study
 
@@ -72,7 +73,7 @@ def test_a_participant_completes_the_whole_demo_clicking_and_a_one_trial_a_setti
     me.shot(shots, "5-debrief")
 
     p, trials = _stored(site.db_url, me.token)
-    assert p.status == "completed" and p.step == {"kind": "done", "outcome": "completed"}
+    assert p.status == "completed" and p.step == DoneStep(outcome="completed")
     assert [t.choice for t in trials] == picks
     # On the fake clock the reaction time is the think time, to within one animation frame.
     late = [t.reaction_ms - (700 + t.index) for t in trials]

@@ -29,7 +29,7 @@ def _stored(url: str) -> tuple[list[tuple[str, dict]], list[tuple[str, dict]]]:
     """(status, step) of every participant, and (kind, data) of their events."""
     engine = make_engine(url)
     with reader_factory(engine)() as s:
-        people = [(p.status, p.step) for p in s.scalars(select(Participant))]
+        people = [(p.status, p.step.model_dump()) for p in s.scalars(select(Participant))]
         events = [
             (e.kind, e.data)
             for e in s.scalars(

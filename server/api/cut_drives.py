@@ -21,6 +21,7 @@ from server.sim import scenarios
 from server.store import inperson, instances
 from server.store.db import clock_of_factory
 from server.store.errors import Conflict, StoreError
+from server.study.steps import DriveStep, PracticeStep
 
 SWEEPER = "start-up"  # the hold's process while a server that is starting cuts it
 
@@ -49,12 +50,12 @@ def store_cut_drives(
             if p.step != step:  # another sweeper stored it meanwhile
                 raise Conflict("the drive was stored meanwhile")
             live = LiveTrial(scenarios.get(setting), seed, spec)
-            if spec is None:
-                inperson.record_practice(factory, token, step["run"], 0.0, False)
-            else:
+            if isinstance(step, PracticeStep):
+                inperson.record_practice(factory, token, step.run, 0.0, False)
+            elif isinstance(step, DriveStep) and spec is not None:
                 memory = planning.memory_after(spec, seed, live.states)  # nothing planned yet
                 result = live.result(memory)
-                inperson.record_drive(factory, token, step["index"], spec, result, [], 0, False)
+                inperson.record_drive(factory, token, step.index, spec, result, [], 0, False)
         except StoreError:  # no drive at that step any more: only the hold is left
             inperson.let_go(factory, token, by)
             continue

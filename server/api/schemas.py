@@ -6,6 +6,8 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
+from server.study.steps import Step
+
 RequestId = Field(min_length=8, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")
 # A study link's parameters: recruiters' ids are tens of characters (a Prolific id 24,
 # an MTurk assignment id 30), and an anonymous arrival must not store more than that.
@@ -90,7 +92,7 @@ class State(BaseModel):
     study: str
     title: str
     status: str
-    step: dict[str, Any]
+    step: Step  # a model per kind (``study/steps.py``): the journey's steps
     score: float
     trials: int
     content: dict[str, Any] = Field(default_factory=dict)

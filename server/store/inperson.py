@@ -24,13 +24,15 @@ from server.store.errors import Conflict
 from server.store.models import Event, Participant, Study, Trial
 from server.store.participants import (
     config_of,
-    expect_step,
+    expect,
     finish,
     load,
     memory_key,
+    move,
     touch,
     trial_spec,
 )
+from server.study.steps import DriveStep, PracticeStep, SurveyStep
 from server.study.trial import TrialSpec
 
 TRACKER_LABEL = b"\x00live-tracker-secrets"  # unlike any recruitment id a pseudonym is made of
@@ -96,7 +98,7 @@ def feed(session: Session, token: str, now: datetime) -> Feed | None:
     nothing of it is kept once the drive is stored.
     """
     p = session.scalar(select(Participant).where(Participant.token == token))
-    if p is None or p.driving_until is None or p.step.get("kind") not in ("practice", "drive"):
+    if p is None or p.driving_until is None or not isinstance(p.step, PracticeStep | DriveStep):
         return None
     until = p.driving_until if p.driving_until.tzinfo else p.driving_until.replace(tzinfo=UTC)
     if until <= now or not config_of(session, p).in_person.tracker:
@@ -105,8 +107,8 @@ def feed(session: Session, token: str, now: datetime) -> Feed | None:
     own = hmac.new(bytes.fromhex(str(key)), TRACKER_LABEL, hashlib.sha256).digest()
     message = f"{token}:{_micros(until)}".encode()
     secret = hmac.new(own, message, hashlib.sha256).hexdigest()[:32]
-    practice = p.step["kind"] == "practice"
-    index = int(p.step["run"] if practice else p.step["index"])
+    practice = isinstance(p.step, PracticeStep)
+    index = p.step.run if isinstance(p.step, PracticeStep) else p.step.index
     setting = p.schedule[0 if practice else index]["setting"]
     return Feed(drive_key(token, until), secret, index, practice, setting)
 
@@ -134,14 +136,14 @@ def next_drive(
     ``spec`` is None for practice; ``tracked``: the study takes positions from a motion tracker.
     """
     p = load(session, token)
-    kind = p.step.get("kind")
-    if kind not in ("practice", "drive"):
-        raise Conflict(f"there is no drive at this step (the current step is {kind!r})")
+    at = p.step
+    if not isinstance(at, PracticeStep | DriveStep):
+        raise Conflict(f"there is no drive at this step (the current step is {at.kind!r})")
     tracked = config_of(session, p).in_person.tracker
-    if kind == "practice":
+    if isinstance(at, PracticeStep):
         setting = p.schedule[0]["setting"]
-        return p, setting, practice_seed(p, p.step["run"]), None, tracked
-    spec = trial_spec(session, p, p.step["index"])
+        return p, setting, practice_seed(p, at.run), None, tracked
+    spec = trial_spec(session, p, at.index)
     return p, spec.setting, spec.seed, spec, tracked
 
 
@@ -151,7 +153,7 @@ def record_practice(
     """Log a practice drive; on to the trials once one scored enough, or the runs are used up."""
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
-        expect_step(p, "practice", run=run)
+        expect(p, PracticeStep, run=run)
         rules = config_of(session, p).in_person
         touch(session, p)
         p.driving_until, p.driving_on = None, None
@@ -165,9 +167,9 @@ def record_practice(
         )
         passed = complete and points >= (rules.practice_points or 0.0)
         if passed or run + 1 >= rules.practice_runs:
-            p.step = {"kind": "drive", "index": 0}
+            move(p, DriveStep(index=0))
         else:
-            p.step = {"kind": "practice", "run": run + 1}
+            move(p, PracticeStep(run=run + 1))
         return p
 
 
@@ -184,7 +186,7 @@ def record_drive(
     """Store one live trial and its trajectory, then move to the next drive or the end."""
     with transaction(factory) as session:
         p = load(session, token, for_update=True)
-        expect_step(p, "drive", index=index)
+        expect(p, DriveStep, index=index)
         p.driving_until, p.driving_on = None, None
         planned = p.schedule[index]
         if result.robot_memory_after:
@@ -207,9 +209,9 @@ def record_drive(
                 )
             )
         if index + 1 < len(p.schedule):
-            p.step = {"kind": "drive", "index": index + 1}
+            move(p, DriveStep(index=index + 1))
         elif config_of(session, p).survey:
-            p.step = {"kind": "survey"}
+            move(p, SurveyStep())
         else:
             finish(session, p)
         return p, trial

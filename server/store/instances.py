@@ -15,13 +15,13 @@ import os
 import secrets
 import socket
 from datetime import datetime, timedelta
-from typing import Any
 
 from sqlalchemy import delete, or_, select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from server.store.db import clock_of, transaction
 from server.store.models import Participant, ServerInstance
+from server.study.steps import BaseStep
 
 # A beat every few seconds costs one UPDATE; death is declared only after several missed
 # beats, so a process merely slowed by load (a long GC, a busy disk) is not taken for dead.
@@ -61,9 +61,9 @@ def retire(factory: sessionmaker[Session], instance: str) -> None:
 
 def orphaned(
     session: Session, now: datetime, own: str | None, dead_after_s: float = DEAD_AFTER_S
-) -> list[tuple[str, str | None, dict[str, Any]]]:
+) -> list[tuple[str, str | None, BaseStep]]:
     """``(link, process, step)`` of each participant held for a drive by a process that is
-    not alive; the step is the drive's (``{"kind": "drive", "index": 2}``).
+    not alive; the step is the drive's (``Drive(index=2)``).
 
     A hold naming no process predates the heartbeats (migration 0010); one naming a
     process that is not registered, or has not beaten for ``dead_after_s``: nobody runs

@@ -17,10 +17,15 @@ from sqlalchemy import (
     MetaData,
     String,
     Text,
+    TypeDecorator,
     UniqueConstraint,
     false,
 )
-from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship
+from sqlalchemy.engine import Dialect
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column, relationship, validates
+
+from server.study import steps
+from server.study.steps import BaseStep
 
 TRIAL_KINDS = ("online", "live", "simulated")
 # A study is created as a draft (previews only) and opened explicitly; it never goes back.
@@ -30,6 +35,24 @@ PARTICIPANT_STATUSES = (
     "started", "consented", "screened-out", "in-progress", "completed", "withdrawn", "timed-out",
     "full", "unsupported",
 )  # fmt: skip
+
+
+class StepJSON(TypeDecorator[BaseStep]):
+    """A participant's step (``study/steps.py``), stored as its JSON object and read back
+    as its model, so a row never holds a step the journey does not know."""
+
+    impl = JSON
+    cache_ok = True
+
+    def process_bind_param(self, value: BaseStep | dict[str, Any] | None, dialect: Dialect) -> Any:
+        if value is None:
+            return None
+        return (value if isinstance(value, BaseStep) else steps.parse(value)).model_dump(
+            mode="json"
+        )
+
+    def process_result_value(self, value: Any, dialect: Dialect) -> BaseStep | None:
+        return None if value is None else steps.parse(value)
 
 
 def utcnow() -> datetime:
@@ -137,7 +160,7 @@ class Participant(Base):
     study_version: Mapped[int] = mapped_column(Integer, default=1)
     excluded: Mapped[bool] = mapped_column(default=False)
     status: Mapped[str] = mapped_column(String(16), default="started")
-    step: Mapped[dict[str, Any]]
+    step: Mapped[BaseStep] = mapped_column(StepJSON)  # checked when set (``_a_step``)
     schedule: Mapped[list[Any]]
     memory: Mapped[dict[str, Any]]
     score: Mapped[float] = mapped_column(Float, default=0.0)
@@ -152,6 +175,12 @@ class Participant(Base):
     driving_on: Mapped[str | None] = mapped_column(String(16))
 
     condition: Mapped[Condition | None] = relationship()
+
+    @validates("step")
+    def _a_step(self, key: str, value: BaseStep | dict[str, Any]) -> BaseStep:
+        """A step of the journey (a dict is read as one): anything else is refused here,
+        where it is set, not at the flush."""
+        return value if isinstance(value, BaseStep) else steps.parse(value)
 
 
 class Trial(Base):

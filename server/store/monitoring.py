@@ -81,7 +81,7 @@ def monitor(
                 "latin_row": p.latin_row,
                 "status": p.status,
                 "excluded": p.excluded,
-                "step": p.step,
+                "step": p.step.model_dump(mode="json"),
                 "trials_done": done,
                 "trials": len(p.schedule),
                 "score": p.score,

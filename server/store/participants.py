@@ -15,7 +15,7 @@ import hmac
 import secrets
 from collections.abc import Callable
 from datetime import UTC, datetime, timedelta
-from typing import Any
+from typing import Any, TypeVar
 
 from sqlalchemy import func, or_, select, update
 from sqlalchemy.exc import IntegrityError
@@ -42,14 +42,25 @@ from server.store.studies import (
     unavailable,
     version_config,
 )
+from server.study import steps
 from server.study.config import ConditionConfig, StudyConfig
 from server.study.schedule import build_schedule, next_slot
+from server.study.steps import (
+    BaseStep,
+    DoneStep,
+    DriveStep,
+    InstructionsStep,
+    PracticeStep,
+    QuestionStep,
+    SurveyStep,
+)
 from server.study.trial import CHOICES, TrialSpec
 
 # Prolific's link parameters. MTurk's are not taken (MTurk is not supported; see the README).
 EXTERNAL_KEYS = ("PROLIFIC_PID", "STUDY_ID", "SESSION_ID")
-ACTIVE = ("started", "consented", "in-progress")
+ACTIVE = steps.ACTIVE_STATUSES
 CONSENT_MINUTES = 10.0  # how long an arrival left at the consent form counts as active
+S = TypeVar("S", bound=BaseStep)
 
 
 def _aware(ts: datetime) -> datetime:
@@ -225,7 +236,7 @@ def allocate(session: Session, p: Participant) -> bool:
         totals = _per_condition(holders)
         room = [c for c in current if p.preview or target is None or totals.get(c.name, 0) < target]
     if not room:
-        p.step, p.status = {"kind": "done", "outcome": "full"}, "full"
+        move(p, DoneStep(outcome="full"))
         session.add(
             Event(study_id=p.study_id, participant_id=p.id, kind="full", data={"target": target})
         )
@@ -312,8 +323,8 @@ def start(
             condition_id=None,
             latin_row=None,
             study_version=study.version,
-            status="started",
-            step={"kind": "check"} if config.requirements else {"kind": "consent"},
+            status=steps.first(bool(config.requirements)).status,
+            step=steps.first(bool(config.requirements)),
             schedule=[],
             memory={},
             score=0.0,
@@ -359,7 +370,15 @@ def load_with_config(
 
 def at_step(p: Participant, kind: str, **fields: Any) -> bool:
     step = p.step
-    return step.get("kind") == kind and all(step.get(k) == v for k, v in fields.items())
+    return step.kind == kind and all(getattr(step, k, None) == v for k, v in fields.items())
+
+
+def move(p: Participant, step: BaseStep) -> None:
+    """Put ``p`` at ``step``, with the status it implies; a move the journey does not have
+    (``steps.TRANSITIONS``) is a bug, refused before anything is stored."""
+    if not steps.may_follow(p.step, step):
+        raise RuntimeError(f"no move from step {p.step.kind!r} to {step.kind!r}")
+    p.step, p.status = step, step.status
 
 
 def load(session: Session, token: str, for_update: bool = False) -> Participant:
@@ -389,17 +408,7 @@ def condition_in(config: StudyConfig, name: str) -> ConditionConfig:
 def touch(session: Session, p: Participant) -> None:
     p.last_seen = clock_of(session).now()
     if p.status == "timed-out":  # they came back; the event log keeps the time-out
-        p.status = _status_at(p.step)
-
-
-def _status_at(step: dict[str, Any]) -> str:
-    """The status that goes with an active step."""
-    kind = step.get("kind")
-    if kind in ("check", "consent"):
-        return "started"
-    if kind in ("instructions", "question"):
-        return "consented"
-    return "in-progress"
+        p.status = p.step.status
 
 
 def _seen(session: Session, p: Participant, request_id: str) -> bool:
@@ -410,7 +419,15 @@ def _seen(session: Session, p: Participant, request_id: str) -> bool:
 
 def expect_step(p: Participant, kind: str, **fields: Any) -> None:
     if not at_step(p, kind, **fields):
-        raise Conflict(f"this is not the current step (the current step is {p.step.get('kind')!r})")
+        raise Conflict(f"this is not the current step (the current step is {p.step.kind!r})")
+
+
+def expect(p: Participant, step: type[S], **fields: Any) -> S:
+    """The participant's step, if it is a ``step`` with ``fields``; else ``Conflict``."""
+    at = p.step
+    if not isinstance(at, step) or any(getattr(at, k) != v for k, v in fields.items()):
+        raise Conflict(f"this is not the current step (the current step is {at.kind!r})")
+    return at
 
 
 def _take_step(
@@ -442,19 +459,19 @@ def _log(
     )
 
 
-def first_trial_step(config: StudyConfig) -> dict[str, Any]:
+def first_trial_step(config: StudyConfig) -> BaseStep:
     """Where the trials begin: a clip online; in person, practice (if any) then a drive."""
     if config.mode == "online":
-        return {"kind": "trial", "index": 0, "phase": "clip"}
+        return steps.TrialStep(index=0, phase="clip")
     if config.in_person.practice_points is not None:
-        return {"kind": "practice", "run": 0}
-    return {"kind": "drive", "index": 0}
+        return PracticeStep(run=0)
+    return DriveStep(index=0)
 
 
 def _begin_trials(session: Session, p: Participant, config: StudyConfig) -> None:
     """The questions are passed: a condition and a row, then the first trial (or "full")."""
     if allocate(session, p):
-        p.step, p.status = first_trial_step(config), "in-progress"
+        move(p, first_trial_step(config))
 
 
 # The requirements a study can set, by the name a check's pass/fail is stored under.
@@ -553,7 +570,7 @@ def check_requirements(
             data["unmet"] = missing
         _log(session, p, "requirements", data, request_id)
         if not missing:
-            p.step = {"kind": "consent"}
+            move(p, steps.ConsentStep())
 
     p = _take_step(factory, token, request_id, act, "check")
     if not found:  # a repeated request: nothing was done now
@@ -581,13 +598,8 @@ def leave_at_check(factory: sessionmaker[Session], token: str, request_id: str) 
         )
         missing = [k for k in (last or {}).get("unmet", []) if k in REQUIREMENT_KEYS]
         _log(session, p, "unsupported", {"unmet": missing}, request_id)
-        p.status = "unsupported"
-        p.step = {
-            "kind": "done",
-            "outcome": "unsupported",
-            "unmet": missing,
-            "shortfalls": needs(config_of(session, p), missing),
-        }
+        shortfalls = needs(config_of(session, p), missing)
+        move(p, DoneStep(outcome="unsupported", unmet=missing, shortfalls=shortfalls))
 
     return _take_step(factory, token, request_id, act, "check")
 
@@ -598,9 +610,9 @@ def consent(
     def act(session: Session, p: Participant) -> None:
         _log(session, p, "consent", {"agree": agree}, request_id)
         if agree:
-            p.status, p.step = "consented", {"kind": "instructions"}
+            move(p, InstructionsStep())
         else:
-            p.status, p.step = "withdrawn", {"kind": "done", "outcome": "withdrawn"}
+            move(p, DoneStep(outcome="withdrawn"))
 
     return _take_step(factory, token, request_id, act, "consent")
 
@@ -612,7 +624,7 @@ def acknowledge_instructions(
         _log(session, p, "instructions-read", {}, request_id)
         config = config_of(session, p)
         if config.questions:
-            p.step = {"kind": "question", "index": 0}
+            move(p, QuestionStep(index=0))
         else:
             _begin_trials(session, p, config)
 
@@ -632,9 +644,9 @@ def answer(
         )
         if done is not None:
             return p, done.correct
-        expect_step(p, "question")
+        at = expect(p, QuestionStep)
         config = config_of(session, p)
-        q = config.questions[p.step["index"]]
+        q = config.questions[at.index]
         if question != q.id:
             raise Conflict(f"the current question is {q.id!r}, not {question!r}")
         if given not in q.options:
@@ -660,13 +672,13 @@ def answer(
         )
         touch(session, p)
         if correct:
-            nxt = p.step["index"] + 1
+            nxt = at.index + 1
             if nxt < len(config.questions):
-                p.step = {"kind": "question", "index": nxt}
+                move(p, QuestionStep(index=nxt))
             else:
                 _begin_trials(session, p, config)
         elif attempt >= q.attempts:
-            p.step, p.status = {"kind": "done", "outcome": "screened-out"}, "screened-out"
+            move(p, DoneStep(outcome="screened-out"))
             session.add(
                 Event(
                     study_id=p.study_id,
@@ -676,12 +688,8 @@ def answer(
                 )
             )
         else:
-            p.step = {
-                "kind": "question",
-                "index": p.step["index"],
-                "feedback": q.feedback,
-                "attempts_left": q.attempts - attempt,
-            }
+            left = q.attempts - attempt
+            move(p, QuestionStep(index=at.index, feedback=q.feedback, attempts_left=left))
         return p, correct
 
 
@@ -711,8 +719,8 @@ def current_trial_spec(
 ) -> tuple[Participant, StudyConfig, TrialSpec]:
     with factory() as session:
         p, config = load_with_config(session, token)
-        expect_step(p, "trial", phase="clip")
-        return p, config, spec_in(config, p, p.step["index"])
+        at = expect(p, steps.TrialStep, phase="clip")
+        return p, config, spec_in(config, p, at.index)
 
 
 CLIP_SHOWN = "clip-shown"
@@ -834,7 +842,7 @@ def record_choice(
                     **seen,
                 },
             )  # fmt: skip
-            p.step = {"kind": "trial", "index": index, "phase": "outcome"}
+            move(p, steps.TrialStep(index=index, phase="outcome"))
             touch(session, p)
             following = spec_in(config, p, index + 1) if index + 1 < len(p.schedule) else None
             return p, trial, following
@@ -851,12 +859,13 @@ def advance(factory: sessionmaker[Session], token: str, request_id: str) -> Part
     """From a trial's outcome to the next trial, or to the end."""
 
     def act(session: Session, p: Participant) -> None:
-        nxt = p.step["index"] + 1
-        _log(session, p, "next", {"from": p.step["index"]}, request_id)
+        at = expect(p, steps.TrialStep)
+        nxt = at.index + 1
+        _log(session, p, "next", {"from": at.index}, request_id)
         if nxt < len(p.schedule):
-            p.step = {"kind": "trial", "index": nxt, "phase": "clip"}
+            move(p, steps.TrialStep(index=nxt, phase="clip"))
         elif config_of(session, p).survey:
-            p.step = {"kind": "survey"}
+            move(p, SurveyStep())
         else:
             finish(session, p)
 
@@ -922,7 +931,7 @@ def finish(session: Session, p: Participant) -> None:
 
     When every condition then has its quota of completers, the study closes itself.
     """
-    p.step, p.status = {"kind": "done", "outcome": "completed"}, "completed"
+    move(p, DoneStep(outcome="completed"))
     session.add(
         Event(study_id=p.study_id, participant_id=p.id, kind="completed", data={"score": p.score})
     )

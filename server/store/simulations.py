@@ -20,6 +20,7 @@ from server.store import trials
 from server.store.models import Event, Participant, Study
 from server.store.studies import create_study
 from server.study.config import ConditionConfig, StudyConfig
+from server.study.steps import DoneStep
 
 
 def run_config(
@@ -71,7 +72,7 @@ def store_run(
             condition_id=conditions[own[0].robot if own else robots[0]].id,
             study_version=1,
             status="completed",
-            step={"kind": "done", "outcome": "completed"},
+            step=DoneStep(outcome="completed"),
             schedule=schedule,
             memory={},
             score=0.0,
