@@ -11,6 +11,7 @@ import numpy as np
 from sqlalchemy import select
 from websockets.sync.client import ClientConnection, connect
 
+from server.api.services import services_of
 from server.clock import ManualClock
 from server.realtime.drives import Running
 from server.store.auth import create_experimenter
@@ -97,7 +98,7 @@ def running(server: LiveServer, token: str) -> Running:
     """The participant's drive once the server has started it."""
     deadline = time.monotonic() + 30
     while True:
-        r = server.app.state.drives.get(token)
+        r = services_of(server.app).drives.get(token)
         if r is not None and r.live is not None:
             return r
         if time.monotonic() > deadline:

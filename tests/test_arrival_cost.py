@@ -12,6 +12,7 @@ from concurrent.futures import ThreadPoolExecutor
 import httpx
 from sqlalchemy import func, select
 
+from server.api.services import services_of
 from server.clock import ManualClock
 from server.store.db import make_engine, reader_factory, session_factory, transaction
 from server.store.models import Event, Participant, Trial
@@ -33,7 +34,7 @@ def _make(url: str, config: StudyConfig) -> None:
 def test_opening_the_link_stores_nothing_and_an_arrival_is_simulated_only_once_qualified(
     http, live
 ):
-    cache = live.app.state.trials
+    cache = services_of(live.app).trials
     for _ in range(20):  # link previews, scanners, a link opened twice: GETs only
         r = http.get("/s/demo", params={"PROLIFIC_PID": "peek"}, follow_redirects=False)
         assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")

@@ -27,6 +27,7 @@ from websockets.sync.client import ClientConnection
 
 from bench.served import STARTUP_S
 from server import cli
+from server.api.services import services_of
 from server.bots import free_port, spawn_server, wait_until_up
 from server.clock import ManualClock
 from server.sim import scenarios
@@ -136,7 +137,7 @@ def test_a_drive_whose_planning_process_dies_is_stored_incomplete_and_replays_an
             running(live, token)
             clock.settle()
             steps(clock, HIGHWAY.dt, 10)
-            for slot in live.app.state.planning._slots:  # every robot's process, killed
+            for slot in services_of(live.app).planning._slots:  # every robot's process, killed
                 os.kill(slot.process.pid, signal.SIGKILL)
                 slot.process.join(timeout=30)
             clock.advance(HIGHWAY.dt)

@@ -15,6 +15,7 @@ import httpx
 import pytest
 from sqlalchemy import select
 
+from server.api.services import services_of
 from server.clock import ManualClock
 from server.sim import scenarios
 from server.store.db import make_engine, reader_factory, session_factory, transaction
@@ -139,7 +140,7 @@ def test_a_replay_across_studies_is_a_new_request_not_a_server_error(server):
 
 
 def test_live_drives_get_random_ids_and_store_whatever_ids_others_use(server):
-    clock = server.app.state.clock
+    clock = services_of(server.app).clock
     live = StudyConfig(
         name="live", mode="in-person", settings=["highway"], trials_per_setting=2,
         questions=[], in_person=InPersonConfig(practice_points=None),

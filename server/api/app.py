@@ -23,6 +23,7 @@ from server.api.headers import ResponseHeaders
 from server.api.heartbeat import Heartbeat
 from server.api.limits import BodyLimit
 from server.api.schemas import InvalidRequest
+from server.api.services import Services
 from server.api.web import WEB
 from server.clock import SYSTEM, Clock
 from server.realtime.drives import Drives
@@ -103,19 +104,19 @@ def create_app(
         if run_migrations:
             migrate(db_url)
         if demo:
-            with transaction(app.state.sessions) as session:
+            with transaction(services.sessions) as session:
                 for config in presets.DEMOS:
                     ensure_study(session, config)
         heartbeat = Heartbeat(
-            app.state.sessions, app.state.readers, settings.beat_s, settings.dead_after_s
+            services.sessions, services.readers, settings.beat_s, settings.dead_after_s
         )
-        app.state.instance = heartbeat.instance  # what this process's drives' holds name
+        services.instance = heartbeat.instance  # what this process's drives' holds name
         await asyncio.to_thread(heartbeat.sweep)  # drives left by processes dead already
         heartbeat.start()
-        await app.state.relay.start()
+        await services.relay.start()
         if trial_processes:
-            app.state.planning.warm()
-        checkpoints = Checkpointer(app.state.engine).start()
+            services.planning.warm()
+        checkpoints = Checkpointer(services.engine).start()
         if trial_processes:  # a server's own process (tests run many apps in one process)
             # What start-up made (modules, pandas among them; scenes; handles) lives as long
             # as the server. Frozen, a full collection no longer walks its ~140k objects:
@@ -126,10 +127,10 @@ def create_app(
         yield
         await heartbeat.stop()
         checkpoints.stop()
-        await app.state.relay.stop()
-        app.state.planning.shutdown()
-        app.state.trials.shutdown()
-        app.state.engine.dispose()
+        await services.relay.stop()
+        services.planning.shutdown()
+        services.trials.shutdown()
+        services.engine.dispose()
 
     # No Swagger UI: it loads scripts from a CDN, which the security policy forbids.
     app = FastAPI(
@@ -140,13 +141,7 @@ def create_app(
         redoc_url=None,
     )
     settings = settings or Settings(db=db_url)
-    app.state.settings = settings
-    app.state.engine = make_engine(db_url, checkpoint_apart=True)
-    app.state.clock = clock
-    app.state.sessions = session_factory(app.state.engine, clock)
-    app.state.readers = reader_factory(app.state.engine)
-    app.state.lookups = reader_factory(app.state.engine, per_statement=True)
-    app.state.trial_threads = threads.trial_limiter()
+    engine = make_engine(db_url, checkpoint_apart=True)
     # One simulation process and one planning process per core for the whole server,
     # shared out among its workers: more processes than cores only add context switches
     # between them (two workers on two cores had four of each).
@@ -157,24 +152,37 @@ def create_app(
         trials = TrialCache(
             workers=pool.threads, pool=pool, batch=settings.trial_batch, store=store
         )
-    app.state.trials = trials or TrialCache(
-        workers=per_core,
-        processes=trial_processes,
-        shared=settings.trial_dir or None,
-        batch=settings.trial_batch,
-        store=store,
+    geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
+    services = Services(
+        settings=settings,
+        engine=engine,
+        clock=clock,
+        sessions=session_factory(engine, clock),
+        readers=reader_factory(engine),
+        lookups=reader_factory(engine, per_statement=True),
+        trial_threads=threads.trial_limiter(),
+        trials=trials
+        or TrialCache(
+            workers=per_core,
+            processes=trial_processes,
+            shared=settings.trial_dir or None,
+            batch=settings.trial_batch,
+            store=store,
+        ),
+        drives=Drives(max_live_drives or settings.max_live_drives),
+        # The live robots plan in processes too (threads with trial_processes off, as in
+        # tests).
+        planning=Planning(processes=trial_processes, size=per_core),
+        # How a drive's sockets reach each other across workers: LISTEN/NOTIFY on PostgreSQL.
+        relay=relay_for(db_url),
+        worker=WORKER,
+        geometry=geometry,
+        scenes={
+            name: {"scenario": geometry[name], "still": still(scenarios.get(name))}
+            for name in scenarios.names()
+        },
     )
-    app.state.drives = Drives(max_live_drives or settings.max_live_drives)
-    # The live robots plan in processes too (threads with trial_processes off, as in tests).
-    app.state.planning = Planning(processes=trial_processes, size=per_core)
-    # How a drive's sockets reach each other across workers: LISTEN/NOTIFY on PostgreSQL.
-    app.state.relay = relay_for(db_url)
-    app.state.worker = WORKER
-    app.state.geometry = {name: scenarios.get(name).to_dict() for name in scenarios.names()}
-    app.state.scenes = {
-        name: {"scenario": app.state.geometry[name], "still": still(scenarios.get(name))}
-        for name in scenarios.names()
-    }
+    app.state.services = services
 
     app.add_middleware(BodyLimit)
     if settings.allowed_origins:

@@ -11,6 +11,7 @@ from typing import Annotated
 from fastapi import Depends, Request
 from sqlalchemy.orm import Session
 
+from server.api.services import services_of
 from server.store import roles
 from server.store.audit import Actor
 from server.store.auth import Caller, authenticate, require_own_password
@@ -27,12 +28,12 @@ def writing(request: Request) -> AbstractContextManager[Session]:
     waiting for SQLite's write lock, the holder could never get a thread to
     commit and release it. The route commits before it answers.
     """
-    return transaction(request.app.state.sessions)
+    return transaction(services_of(request.app).sessions)
 
 
 def get_reader(request: Request) -> Iterator[Session]:
     """A read-only session (no write lock on SQLite)."""
-    with request.app.state.readers() as session:
+    with services_of(request.app).readers() as session:
         yield session
 
 
@@ -44,11 +45,11 @@ def signed_in(request: Request) -> Caller:
     that change the password, sign out and say who is signed in take this one)."""
     header = request.headers.get("authorization", "")
     scheme, _, token = header.partition(" ")
-    with request.app.state.readers() as session:
+    with services_of(request.app).readers() as session:
         return authenticate(
             session,
             token.strip() if scheme.lower() == "bearer" else None,
-            request.app.state.clock.now(),
+            services_of(request.app).clock.now(),
         )
 
 
@@ -88,7 +89,7 @@ class Access:
 
 def _at_least(minimum: str) -> Callable[..., Access]:
     def check(name: str, request: Request, caller: ExperimenterDep) -> Access:
-        with request.app.state.readers() as session:
+        with services_of(request.app).readers() as session:
             study, role = roles.require(session, caller, name, minimum)
             return Access(caller, study.id, study.name, role)
 

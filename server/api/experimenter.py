@@ -48,6 +48,7 @@ from server.api.deps import (
     ViewerDep,
     writing,
 )
+from server.api.services import ServicesDep, services_of
 from server.sim import scenarios
 from server.store import audit, auth, deletion, exports, inperson, monitoring, roles, studies
 from server.store.audit import Actor
@@ -147,13 +148,13 @@ def _summary(study: Study, role: str) -> dict[str, Any]:
 
 
 @router.post("/token", response_model=TokenOut)
-def token(body: SignIn, request: Request) -> dict[str, Any]:
+def token(body: SignIn, request: Request, services: ServicesDep) -> dict[str, Any]:
     """Sign in: a bearer token that ends after the configured lifetime (429 past the limit)."""
-    settings = request.app.state.settings
+    settings = services.settings
     address = request.client.host if request.client else "unknown"
     token, expires, must_change = sign_in(
-        request.app.state.sessions, body.username, body.password, address,
-        now=request.app.state.clock.now(), lifetime=timedelta(hours=settings.token_hours),
+        services.sessions, body.username, body.password, address,
+        now=services.clock.now(), lifetime=timedelta(hours=settings.token_hours),
         limit=_limit(request),
     )  # fmt: skip
     return {"token": token, "token_type": "bearer", "expires_at": expires.isoformat(),
@@ -161,15 +162,15 @@ def token(body: SignIn, request: Request) -> dict[str, Any]:
 
 
 def _limit(request: Request) -> Limit:
-    settings = request.app.state.settings
+    settings = services_of(request.app).settings
     return Limit(settings.sign_in_failures, settings.sign_in_window_s)
 
 
 @router.post("/sign-out", response_model=Revoked)
-def sign_out(caller: SignedInDep, request: Request) -> dict[str, bool]:
+def sign_out(caller: SignedInDep, request: Request, services: ServicesDep) -> dict[str, bool]:
     """Revoke the token this request came with."""
     with writing(request) as session:
-        revoke_token(session, caller.token_id, request.app.state.clock.now())
+        revoke_token(session, caller.token_id, services.clock.now())
     return {"revoked": True}
 
 
@@ -180,14 +181,16 @@ def me(caller: SignedInDep) -> dict[str, Any]:
 
 
 @router.post("/password", response_model=PasswordChanged)
-def change_password(body: PasswordChange, request: Request, caller: SignedInDep) -> dict[str, Any]:
+def change_password(
+    body: PasswordChange, request: Request, services: ServicesDep, caller: SignedInDep
+) -> dict[str, Any]:
     """Change one's own password, giving the current one (403 if it is wrong; wrong ones
     count toward the sign-in limit). Every other token of the account is revoked; this
     one keeps working, and after an admin's reset it may do everything again."""
     address = request.client.host if request.client else "unknown"
     n = auth.change_password(
-        request.app.state.sessions, caller.username, body.current_password, body.new_password,
-        address, now=request.app.state.clock.now(), limit=_limit(request),
+        services.sessions, caller.username, body.current_password, body.new_password,
+        address, now=services.clock.now(), limit=_limit(request),
         actor=Actor(caller.id, caller.username), keep_token=caller.token_id,
     )  # fmt: skip
     return {"changed": True, "other_tokens_revoked": n}
@@ -208,24 +211,24 @@ def create_account(body: NewAccount, request: Request, caller: AdminDep) -> dict
 
 @router.post("/accounts/{username}/reset", response_model=PasswordReset)
 def reset_password(
-    username: str, body: ResetBody, request: Request, caller: AdminDep
+    username: str, body: ResetBody, request: Request, services: ServicesDep, caller: AdminDep
 ) -> dict[str, Any]:
     """Give the account a temporary password, shown once in the answer: its tokens are
     revoked, and after signing in with it the account can only choose a new one."""
     actor = Actor(caller.id, caller.username)
     with writing(request) as session:
-        temporary = auth.reset_password(session, username, actor, request.app.state.clock.now())
+        temporary = auth.reset_password(session, username, actor, services.clock.now())
     return {"username": username, "temporary_password": temporary, "must_change_password": True}
 
 
 @router.put("/accounts/{username}/disabled", response_model=AccountRow)
 def set_disabled(
-    username: str, body: DisabledBody, request: Request, caller: AdminDep
+    username: str, body: DisabledBody, request: Request, services: ServicesDep, caller: AdminDep
 ) -> dict[str, Any]:
     """Disable an account (its tokens stop working at once; it cannot sign in) or enable it."""
     actor = Actor(caller.id, caller.username)
     with writing(request) as session:
-        now = request.app.state.clock.now()
+        now = services.clock.now()
         return auth.account_row(auth.set_disabled(session, username, body.disabled, actor, now))
 
 
@@ -375,7 +378,7 @@ def exclude_or_include(
 
 @router.get("/studies/{name}/participants/{pid}/tracker", response_model=Tracker)
 def tracker(
-    name: str, pid: RowId, request: Request, _: EditorDep, session: ReaderDep
+    name: str, pid: RowId, request: Request, services: ServicesDep, _: EditorDep, session: ReaderDep
 ) -> dict[str, Any]:
     """The secret the lab's motion tracker presents to feed this participant's running drive.
 
@@ -385,7 +388,7 @@ def tracker(
     if not studies.version_config(session, p.study_id, p.study_version).in_person.tracker:
         raise Conflict(f"study {name!r} does not use a motion tracker (in_person.tracker)")
     # From the participant's row: any worker answers, whichever one runs the drive.
-    feed = inperson.feed(session, p.token, request.app.state.clock.now())
+    feed = inperson.feed(session, p.token, services.clock.now())
     if feed is None:
         raise Conflict(f"no drive is running for participant {pid}")
     return {
@@ -399,9 +402,15 @@ def tracker(
 
 @router.get("/studies/{name}/export/{table}")
 def export(
-    name: str, table: str, request: Request, access: ViewerDep, session: ReaderDep,
-    format: Literal["csv", "json"] = "csv", ids: Literal["pseudonyms", "raw"] = "pseudonyms",
-) -> StreamingResponse:  # fmt: skip
+    name: str,
+    table: str,
+    request: Request,
+    services: ServicesDep,
+    access: ViewerDep,
+    session: ReaderDep,
+    format: Literal["csv", "json"] = "csv",
+    ids: Literal["pseudonyms", "raw"] = "pseudonyms",
+) -> StreamingResponse:
     """A table of the study's data; recruitment ids as pseudonyms unless an owner asks for
     ``ids=raw``, or for the bonus table (Prolific's own ids), which the audit log records
     (``exports.authorize``, the rule the command line follows too)."""
@@ -412,7 +421,7 @@ def export(
             grant.record(s, access.actor)
 
     def chunks():  # a session of its own: the request's closes when the route returns
-        with request.app.state.readers() as s:
+        with services.readers() as s:
             yield from exports.stream(s, name, table, format, raw_ids=grant.raw_ids)
 
     media = "text/csv" if format == "csv" else "application/json"

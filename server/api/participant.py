@@ -24,6 +24,7 @@ from server.api.schemas import (
     SurveyBody,
     TrialOutcome,
 )
+from server.api.services import ServicesDep, services_of
 from server.api.state import state_of
 from server.api.threads import for_trial
 from server.api.timing import Phases
@@ -33,6 +34,7 @@ from server.store import participants as ops
 from server.store.errors import NotFound
 from server.store.models import Participant
 from server.store.studies import get_study, study_config, unavailable
+from server.study.steps import TrialStep
 from server.study.texts import Texts
 from server.study.trial import TrialSpec, frames, trial_hashes
 
@@ -46,16 +48,16 @@ def _warm_first_trial(request: Request, p: Participant) -> None:
     order are given then): an arrival costs no simulation, so a flood of
     anonymous arrivals cannot queue work ahead of real participants.
     """
-    if p.step != {"kind": "trial", "index": 0, "phase": "clip"} or not p.schedule:
+    if p.step != TrialStep(index=0, phase="clip") or not p.schedule:
         return
-    with request.app.state.readers() as session:
-        request.app.state.trials.warm(ops.trial_spec(session, p, 0))
+    with services_of(request.app).readers() as session:
+        services_of(request.app).trials.warm(ops.trial_spec(session, p, 0))
 
 
 @router.get("/api/scenarios/{name}", response_model=Scene)
-def scene(name: str, request: Request) -> dict[str, Any]:
+def scene(name: str, request: Request, services: ServicesDep) -> dict[str, Any]:
     """A road setting's geometry and a typical start, for the page to draw."""
-    scenes = request.app.state.scenes
+    scenes = services.scenes
     if name not in scenes:
         raise NotFound(f"unknown setting {name!r}; known: {', '.join(scenes)}")
     return scenes[name]
@@ -71,14 +73,17 @@ def link_params(request: Request) -> dict[str, str]:
 
 @router.get("/s/{study}", include_in_schema=False)
 def study_link(
-    study: str, request: Request, params: Annotated[dict[str, str], Depends(link_params)]
+    study: str,
+    request: Request,
+    services: ServicesDep,
+    params: Annotated[dict[str, str], Depends(link_params)],
 ) -> Response:
     """The recruitment link. A GET stores nothing: link previews, mail scanners and
     crawlers open links too. An open study's link is a page whose script starts (or
     resumes, by the link's recruitment ids) with a POST and goes on to the participant's
     own page; a draft, paused, closed or full study's, or an unknown one's, says so to a
     person."""
-    with request.app.state.readers() as session:
+    with services.readers() as session:
         try:
             found = get_study(session, study)
         except NotFound as exc:
@@ -92,25 +97,25 @@ def study_link(
 
 
 @router.post("/api/studies/{study}/start", response_model=State)
-def start(study: str, body: StartBody, request: Request) -> State:
-    p, _ = ops.start(request.app.state.sessions, study, body.params)
+def start(study: str, body: StartBody, request: Request, services: ServicesDep) -> State:
+    p, _ = ops.start(services.sessions, study, body.params)
     return state_of(request, p)
 
 
 @router.get("/api/p/{token}", response_model=State)
-def current(token: str, request: Request) -> State:
-    with request.app.state.readers() as session:
+def current(token: str, request: Request, services: ServicesDep) -> State:
+    with services.readers() as session:
         p = ops.load(session, token)
     return state_of(request, p)
 
 
 @router.post("/api/p/{token}/check", response_model=State)
-def check(token: str, body: CheckBody, request: Request) -> State:
+def check(token: str, body: CheckBody, request: Request, services: ServicesDep) -> State:
     """The requirements check: on to consent, or (still at the check) what to change in
     ``content.shortfalls``, worded for the participant, and ``content.unmet``, the
     requirements' names. Check again, or leave with ``/leave``."""
     measured = body.model_dump(exclude={"request_id"})
-    factory = request.app.state.sessions
+    factory = services.sessions
     p, unmet, short = ops.check_requirements(factory, token, measured, body.request_id)
     state = state_of(request, p)
     if unmet:
@@ -119,30 +124,28 @@ def check(token: str, body: CheckBody, request: Request) -> State:
 
 
 @router.post("/api/p/{token}/leave", response_model=State)
-def leave(token: str, body: AckBody, request: Request) -> State:
+def leave(token: str, body: AckBody, request: Request, services: ServicesDep) -> State:
     """At the requirements check: the participant cannot meet them and leaves, with the
     ``unsupported`` exit's code and redirect."""
-    return state_of(request, ops.leave_at_check(request.app.state.sessions, token, body.request_id))
+    return state_of(request, ops.leave_at_check(services.sessions, token, body.request_id))
 
 
 @router.post("/api/p/{token}/consent", response_model=State)
-def consent(token: str, body: ConsentBody, request: Request) -> State:
-    p = ops.consent(request.app.state.sessions, token, body.agree, body.request_id)
+def consent(token: str, body: ConsentBody, request: Request, services: ServicesDep) -> State:
+    p = ops.consent(services.sessions, token, body.agree, body.request_id)
     return state_of(request, p)
 
 
 @router.post("/api/p/{token}/instructions", response_model=State)
-def instructions(token: str, body: AckBody, request: Request) -> State:
-    p = ops.acknowledge_instructions(request.app.state.sessions, token, body.request_id)
+def instructions(token: str, body: AckBody, request: Request, services: ServicesDep) -> State:
+    p = ops.acknowledge_instructions(services.sessions, token, body.request_id)
     _warm_first_trial(request, p)
     return state_of(request, p)
 
 
 @router.post("/api/p/{token}/answer", response_model=Answered)
-def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
-    p, correct = ops.answer(
-        request.app.state.sessions, token, body.question, body.answer, body.request_id
-    )
+def answer(token: str, body: AnswerBody, request: Request, services: ServicesDep) -> dict[str, Any]:
+    p, correct = ops.answer(services.sessions, token, body.question, body.answer, body.request_id)
     _warm_first_trial(request, p)
     return {"correct": correct, "state": state_of(request, p).model_dump()}
 
@@ -157,6 +160,7 @@ def answer(token: str, body: AnswerBody, request: Request) -> dict[str, Any]:
 async def trial_clip(
     token: str,
     request: Request,
+    services: ServicesDep,
     view: Annotated[str | None, Query(pattern=r"^[A-Za-z0-9_-]{8,40}$")] = None,
 ) -> dict[str, Any]:
     """The clip of the current trial: frames of the start of the interaction, and its road.
@@ -165,15 +169,13 @@ async def trial_clip(
     request count once; every other time the clip is sent (a reload mid-clip, a second
     tab, a request without ``view``) counts as a replay of the trial.
     """
-    p, config, spec = await for_trial(
-        request, ops.current_trial_spec, request.app.state.lookups, token
-    )
+    p, config, spec = await for_trial(request, ops.current_trial_spec, services.lookups, token)
     # Both outcomes are simulated with the clip, while the participant watches it.
-    clip, _ = await request.app.state.trials.simulated(spec)
+    clip, _ = await services.trials.simulated(spec)
     sc = scenarios.get(spec.setting)
-    index = p.step["index"]
+    index = ops.expect(p, TrialStep).index
     await for_trial(
-        request, ops.clip_shown, request.app.state.sessions, token, index,
+        request, ops.clip_shown, services.sessions, token, index,
         view or secrets.token_urlsafe(12),
     )  # fmt: skip
     return {
@@ -181,7 +183,7 @@ async def trial_clip(
         "of": len(p.schedule),
         "setting": spec.setting,
         "interaction": p.schedule[index]["interaction"],
-        "scenario": request.app.state.geometry[spec.setting],
+        "scenario": services.geometry[spec.setting],
         "dt": sc.dt,
         "frames": frames(sc, clip.states),
         "choices": config.texts.choice_words(spec.setting, sc.choices),
@@ -193,13 +195,13 @@ async def trial_clip(
 
 @router.post("/api/p/{token}/choice", response_model=TrialOutcome)
 async def choice(
-    token: str, body: ChoiceBody, request: Request, response: Response
+    token: str, body: ChoiceBody, request: Request, services: ServicesDep, response: Response
 ) -> dict[str, Any]:
     """Commit the participant's choice and return the outcome of the interaction."""
-    factory, cache = request.app.state.sessions, request.app.state.trials
+    factory, cache = services.sessions, services.trials
     phases = Phases()
     index, picked, spec = await for_trial(
-        request, ops.choice_spec, request.app.state.lookups, token, body.trial, body.choice,
+        request, ops.choice_spec, services.lookups, token, body.trial, body.choice,
         body.request_id,
     )  # fmt: skip
     phases.mark("lookup")
@@ -224,19 +226,19 @@ async def choice(
 
 
 @router.get("/api/p/{token}/outcome", response_model=TrialOutcome)
-async def outcome(token: str, request: Request) -> dict[str, Any]:
+async def outcome(token: str, request: Request, services: ServicesDep) -> dict[str, Any]:
     """The outcome of the trial just answered, again (after a reload at the outcome step)."""
     trial, spec = await for_trial(request, _answered, request, token)
     sc = scenarios.get(spec.setting)
-    _, outcomes = await request.app.state.trials.simulated(spec)
+    _, outcomes = await services.trials.simulated(spec)
     return _outcome(trial, frames(sc, outcomes[trial.choice].states)[sc.clip_steps :])
 
 
 def _answered(request: Request, token: str) -> tuple[Any, TrialSpec]:
-    with request.app.state.readers() as session:
+    with services_of(request.app).readers() as session:
         p = ops.load(session, token)
-        ops.expect_step(p, "trial", phase="outcome")
-        trial = ops.trial_by_index(session, p, p.step["index"])
+        at = ops.expect(p, TrialStep, phase="outcome")
+        trial = ops.trial_by_index(session, p, at.index)
         return trial, ops.trial_spec_before(session, p, trial)
 
 
@@ -255,11 +257,11 @@ def _outcome(trial: Any, outcome_frames: list[Any]) -> dict[str, Any]:
 
 
 @router.post("/api/p/{token}/survey", response_model=State)
-def survey(token: str, body: SurveyBody, request: Request) -> State:
-    p = ops.submit_survey(request.app.state.sessions, token, body.answers, body.request_id)
+def survey(token: str, body: SurveyBody, request: Request, services: ServicesDep) -> State:
+    p = ops.submit_survey(services.sessions, token, body.answers, body.request_id)
     return state_of(request, p)
 
 
 @router.post("/api/p/{token}/next", response_model=State)
-def next_step(token: str, body: AckBody, request: Request) -> State:
-    return state_of(request, ops.advance(request.app.state.sessions, token, body.request_id))
+def next_step(token: str, body: AckBody, request: Request, services: ServicesDep) -> State:
+    return state_of(request, ops.advance(services.sessions, token, body.request_id))

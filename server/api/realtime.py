@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 
+from server.api.services import ServicesDep, services_of
 from server.api.state import state_of
 from server.clock import Clock
 from server.realtime.drives import ALREADY_DRIVING, AlreadyDriving, Running
@@ -55,6 +56,7 @@ from server.realtime.relay import Inbox
 from server.sim import scenarios
 from server.store import inperson
 from server.store.errors import StoreError
+from server.study.steps import PracticeStep
 
 router = APIRouter()
 log = logging.getLogger(__name__)
@@ -97,26 +99,26 @@ def _apply_control(live: LiveTrial, msg: dict[str, Any]) -> None:
 async def _drive(ws: WebSocket, token: str, pace: Pace) -> bool:
     """Run the current drive; False if the page disconnected during it."""
     app = ws.app
-    running = app.state.drives.claim(token)  # before any await: two pages cannot both win
+    running = services_of(app).drives.claim(token)  # before any await: two pages cannot both win
     try:
         return await _run(ws, token, pace, running)
     finally:
-        app.state.drives.release(running)
+        services_of(app).drives.release(running)
 
 
 async def _run(ws: WebSocket, token: str, pace: Pace, running: Running) -> bool:
     app = ws.app
 
     def current() -> tuple[Any, str, int, Any, bool]:
-        with app.state.readers() as session:
+        with services_of(app).readers() as session:
             return inperson.next_drive(session, token)
 
     # Database work runs in threads: a blocked event loop would delay every session's ticks.
     p, setting, seed, spec, tracked = await asyncio.to_thread(current)
     sc = scenarios.get(setting)
-    factory = app.state.sessions
+    factory = services_of(app).sessions
     # This process's registry refused a second page here; the row refuses one in another.
-    instance = app.state.instance
+    instance = services_of(app).instance
     until = await asyncio.to_thread(inperson.hold, factory, token, sc.steps * sc.dt, instance)
     if until is None:
         raise AlreadyDriving(ALREADY_DRIVING)
@@ -128,7 +130,7 @@ async def _run(ws: WebSocket, token: str, pace: Pace, running: Running) -> bool:
             await asyncio.to_thread(inperson.let_go, factory, token, instance)
         if tracked:  # once the row is free: a tracker that comes later is refused by it
             try:
-                await app.state.relay.publish(drive, "ended")
+                await services_of(app).relay.publish(drive, "ended")
             except Exception:  # the tracker's socket then stays open until it leaves
                 log.exception("could not tell the workers that drive %s ended", drive)
 
@@ -139,14 +141,16 @@ async def _step_and_store(
 ) -> bool:  # fmt: skip
     """Step the drive on the clock and store it; False if the page left during it."""
     app = ws.app
-    practice, index = spec is None, p.step.get("index", p.step.get("run"))
+    at = p.step
+    practice = spec is None
+    index = at.run if isinstance(at, PracticeStep) else getattr(at, "index", 0)
     running.index, running.practice = index, practice
     live = LiveTrial(sc, seed, spec)
-    robot = None if practice else await app.state.planning.robot(spec, seed)
+    robot = None if practice else await services_of(app).planning.robot(spec, seed)
     try:
         async with contextlib.AsyncExitStack() as stack:
             if tracked:  # the tracker's positions, from whichever worker took its socket
-                inbox = await stack.enter_async_context(app.state.relay.subscribe(drive))
+                inbox = await stack.enter_async_context(services_of(app).relay.subscribe(drive))
                 stack.push_async_callback(_stop, asyncio.create_task(_tracked(inbox, live)))
             running.live = live
             lost = await _step(ws, pace, live, robot, practice, index, len(p.schedule), tracked)
@@ -159,7 +163,7 @@ async def _step_and_store(
     complete = live.done and lost is False
     # Measured off the loop: the other drives' ticks wait for nothing a drive's end does.
     result = await asyncio.to_thread(live.result, memory_after)
-    factory = app.state.sessions
+    factory = services_of(app).sessions
     if practice:
         p = await asyncio.to_thread(
             inperson.record_practice, factory, token, index, result.points, complete
@@ -217,7 +221,7 @@ async def _step(
                 "index": index,
                 "of": of,
                 "setting": sc.name,
-                "scenario": app.state.geometry[sc.name],
+                "scenario": services_of(app).geometry[sc.name],
                 "dt": sc.dt,
                 "steps": sc.steps,
                 "tracker": tracked,
@@ -231,7 +235,7 @@ async def _step(
             # deadline came before a fresh robot's first plan could: step 0 was late in 23
             # of 25 drives at 25 sessions, the late share's largest part.
             await asyncio.wait((plan,))
-        clock = app.state.clock
+        clock = services_of(app).clock
         t0 = clock.monotonic()
         try:
             for t in range(sc.steps):
@@ -290,9 +294,9 @@ async def _until(clock: Clock, deadline: float, gone: asyncio.Event) -> None:
 
 
 @router.websocket("/ws/p/{token}")
-async def drive(ws: WebSocket, token: str) -> None:
+async def drive(ws: WebSocket, services: ServicesDep, token: str) -> None:
     await ws.accept(headers=_worker(ws))
-    pace = Pace(ws.app.state.clock)
+    pace = Pace(services.clock)
     try:
         while True:
             try:
@@ -324,15 +328,15 @@ async def feed(ws: WebSocket, token: str, secret: str | None = None) -> None:
     app = ws.app
 
     def running_feed() -> inperson.Feed | None:
-        with app.state.readers() as session:
-            return inperson.feed(session, token, app.state.clock.now())
+        with services_of(app).readers() as session:
+            return inperson.feed(session, token, services_of(app).clock.now())
 
     found = await asyncio.to_thread(running_feed)
     if found is None or not found.admits(secret):
         # Refused before the handshake completes: nothing is read from an unknown sender.
         await ws.close(code=1008, reason="no drive of this link takes this tracker")
         return
-    relay = app.state.relay
+    relay = services_of(app).relay
     async with relay.subscribe(found.drive) as inbox:
         # Asked again now that the drive's end would reach this socket: one that ended in
         # between has freed the row before it said so.
@@ -342,7 +346,7 @@ async def feed(ws: WebSocket, token: str, secret: str | None = None) -> None:
             return
         await ws.accept(headers=_worker(ws))
         ender = asyncio.create_task(_close_at_end(ws, inbox))
-        pace = Pace(app.state.clock, DRIVE_RATE, DRIVE_BURST)
+        pace = Pace(services_of(app).clock, DRIVE_RATE, DRIVE_BURST)
         sc = scenarios.get(found.setting)
         try:
             while True:
@@ -371,4 +375,4 @@ async def _close_at_end(ws: WebSocket, inbox: Inbox) -> None:
 
 def _worker(ws: WebSocket) -> list[tuple[bytes, bytes]]:
     """The handshake's answer names the worker process, as the HTTP answers do."""
-    return [(b"x-worker", ws.app.state.worker.encode())]
+    return [(b"x-worker", services_of(ws.app).worker.encode())]

@@ -16,6 +16,7 @@ import anyio
 import anyio.to_thread
 from fastapi import Request
 
+from server.api.services import services_of
 from server.store.db import POOL_SIZE
 
 GENERAL = 30  # anyio's default is 40
@@ -40,5 +41,5 @@ def size_general_pool() -> None:
 async def for_trial(request: Request, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
     """``fn(*args, **kwargs)`` on a thread of the trial routes' pool."""
     return await anyio.to_thread.run_sync(
-        partial(fn, *args, **kwargs), limiter=request.app.state.trial_threads
+        partial(fn, *args, **kwargs), limiter=services_of(request.app).trial_threads
     )
