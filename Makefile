@@ -11,7 +11,7 @@ TEST_STAMP := $(VENV)/.installed-test
 CHROMIUM := /usr/bin/chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: venv run test test-lowest lint bench clean chromium postgresql
+.PHONY: venv run test test-lowest lint bench docs clean chromium postgresql
 
 venv: $(TEST_STAMP)
 
@@ -35,6 +35,15 @@ KERNELS := $(BIN)/python -m server.sim.kernels
 run: $(SERVE_STAMP)
 	$(KERNELS)
 	$(BIN)/influence serve
+
+# The documentation site: docs/ (mkdocs.yml) into site/, warnings (a broken link) failing it.
+DOCS_STAMP := $(VENV)/.installed-docs
+$(DOCS_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	touch $@
+
+docs: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
 
 lint: $(TEST_STAMP)
 	$(BIN)/ruff check server analysis bench tests migrations
@@ -89,4 +98,4 @@ bench: $(TEST_STAMP)
 	$(BIN)/influence bench power --json
 
 clean:
-	rm -rf $(VENV) $(LOWEST) .pytest_cache .hypothesis build *.egg-info test-output
+	rm -rf $(VENV) $(LOWEST) .pytest_cache .hypothesis build *.egg-info test-output site

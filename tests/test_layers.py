@@ -8,6 +8,7 @@ never one above.
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,3 +96,15 @@ def test_the_layer_check_sees_lazy_imports_and_imports_through_a_parent(tmp_path
     path = tmp_path / "m.py"
     path.write_text(source)
     assert [t for t, _ in _imports(path)] == ["server.humans", "analysis.curves"]
+
+
+def test_the_architecture_page_lists_the_layers_this_test_checks():
+    text = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    block = text.split("## Layers", 1)[1].split("```")[1]
+    ranks = []
+    for line in block.strip("\n").split("\n"):
+        if line.startswith(" "):  # a description's second line
+            continue
+        names = re.split(r"\s{2,}", line.strip())[0].split(",")
+        ranks.append(tuple(n.strip().removesuffix(".py").replace("/", ".") for n in names))
+    assert [r for r in ranks if r != ("study_web",)] == LAYERS
