@@ -20,10 +20,11 @@ from typing import Any
 
 import server  # noqa: F401  (the processor pins before numpy computes anything)
 from server.humans.experiment import run_all
-from server.sim import scenarios
 from server.study.trial import CHOICES, TrialSpec, run_trials
 
 FILE = Path(__file__).parent / "data" / "snapshot-70.json"
+# Named, not scenarios.names(): a test may register a scenario of its own in the process.
+SETTINGS = ("drone", "highway", "intersection", "roundabout")
 PLANNERS = ("stackelberg", "noise", "state-entropy", "belief-entropy")
 SIMULATED = (
     ("highway", PLANNERS, ("stackelberg", "memory"), 2),
@@ -46,7 +47,7 @@ def cases() -> dict[str, str]:
     out = {}
     specs = [
         TrialSpec(setting, planner, {}, seed, None)
-        for setting in scenarios.names()
+        for setting in SETTINGS
         for planner in PLANNERS
         for seed in (1, 2, 3)
     ]
