@@ -53,6 +53,19 @@ def test_study_actions_are_subcommands_that_refuse_other_actions_options(tmp_pat
     assert no_config.returncode == 2 and "--config" in no_config.stderr
 
 
+def test_settings_planners_and_bot_policies_are_the_registries_choices():
+    cases = [
+        (("simulate", "--setting", "moon"), "highway"),
+        (("audit", "--planner", "greedy"), "belief-entropy"),
+        (("bots", "demo", "--policy", "psychic"), "outcome-learner"),
+        (("train-bc", "--synthetic", "--setting", "moon", "--out", "x.json"), "roundabout"),
+    ]
+    for args, listed in cases:
+        refused = influence(*args, check=False)
+        assert refused.returncode == 2 and "invalid choice" in refused.stderr, args
+        assert listed in refused.stderr, args  # the registry's names are offered
+
+
 def test_version():
     assert influence("--version").stdout.strip() == f"influence-study {__version__}"
 

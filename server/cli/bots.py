@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from server.cli.common import Subparsers
+from server.cli.common import Choices, Subparsers
 
 
 def _cmd_bots(args: argparse.Namespace) -> int:
@@ -29,6 +29,12 @@ def _cmd_bots(args: argparse.Namespace) -> int:
     return 0 if result["errors"] == 0 else 1
 
 
+def _policy_names() -> list[str]:
+    from server.bots import policy_names
+
+    return policy_names()
+
+
 def register(sub: Subparsers) -> None:
     bots = sub.add_parser("bots", help="take a study through the HTTP API as N participants")
     bots.add_argument("--url", default="http://127.0.0.1:8000")
@@ -44,6 +50,8 @@ def register(sub: Subparsers) -> None:
     bots.add_argument(
         "--policy",
         default="random",
+        choices=Choices(_policy_names),
+        metavar="POLICY",
         help="always-yield, always-pass, random, planted (see --planted), or a simulated "
         "human: stackelberg, memory, belief, bc-first4, bc-last4, outcome-learner (drawn "
         "from --population)",

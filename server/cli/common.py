@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable, Iterable, Iterator
 from typing import TYPE_CHECKING, Any, TypeAlias
 
 if TYPE_CHECKING:
@@ -11,6 +12,30 @@ if TYPE_CHECKING:
 DEFAULT_URL = "sqlite:///influence.db"
 # argparse's type for ``add_subparsers``' result (private in typeshed's name).
 Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
+
+
+class Choices:
+    """A registry's names (and ``extra`` ones) as argparse ``choices``, looked up only
+    when argparse checks a value or prints them: most commands never need the import
+    behind a registry, and a name registered since (a lab's own scenario) is a choice."""
+
+    def __init__(self, names: Callable[[], Iterable[str]], *extra: str) -> None:
+        self._names, self._extra = names, extra
+
+    def names(self) -> list[str]:
+        return [*self._names(), *self._extra]
+
+    def __contains__(self, value: object) -> bool:
+        return value in self.names()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names())
+
+
+def scenario_names() -> list[str]:
+    from server.sim import scenarios
+
+    return scenarios.names()
 
 
 def sessions(url: str) -> sessionmaker[Session]:

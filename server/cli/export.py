@@ -4,23 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from server.cli.common import DEFAULT_URL, Subparsers, sessions
+from server.cli.common import DEFAULT_URL, Choices, Subparsers, sessions
 
 
-class _ExportTables:
-    """The store's export tables and "all", for ``--table``: looked up only when argparse
-    checks a value or prints the help, since most commands never need the slow import."""
+def _table_names() -> list[str]:
+    from server.store.exports import table_names
 
-    def names(self) -> list[str]:
-        from server.store.exports import table_names
-
-        return [*table_names(), "all"]
-
-    def __contains__(self, value: object) -> bool:
-        return value in self.names()
-
-    def __iter__(self):  # type: ignore[no-untyped-def]
-        return iter(self.names())
+    return table_names()
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
@@ -66,7 +56,7 @@ def register(sub: Subparsers) -> None:
     export.add_argument("--format", choices=["csv", "json"], default="csv")
     export.add_argument(
         "--table",
-        choices=_ExportTables(),
+        choices=Choices(_table_names, "all"),
         metavar="TABLE",  # else argparse lists the choices, importing the store, at once
         default="long",
         help="%(choices)s (default long: a row per trial); all writes every table into --out "

@@ -7,7 +7,7 @@ import argparse
 import json
 import sys
 
-from server.cli.common import DEFAULT_URL, Subparsers, names, sessions
+from server.cli.common import DEFAULT_URL, Choices, Subparsers, names, scenario_names, sessions
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -216,10 +216,7 @@ def _cmd_audit(args: argparse.Namespace) -> int:
     from server.study.audit import AIMS, audit
 
     settings = [args.setting] if args.setting else scenarios.names()
-    names = planners.names() if args.planner == "all" else [args.planner]
-    for name in names:
-        if name not in planners.names():
-            raise ValueError(f"unknown planner {name!r}; choose from {', '.join(planners.names())}")
+    names = planners.names() if args.planner == "all" else [args.planner]  # argparse checked
     params = {} if args.rewards is None else {"rewards": args.rewards}
     total = len(settings) * len(names) * args.seeds
     with tqdm(total=total, unit="start", desc="auditing", disable=args.json or args.quiet) as bar:
@@ -236,12 +233,22 @@ def _cmd_audit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _planner_names() -> list[str]:
+    from server import planners
+
+    return planners.names()
+
+
 def register(sub: Subparsers) -> None:
     sim = sub.add_parser(
         "simulate", help="the paper's simulation experiment: every robot with every human"
     )
     sim.add_argument(
-        "--setting", default="highway", help="highway (section 5) or drone (section 6)"
+        "--setting",
+        default="highway",
+        choices=Choices(scenario_names),
+        metavar="SETTING",
+        help="a registered scenario: highway (section 5) or drone (section 6), or another",
     )
     sim.add_argument("--robots", help="comma-separated (default: the paper's for the setting)")
     sim.add_argument("--humans", help="comma-separated (default: the paper's for the setting)")
@@ -310,7 +317,9 @@ def register(sub: Subparsers) -> None:
     bc.add_argument("--study", help="a study with stored trajectories (in-person or simulated)")
     bc.add_argument("--synthetic", action="store_true", help="the shipped SYNTHETIC set instead")
     bc.add_argument("--interactions", default="first:4", help="first:N or last:N per participant")
-    bc.add_argument("--setting", default="highway")
+    bc.add_argument(
+        "--setting", default="highway", choices=Choices(scenario_names), metavar="SETTING"
+    )
     bc.add_argument("--out", required=True, help="model file to write (JSON)")
     bc.set_defaults(func=_cmd_train_bc)
 
@@ -323,9 +332,18 @@ def register(sub: Subparsers) -> None:
     aud = sub.add_parser(
         "audit", help="is each setting a real interaction? conflict, reactions, who went first"
     )
-    aud.add_argument("--setting", help="one setting (default: every registered one)")
     aud.add_argument(
-        "--planner", default="stackelberg", help="a planner, or all (default stackelberg)"
+        "--setting",
+        choices=Choices(scenario_names),
+        metavar="SETTING",
+        help="one setting (default: every registered one)",
+    )
+    aud.add_argument(
+        "--planner",
+        default="stackelberg",
+        choices=Choices(_planner_names, "all"),
+        metavar="PLANNER",
+        help="a planner, or all (default stackelberg)",
     )
     aud.add_argument(
         "--seeds", type=int, default=200, help="seeded starts per setting (default 200)"
