@@ -205,6 +205,22 @@ def track_cars(
 
 
 @njit(cache=True, nogil=True)
+def _point_mass(
+    x: float, y: float, vx: float, vy: float, u0: float, u1: float, dt: float,
+    max_accel: float, max_speed: float,
+) -> tuple[float, float, float, float]:  # fmt: skip
+    """One ``dynamics.point_mass_step``: the acceleration, then the velocity, norm-clipped;
+    the position advanced by the mean of the two velocities."""
+    norm = math.sqrt(u0 * u0 + u1 * u1)
+    scale = max_accel / max(norm, 1e-300) if norm > max_accel else 1.0
+    wx, wy = vx + u0 * scale * dt, vy + u1 * scale * dt
+    norm = math.sqrt(wx * wx + wy * wy)
+    scale = max_speed / max(norm, 1e-300) if norm > max_speed else 1.0
+    nx, ny = wx * scale, wy * scale
+    return x + 0.5 * (vx + nx) * dt, y + 0.5 * (vy + ny) * dt, nx, ny
+
+
+@njit(cache=True, nogil=True)
 def track_point_masses(
     start: np.ndarray,
     flat_x: np.ndarray,
@@ -240,15 +256,7 @@ def track_point_masses(
             u0 = speed_gain * (tx / dist * v_goal - vx)
             u1 = speed_gain * (ty / dist * v_goal - vy)
             controls[i, t, 0], controls[i, t, 1] = u0, u1
-            # dynamics.point_mass_step: the acceleration, then the velocity, norm-clipped.
-            norm = math.sqrt(u0 * u0 + u1 * u1)
-            scale = max_accel / max(norm, 1e-300) if norm > max_accel else 1.0
-            wx, wy = vx + u0 * scale * dt, vy + u1 * scale * dt
-            norm = math.sqrt(wx * wx + wy * wy)
-            scale = max_speed / max(norm, 1e-300) if norm > max_speed else 1.0
-            nx, ny = wx * scale, wy * scale
-            x, y = x + 0.5 * (vx + nx) * dt, y + 0.5 * (vy + ny) * dt
-            vx, vy = nx, ny
+            x, y, vx, vy = _point_mass(x, y, vx, vy, u0, u1, dt, max_accel, max_speed)
             states[i, t + 1, 0], states[i, t + 1, 1] = x, y
             states[i, t + 1, 2], states[i, t + 1, 3] = vx, vy
     return controls, states
@@ -296,14 +304,7 @@ def point_mass_rollouts(
         out[i, 0, 0], out[i, 0, 1], out[i, 0, 2], out[i, 0, 3] = x, y, vx, vy
         for t in range(horizon):
             u0, u1 = controls[i, t, 0], controls[i, t, 1]
-            norm = math.sqrt(u0 * u0 + u1 * u1)
-            scale = max_accel / max(norm, 1e-300) if norm > max_accel else 1.0
-            wx, wy = vx + u0 * scale * dt, vy + u1 * scale * dt
-            norm = math.sqrt(wx * wx + wy * wy)
-            scale = max_speed / max(norm, 1e-300) if norm > max_speed else 1.0
-            nx, ny = wx * scale, wy * scale
-            x, y = x + 0.5 * (vx + nx) * dt, y + 0.5 * (vy + ny) * dt
-            vx, vy = nx, ny
+            x, y, vx, vy = _point_mass(x, y, vx, vy, u0, u1, dt, max_accel, max_speed)
             out[i, t + 1, 0], out[i, t + 1, 1], out[i, t + 1, 2], out[i, t + 1, 3] = x, y, vx, vy
     return out
 
